@@ -1,0 +1,175 @@
+"""The package's exceptions: one hierarchy rooted in :class:`DlccError`.
+
+Every error subclasses a built-in too (``ValueError``, ``KeyError``, ``RuntimeError``,
+``FileNotFoundError``) so that callers can catch generically, and carries the values that caused
+it as attributes, so that a script can react without parsing the message.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Any
+
+
+class DlccError(Exception):
+    """Root of every error raised on purpose by dlcc_pin."""
+
+
+# --- input: files, scenarios, shapes -------------------------------------------------------
+
+
+class ScenarioError(DlccError, ValueError):
+    """A scenario file or dictionary is malformed; ``field`` names the offending entry."""
+
+    def __init__(self, message: str, field: str | None = None, source: str | None = None):
+        self.field = field
+        self.source = source
+        where = ""
+        if source:
+            where += f"{source}: "
+        if field:
+            where += f"[{field}] "
+        super().__init__(where + message)
+
+
+class ShapeError(DlccError, ValueError):
+    """An array has the wrong shape: the message says expected versus found."""
+
+    def __init__(self, name: str, expected: Any, found: Any):
+        self.name = name
+        self.expected = expected
+        self.found = found
+        super().__init__(f"{name}: expected shape {expected}, found {found}")
+
+
+# --- robot model ------------------------------------------------------------------------------
+
+
+class ModelError(DlccError, ValueError):
+    """A robot description cannot be loaded or used (malformed URDF, bad mass, ...)."""
+
+
+class RobotFileNotFoundError(ModelError, FileNotFoundError):
+    """A URDF (or xacro) file, or a named example-robot-data robot, does not exist."""
+
+
+class UnknownNameError(ModelError, KeyError):
+    """A frame or joint name is not in the model; ``valid`` lists the names that are."""
+
+    def __init__(self, kind: str, name: str, valid: Iterable[str]):
+        self.kind = kind
+        self.name = name
+        self.valid = sorted(valid)
+        super().__init__(f"unknown {kind} {name!r}; valid {kind} names: {', '.join(self.valid)}")
+
+    def __str__(self) -> str:  # KeyError would otherwise print the repr of the message
+        return str(self.args[0])
+
+
+# --- constraints and desired motion ------------------------------------------------------------
+
+
+class ConstraintError(DlccError, ValueError):
+    """The constraint set is inconsistent (wrong count, wrong coordinates, ...)."""
+
+
+class SingularJacobianError(ConstraintError):
+    """The augmented Jacobian J_a is singular or badly conditioned at time ``t`` [s]."""
+
+    def __init__(self, message: str, t: float | None = None, q: Any = None,
+                 condition: float | None = None):
+        self.t = t
+        self.q = q
+        self.condition = condition
+        super().__init__(message)
+
+
+class UnreachableTargetError(ConstraintError):
+    """The task target cannot be reached at time ``t`` [s] (``distance`` vs ``reach`` [m])."""
+
+    def __init__(self, message: str, t: float | None = None, distance: float | None = None,
+                 reach: float | None = None, q: Any = None):
+        self.t = t
+        self.distance = distance
+        self.reach = reach
+        self.q = q
+        super().__init__(message)
+
+
+# --- controllers --------------------------------------------------------------------------------
+
+
+class ControllerError(DlccError, RuntimeError):
+    """A controller cannot be designed or evaluated."""
+
+
+class NotStabilizingError(ControllerError, ValueError):
+    """The initial controller does not stabilise the linearisation (``eigenvalues`` attached)."""
+
+    def __init__(self, message: str, eigenvalues: Any = None):
+        self.eigenvalues = eigenvalues
+        super().__init__(message)
+
+
+class GalerkinError(ControllerError):
+    """The successive Galerkin iteration failed; ``problem`` keeps what it failed on."""
+
+    def __init__(self, message: str, problem: Any = None, iteration: int | None = None,
+                 history: Any = None):
+        self.problem = problem
+        self.iteration = iteration
+        self.history = history
+        super().__init__(message)
+
+
+class SingularGalerkinError(GalerkinError):
+    """The Galerkin matrix A is singular or numerically rank deficient."""
+
+
+class DivergenceError(GalerkinError):
+    """The successive approximation diverges or oscillates instead of converging."""
+
+
+# --- simulation and search ------------------------------------------------------------------------
+
+
+class SimulationError(DlccError, RuntimeError):
+    """A simulation produced a non-finite value at time ``t`` [s]."""
+
+    def __init__(self, message: str, t: float | None = None, state: Any = None):
+        self.t = t
+        self.state = state
+        super().__init__(message)
+
+
+class NoFeasiblePayloadError(DlccError, RuntimeError):
+    """Even the smallest payload tried is infeasible: ``reason`` says which constraint fails."""
+
+    def __init__(self, message: str, reason: Any = None):
+        self.reason = reason
+        super().__init__(message)
+
+
+class MissingExtraError(DlccError, ImportError):
+    """An optional dependency is missing; the message names the ``pip install`` that fixes it."""
+
+
+__all__ = [
+    "ConstraintError",
+    "ControllerError",
+    "DivergenceError",
+    "DlccError",
+    "GalerkinError",
+    "MissingExtraError",
+    "ModelError",
+    "NoFeasiblePayloadError",
+    "NotStabilizingError",
+    "RobotFileNotFoundError",
+    "ScenarioError",
+    "ShapeError",
+    "SimulationError",
+    "SingularGalerkinError",
+    "SingularJacobianError",
+    "UnknownNameError",
+    "UnreachableTargetError",
+]

@@ -1,0 +1,589 @@
+"""Robot model layer: a URDF on a planar, prismatic or fixed base, in the paper's coordinates.
+
+Pinocchio works with its own configuration layout. A planar root joint (``JointModelPlanar``) has
+``q = [x, y, cos th, sin th]`` and *local* velocities ``v = [vx, vy, wz]``; a URDF ``continuous``
+joint has ``q = [cos a, sin a]``. The paper (Eq. 1, 34) uses minimal coordinates: for a planar
+base ``q = [x_f, y_f, theta0, q_arm...]`` with ``qdot = dq/dt`` in the world frame. This module
+keeps Pinocchio's layout inside and exposes the paper's coordinates: every dynamic quantity here
+(M, bias, Jacobians) is expressed in them, through the velocity map
+
+    v_pin = T(q) qdot,     a_pin = T(q) qddot + Tdot(q, qdot) qdot,     tau = T(q)' tau_pin,
+
+with ``T = blockdiag(R(theta0)', I)`` for a planar base and ``T = I`` otherwise.
+
+Mass matrices use ``pin.crba`` (symmetrised explicitly: the C++ API fills only the upper triangle),
+bias forces ``pin.rnea`` with zero acceleration, frame Jacobians ``pin.computeFrameJacobian`` in
+``LOCAL_WORLD_ALIGNED``.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import math
+import tempfile
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import MissingExtraError, ModelError, RobotFileNotFoundError, UnknownNameError
+
+BASE_TYPES = ("planar", "prismatic", "fixed")
+_AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+
+
+# --- locating robot files -----------------------------------------------------------------------
+
+
+def example_robot_data_share() -> Path:
+    """Folder that holds ``example-robot-data/`` (the ``package://`` root of its URDFs).
+
+    Found through the installed distribution's file list (``importlib.metadata``), never a
+    hard-coded path.
+    """
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError as exc:  # pragma: no cover - a dependency
+        raise MissingExtraError(
+            "example-robot-data is not installed: pip install example-robot-data"
+        ) from exc
+    for f in dist.files or ():
+        parts = Path(str(f)).parts
+        if "example-robot-data" in parts:
+            i = parts.index("example-robot-data")
+            if i > 0 and parts[i - 1] == "share":
+                return Path(str(dist.locate_file(Path(*parts[:i])))).resolve()
+    raise ModelError("example-robot-data is installed but ships no share/example-robot-data folder")
+
+
+def example_robot_names() -> dict[str, Path]:
+    """Map of robot names to URDF paths in example-robot-data (``ur5`` -> ``.../ur5_robot.urdf``)."""
+    share = example_robot_data_share()
+    names: dict[str, Path] = {}
+    for path in sorted((share / "example-robot-data" / "robots").glob("*/*/*.urdf")):
+        stem = path.stem
+        names.setdefault(stem, path)
+        if stem.endswith("_robot"):
+            names.setdefault(stem[: -len("_robot")], path)
+    return names
+
+
+def resolve_robot_source(source: str | Path) -> tuple[Path, list[str]]:
+    """Return the URDF (or xacro) path and the package directories for ``source``.
+
+    ``source`` is a file path, or ``"erd:NAME"`` / a bare name of an example-robot-data robot
+    (e.g. ``"ur5"``, ``"panda"``) when no such file exists.
+    """
+    text = str(source)
+    erd_name = text[4:] if text.startswith("erd:") else None
+    path = Path(text).expanduser()
+    if erd_name is None and path.exists():
+        if not path.is_file():
+            raise RobotFileNotFoundError(f"robot source {text!r} is a folder, not a URDF file")
+        return path.resolve(), [str(path.resolve().parent)]
+    looks_like_name = erd_name is not None or ("/" not in text and "." not in text)
+    if looks_like_name:
+        name = erd_name if erd_name is not None else text
+        names = example_robot_names()
+        if name in names:
+            return names[name], [str(example_robot_data_share())]
+        raise RobotFileNotFoundError(
+            f"no example-robot-data robot named {name!r}; available: {', '.join(sorted(names))}"
+        )
+    raise RobotFileNotFoundError(f"robot file not found: {text}")
+
+
+def _expand_xacro(path: Path) -> Path:
+    """Expand a ``.xacro`` file to a temporary URDF with the ``xacrodoc`` package (offline)."""
+    try:
+        from xacrodoc import XacroDoc
+    except ImportError as exc:
+        raise MissingExtraError(
+            f"{path.name} is a xacro file; expanding it needs xacrodoc: pip install xacrodoc"
+        ) from exc
+    try:
+        doc = XacroDoc.from_file(str(path))
+    except Exception as exc:  # xacrodoc raises various exception types
+        raise ModelError(f"cannot expand xacro file {path}: {exc}") from exc
+    out = Path(tempfile.mkdtemp(prefix="dlcc_xacro_")) / (path.name.removesuffix(".xacro"))
+    if out.suffix != ".urdf":
+        out = out.with_suffix(".urdf")
+    doc.to_urdf_file(str(out), compare_existing=False)
+    return out
+
+
+def _check_urdf_xml(path: Path) -> None:
+    """Raise a ModelError naming the file and line when the URDF is not well-formed XML."""
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise ModelError(f"malformed URDF {path}: {exc}") from exc
+    if root.tag != "robot":
+        raise ModelError(f"malformed URDF {path}: root element is <{root.tag}>, expected <robot>")
+    for link in root.iter("link"):
+        mass = link.find("inertial/mass")
+        if mass is not None:
+            try:
+                value = float(mass.get("value", "nan"))
+            except ValueError:
+                value = math.nan
+            if not value >= 0.0:
+                raise ModelError(
+                    f"malformed URDF {path}: link {link.get('name')!r} has mass "
+                    f"{mass.get('value')!r}; masses must be >= 0 kg"
+                )
+
+
+# --- the model ------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class BaseSpec:
+    """The floating base added below the URDF's root link.
+
+    ``kind`` is ``"planar"`` (x, y, heading in the horizontal plane), ``"prismatic"`` (a linear
+    track along ``axis``) or ``"fixed"`` (no base joint: the URDF may still contain its own).
+    """
+
+    kind: str = "planar"
+    axis: tuple[float, float, float] = (1.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        if self.kind not in BASE_TYPES:
+            raise ModelError(f"unknown base type {self.kind!r}; valid: {', '.join(BASE_TYPES)}")
+        norm = float(np.linalg.norm(self.axis))
+        if self.kind == "prismatic" and not norm > 0.0:
+            raise ModelError(f"prismatic base axis must be non-zero, got {self.axis}")
+
+    def root_joint(self) -> pin.JointModel | None:
+        if self.kind == "planar":
+            return pin.JointModelPlanar()
+        if self.kind == "prismatic":
+            axis = np.asarray(self.axis, dtype=float)
+            return pin.JointModelPrismaticUnaligned(axis / np.linalg.norm(axis))
+        return None
+
+
+class RobotModel:
+    """A Pinocchio model seen in the paper's minimal coordinates.
+
+    Attributes:
+        model: the Pinocchio model (its inertias include the payload, if any).
+        visual_model: visual geometry (``None`` when loaded without visuals).
+        ee_frame: name of the end-effector frame (tool point of the payload).
+        base: the floating base specification.
+        payload_mass: point payload attached at ``ee_frame`` [kg].
+        coordinate_names: one name per paper coordinate (length ``n``).
+
+    Methods take paper coordinates ``q`` (n,), ``qdot`` (n,), ``qddot`` (n,). A private
+    ``pin.Data`` is reused between calls; returned arrays are fresh copies.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        ee_frame: str,
+        base: BaseSpec,
+        *,
+        visual_model: pin.GeometryModel | None = None,
+        source: Path | None = None,
+        payload_mass: float = 0.0,
+        empty_model: pin.Model | None = None,
+    ):
+        self.model = model
+        self.visual_model = visual_model
+        self.base = base
+        self.source = source
+        self.payload_mass = float(payload_mass)
+        self._empty_model = empty_model if empty_model is not None else model
+        self.data = model.createData()
+        if not model.existFrame(ee_frame):
+            raise UnknownNameError("frame", ee_frame, [f.name for f in model.frames])
+        self.ee_frame = ee_frame
+        self.ee_frame_id = model.getFrameId(ee_frame)
+        self._layout()
+
+    # -- layout of the paper coordinates --------------------------------------------------------
+
+    def _layout(self) -> None:
+        model = self.model
+        names: list[str] = []
+        # per joint: (kind, idx_q, idx_v, nv); kind in {"planar", "same", "angle"}
+        segments: list[tuple[str, int, int, int]] = []
+        for j in range(1, model.njoints):
+            jm = model.joints[j]
+            jname = model.names[j]
+            short = jm.shortname()
+            if short == "JointModelPlanar":
+                segments.append(("planar", jm.idx_q, jm.idx_v, 3))
+                names += ["x_f", "y_f", "theta0"] if j == 1 else [f"{jname}_{s}" for s in "xyt"]
+            elif jm.nq == jm.nv:
+                segments.append(("same", jm.idx_q, jm.idx_v, jm.nv))
+                if j == 1 and self.base.kind == "prismatic":
+                    names.append("x_f")
+                else:
+                    names += [jname] if jm.nv == 1 else [f"{jname}_{k}" for k in range(jm.nv)]
+            elif jm.nq == 2 and jm.nv == 1:  # continuous joint: q = [cos, sin]
+                segments.append(("angle", jm.idx_q, jm.idx_v, 1))
+                names.append(jname)
+            else:
+                raise ModelError(
+                    f"joint {jname!r} of type {short} has no minimal-coordinate chart here; "
+                    "supported: revolute, prismatic, continuous joints and a planar base"
+                )
+        self._segments = segments
+        self.coordinate_names: tuple[str, ...] = tuple(names)
+        self._planar = [s for s in segments if s[0] == "planar"]
+        self._angles = [s for s in segments if s[0] == "angle"]
+        self._identity_q = not self._planar and not self._angles
+
+    @property
+    def n(self) -> int:
+        """Number of paper coordinates n_s (= Pinocchio's nv)."""
+        return self.model.nv
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Names of the Pinocchio joints, universe excluded."""
+        return tuple(self.model.names[1:])
+
+    def index(self, name: str) -> int:
+        """Index of a paper coordinate by name (``"x_f"``, ``"theta0"``, a joint name)."""
+        if name in self.coordinate_names:
+            return self.coordinate_names.index(name)
+        raise UnknownNameError("coordinate", name, self.coordinate_names)
+
+    def frame_id(self, frame: str | None = None) -> int:
+        """Pinocchio frame id; ``None`` means the end-effector frame."""
+        if frame is None:
+            return self.ee_frame_id
+        if not self.model.existFrame(frame):
+            raise UnknownNameError("frame", frame, [f.name for f in self.model.frames])
+        return self.model.getFrameId(frame)
+
+    # -- coordinate conversion -------------------------------------------------------------------
+
+    def to_pinocchio(self, q: np.ndarray, qdot: np.ndarray | None = None):
+        """Paper coordinates -> Pinocchio ``(q_pin, v_pin)`` (``v_pin`` is None without qdot)."""
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.n,):
+            raise ModelError(f"q: expected shape ({self.n},), found {q.shape}")
+        if self._identity_q:
+            q_pin = q.copy()
+        else:
+            q_pin = np.empty(self.model.nq)
+            for kind, iq, iv, nv in self._segments:
+                if kind == "planar":
+                    th = q[iv + 2]
+                    q_pin[iq : iq + 4] = (q[iv], q[iv + 1], math.cos(th), math.sin(th))
+                elif kind == "angle":
+                    q_pin[iq : iq + 2] = (math.cos(q[iv]), math.sin(q[iv]))
+                else:
+                    q_pin[iq : iq + nv] = q[iv : iv + nv]
+        if qdot is None:
+            return q_pin, None
+        return q_pin, self.velocity_to_pinocchio(q, qdot)
+
+    def velocity_to_pinocchio(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        """``v_pin = T(q) qdot``: world-frame base rates -> the planar joint's local rates."""
+        v = np.array(qdot, dtype=float)
+        if v.shape != (self.n,):
+            raise ModelError(f"qdot: expected shape ({self.n},), found {v.shape}")
+        for _, _, iv, _ in self._planar:
+            c, s = math.cos(q[iv + 2]), math.sin(q[iv + 2])
+            vx, vy = v[iv], v[iv + 1]
+            v[iv], v[iv + 1] = c * vx + s * vy, -s * vx + c * vy
+        return v
+
+    def velocity_from_pinocchio(self, q: np.ndarray, v_pin: np.ndarray) -> np.ndarray:
+        """``qdot = T(q)' v_pin`` (T is orthogonal)."""
+        qdot = np.array(v_pin, dtype=float)
+        for _, _, iv, _ in self._planar:
+            c, s = math.cos(q[iv + 2]), math.sin(q[iv + 2])
+            vx, vy = qdot[iv], qdot[iv + 1]
+            qdot[iv], qdot[iv + 1] = c * vx - s * vy, s * vx + c * vy
+        return qdot
+
+    def from_pinocchio(self, q_pin: np.ndarray, v_pin: np.ndarray | None = None):
+        """Pinocchio ``(q_pin, v_pin)`` -> paper ``(q, qdot)``; headings by ``atan2(sin, cos)``."""
+        q_pin = np.asarray(q_pin, dtype=float)
+        if q_pin.shape != (self.model.nq,):
+            raise ModelError(f"q_pin: expected shape ({self.model.nq},), found {q_pin.shape}")
+        q = np.empty(self.n)
+        for kind, iq, iv, nv in self._segments:
+            if kind == "planar":
+                q[iv : iv + 3] = (q_pin[iq], q_pin[iq + 1], math.atan2(q_pin[iq + 3], q_pin[iq + 2]))
+            elif kind == "angle":
+                q[iv] = math.atan2(q_pin[iq + 1], q_pin[iq])
+            else:
+                q[iv : iv + nv] = q_pin[iq : iq + nv]
+        if v_pin is None:
+            return q, None
+        return q, self.velocity_from_pinocchio(q, v_pin)
+
+    def velocity_map(self, q: np.ndarray) -> np.ndarray:
+        """The matrix T(q) with ``v_pin = T(q) qdot``, shape (n, n)."""
+        T = np.eye(self.n)
+        for _, _, iv, _ in self._planar:
+            c, s = math.cos(q[iv + 2]), math.sin(q[iv + 2])
+            T[iv : iv + 2, iv : iv + 2] = ((c, s), (-s, c))
+        return T
+
+    def _acc_bias(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        """``Tdot(q, qdot) qdot``: the acceleration the planar chart adds, shape (n,)."""
+        out = np.zeros(self.n)
+        for _, _, iv, _ in self._planar:
+            th, w = q[iv + 2], qdot[iv + 2]
+            c, s = math.cos(th), math.sin(th)
+            vx, vy = qdot[iv], qdot[iv + 1]
+            # d/dt (R' v_world) = R' a_world + w * (-s vx + c vy, -c vx - s vy)
+            out[iv] = w * (-s * vx + c * vy)
+            out[iv + 1] = w * (-c * vx - s * vy)
+        return out
+
+    def acceleration_to_pinocchio(self, q, qdot, qddot) -> np.ndarray:
+        """``a_pin = T qddot + Tdot qdot``."""
+        return self.velocity_to_pinocchio(q, qddot) + self._acc_bias(q, qdot)
+
+    # -- dynamics (paper Eq. 9) --------------------------------------------------------------------
+
+    def _torque_from_pinocchio(self, q: np.ndarray, tau_pin: np.ndarray) -> np.ndarray:
+        return self.velocity_from_pinocchio(q, tau_pin)  # T' tau_pin, T orthogonal
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space inertia M(q) in paper coordinates [kg, kg m, kg m^2], shape (n, n)."""
+        q_pin, _ = self.to_pinocchio(q)
+        M = pin.crba(self.model, self.data, q_pin)
+        M = np.triu(M) + np.triu(M, 1).T
+        if self._planar:
+            T = self.velocity_map(q)
+            M = T.T @ M @ T
+        return M
+
+    def rnea(self, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray) -> np.ndarray:
+        """Inverse dynamics U = M qddot + C + G (paper Eq. 9) [N, N m], shape (n,)."""
+        q_pin, v_pin = self.to_pinocchio(q, qdot)
+        a_pin = self.acceleration_to_pinocchio(q, qdot, qddot)
+        tau = pin.rnea(self.model, self.data, q_pin, v_pin, a_pin)
+        return self._torque_from_pinocchio(q, tau)
+
+    def bias(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        """C(q, qdot) + G(q) in paper coordinates [N, N m], shape (n,)."""
+        return self.rnea(q, qdot, np.zeros(self.n))
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """G(q) in paper coordinates [N, N m], shape (n,)."""
+        q_pin, _ = self.to_pinocchio(q)
+        tau = pin.computeGeneralizedGravity(self.model, self.data, q_pin)
+        return self._torque_from_pinocchio(q, tau)
+
+    def mass_matrix_and_bias(self, q: np.ndarray, qdot: np.ndarray):
+        """``(M, C + G)`` in one call (shares the coordinate conversion)."""
+        return self.mass_matrix(q), self.bias(q, qdot)
+
+    # -- kinematics ---------------------------------------------------------------------------------
+
+    def frame_position(self, q: np.ndarray, frame: str | None = None) -> np.ndarray:
+        """World position of a frame (default: the end-effector) [m], shape (3,)."""
+        fid = self.frame_id(frame)
+        q_pin, _ = self.to_pinocchio(q)
+        pin.framesForwardKinematics(self.model, self.data, q_pin)
+        return self.data.oMf[fid].translation.copy()
+
+    def frame_placement(self, q: np.ndarray, frame: str | None = None) -> pin.SE3:
+        """World placement of a frame (a copy)."""
+        fid = self.frame_id(frame)
+        q_pin, _ = self.to_pinocchio(q)
+        pin.framesForwardKinematics(self.model, self.data, q_pin)
+        return pin.SE3(self.data.oMf[fid])
+
+    def frame_jacobian(self, q: np.ndarray, frame: str | None = None) -> np.ndarray:
+        """Linear Jacobian d p_frame / d q of a frame in the world [m / unit], shape (3, n)."""
+        fid = self.frame_id(frame)
+        q_pin, _ = self.to_pinocchio(q)
+        J = pin.computeFrameJacobian(
+            self.model, self.data, q_pin, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        )[:3]
+        if self._planar:
+            J = J @ self.velocity_map(q)
+        return J
+
+    def frame_acceleration_bias(
+        self, q: np.ndarray, qdot: np.ndarray, frame: str | None = None
+    ) -> np.ndarray:
+        """``Jdot(q, qdot) qdot``: the frame's world acceleration at zero qddot [m/s^2], (3,)."""
+        fid = self.frame_id(frame)
+        q_pin, v_pin = self.to_pinocchio(q, qdot)
+        a_pin = self._acc_bias(q, qdot)
+        pin.forwardKinematics(self.model, self.data, q_pin, v_pin, a_pin)
+        acc = pin.getFrameClassicalAcceleration(
+            self.model, self.data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        )
+        return acc.linear.copy()
+
+    # -- limits ---------------------------------------------------------------------------------------
+
+    def effort_limits(self) -> np.ndarray:
+        """URDF effort limits per paper coordinate [N, N m] (inf for a base joint)."""
+        return self._per_coordinate(self.model.effortLimit)
+
+    def velocity_limits(self) -> np.ndarray:
+        """URDF velocity limits per paper coordinate [m/s, rad/s] (inf for a base joint)."""
+        return self._per_coordinate(self.model.velocityLimit)
+
+    def _per_coordinate(self, values: np.ndarray) -> np.ndarray:
+        out = np.full(self.n, np.inf)
+        for kind, _, iv, nv in self._segments:
+            if kind != "planar":
+                out[iv : iv + nv] = values[iv : iv + nv]
+        return out
+
+    # -- payload ------------------------------------------------------------------------------------
+
+    def with_payload(self, mass: float) -> RobotModel:
+        """A new robot with a point payload of ``mass`` [kg] at the end-effector frame.
+
+        The payload is added to the inertia of the frame's parent joint at the frame's placement
+        (``Inertia.act``). The original robot is untouched; ``with_payload(0)`` on any result
+        returns the empty robot exactly (the payload is never subtracted, so there is no drift).
+        """
+        mass = float(mass)
+        if not math.isfinite(mass) or mass < 0.0:
+            raise ModelError(f"payload mass must be a finite value >= 0 kg, got {mass}")
+        model = self._empty_model.copy()
+        frame = model.frames[self.ee_frame_id]
+        if mass > 0.0:
+            point = pin.Inertia(mass, np.zeros(3), np.zeros((3, 3)))
+            model.inertias[frame.parentJoint] = (
+                model.inertias[frame.parentJoint] + frame.placement.act(point)
+            )
+        return RobotModel(
+            model,
+            self.ee_frame,
+            self.base,
+            visual_model=self.visual_model,
+            source=self.source,
+            payload_mass=mass,
+            empty_model=self._empty_model,
+        )
+
+    def total_mass(self) -> float:
+        """Total mass of the model including the payload [kg]."""
+        return float(sum(inertia.mass for inertia in self.model.inertias))
+
+    def neutral(self) -> np.ndarray:
+        """The neutral configuration in paper coordinates."""
+        q, _ = self.from_pinocchio(pin.neutral(self.model))
+        return q
+
+    def summary(self) -> str:
+        """A short human-readable description of the model."""
+        lines = [
+            f"robot: {self.model.name} ({self.source})",
+            f"base: {self.base.kind}" + (f" axis {self.base.axis}" if self.base.kind == "prismatic"
+                                        else ""),
+            f"coordinates (n_s = {self.n}): {', '.join(self.coordinate_names)}",
+            f"end-effector frame: {self.ee_frame}",
+            f"total mass: {self.total_mass():.3f} kg (payload {self.payload_mass:.3f} kg)",
+        ]
+        eff, vel = self.effort_limits(), self.velocity_limits()
+        for i, name in enumerate(self.coordinate_names):
+            if math.isfinite(eff[i]):
+                lines.append(f"  {name}: effort {eff[i]:g}, velocity {vel[i]:g}")
+        return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        return (f"RobotModel({self.model.name!r}, base={self.base.kind!r}, n={self.n}, "
+                f"ee_frame={self.ee_frame!r}, payload_mass={self.payload_mass})")
+
+
+def load_robot(
+    source: str | Path,
+    *,
+    base: str | BaseSpec = "planar",
+    axis: Sequence[float] | str = (1.0, 0.0, 0.0),
+    ee_frame: str = "ee",
+    package_dirs: Sequence[str | Path] | None = None,
+    visuals: bool = True,
+    locked_joints: dict[str, float] | None = None,
+) -> RobotModel:
+    """Load a URDF (or xacro, or an example-robot-data name) as a :class:`RobotModel`.
+
+    Args:
+        source: path to a ``.urdf`` / ``.urdf.xacro``, or ``"erd:NAME"`` / ``"NAME"`` for a robot
+            shipped by example-robot-data (``"ur5"``, ``"panda"``...).
+        base: ``"planar"``, ``"prismatic"`` or ``"fixed"`` (or a :class:`BaseSpec`).
+        axis: direction of a prismatic base (a 3-vector or ``"x"``, ``"y"``, ``"z"``).
+        ee_frame: name of the end-effector frame where the payload sits.
+        package_dirs: folders to resolve ``package://`` mesh URIs (defaults found automatically).
+        visuals: also build the visual geometry (for replays).
+        locked_joints: joints to lock at a value [rad or m] (Pinocchio's reduced model).
+    """
+    path, default_dirs = resolve_robot_source(source)
+    if isinstance(axis, str):
+        if axis not in _AXES:
+            raise ModelError(f"prismatic axis {axis!r} unknown; valid: x, y, z or a 3-vector")
+        axis = _AXES[axis]
+    spec = base if isinstance(base, BaseSpec) else BaseSpec(
+        str(base), tuple(float(a) for a in axis)
+    )
+    urdf = _expand_xacro(path) if path.suffix == ".xacro" else path
+    _check_urdf_xml(urdf)
+    dirs = [str(d) for d in (package_dirs or [])] + default_dirs
+    root = spec.root_joint()
+    try:
+        model = (pin.buildModelFromUrdf(str(urdf), root) if root is not None
+                 else pin.buildModelFromUrdf(str(urdf)))
+    except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with its own text
+        raise ModelError(f"Pinocchio cannot build a model from {path}: {exc}") from exc
+    visual_model = None
+    if visuals:
+        try:
+            visual_model = pin.buildGeomFromUrdf(
+                model, str(urdf), pin.GeometryType.VISUAL, package_dirs=dirs
+            )
+        except Exception as exc:
+            raise ModelError(f"cannot load the visual geometry of {path}: {exc}") from exc
+    if locked_joints:
+        model, visual_model = _lock_joints(model, visual_model, locked_joints)
+    for inertia, name in zip(model.inertias, model.names, strict=True):
+        if not inertia.mass >= 0.0:
+            raise ModelError(f"joint {name!r} carries a negative mass {inertia.mass} kg")
+    return RobotModel(model, ee_frame, spec, visual_model=visual_model, source=path)
+
+
+def _lock_joints(model, visual_model, locked: dict[str, float]):
+    """Lock joints at given values with ``pin.buildReducedModel``."""
+    q_ref = pin.neutral(model)
+    ids = []
+    for name, value in locked.items():
+        if not model.existJointName(name):
+            raise UnknownNameError("joint", name, list(model.names[1:]))
+        jid = model.getJointId(name)
+        jm = model.joints[jid]
+        if jm.nq == 1:
+            q_ref[jm.idx_q] = float(value)
+        elif jm.nq == 2 and jm.nv == 1:
+            q_ref[jm.idx_q : jm.idx_q + 2] = (math.cos(value), math.sin(value))
+        else:
+            raise ModelError(f"joint {name!r} has {jm.nq} coordinates and cannot be locked at a value")
+        ids.append(jid)
+    if visual_model is not None:
+        model, visual_model = pin.buildReducedModel(model, visual_model, ids, q_ref)
+    else:
+        model = pin.buildReducedModel(model, ids, q_ref)
+    return model, visual_model
+
+
+__all__ = [
+    "BASE_TYPES",
+    "BaseSpec",
+    "RobotModel",
+    "example_robot_data_share",
+    "example_robot_names",
+    "load_robot",
+    "resolve_robot_source",
+]
