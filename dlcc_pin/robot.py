@@ -60,7 +60,7 @@ def example_robot_data_share() -> Path:
 
 
 def example_robot_names() -> dict[str, Path]:
-    """Map of robot names to URDF paths in example-robot-data (``ur5`` -> ``.../ur5_robot.urdf``)."""
+    """Map robot names to URDF paths in example-robot-data (``ur5`` -> ``ur5_robot.urdf``)."""
     share = example_robot_data_share()
     names: dict[str, Path] = {}
     for path in sorted((share / "example-robot-data" / "robots").glob("*/*/*.urdf")):
@@ -206,7 +206,7 @@ class RobotModel:
         self.ee_frame_id = model.getFrameId(ee_frame)
         self._layout()
 
-    # -- layout of the paper coordinates --------------------------------------------------------
+    # -- layout of the paper coordinates ----------------------------------------------
 
     def _layout(self) -> None:
         model = self.model
@@ -239,6 +239,8 @@ class RobotModel:
         self._planar = [s for s in segments if s[0] == "planar"]
         self._angles = [s for s in segments if s[0] == "angle"]
         self._identity_q = not self._planar and not self._angles
+        self._lower = np.tril_indices(model.nv, -1)
+        self._zero_v = np.zeros(model.nv)
 
     @property
     def n(self) -> int:
@@ -264,7 +266,7 @@ class RobotModel:
             raise UnknownNameError("frame", frame, [f.name for f in self.model.frames])
         return self.model.getFrameId(frame)
 
-    # -- coordinate conversion -------------------------------------------------------------------
+    # -- coordinate conversion ------------------------------------------------------------
 
     def to_pinocchio(self, q: np.ndarray, qdot: np.ndarray | None = None):
         """Paper coordinates -> Pinocchio ``(q_pin, v_pin)`` (``v_pin`` is None without qdot)."""
@@ -315,7 +317,11 @@ class RobotModel:
         q = np.empty(self.n)
         for kind, iq, iv, nv in self._segments:
             if kind == "planar":
-                q[iv : iv + 3] = (q_pin[iq], q_pin[iq + 1], math.atan2(q_pin[iq + 3], q_pin[iq + 2]))
+                q[iv : iv + 3] = (
+                    q_pin[iq],
+                    q_pin[iq + 1],
+                    math.atan2(q_pin[iq + 3], q_pin[iq + 2]),
+                )
             elif kind == "angle":
                 q[iv] = math.atan2(q_pin[iq + 1], q_pin[iq])
             else:
@@ -381,10 +387,28 @@ class RobotModel:
         return self._torque_from_pinocchio(q, tau)
 
     def mass_matrix_and_bias(self, q: np.ndarray, qdot: np.ndarray):
-        """``(M, C + G)`` in one call (shares the coordinate conversion)."""
-        return self.mass_matrix(q), self.bias(q, qdot)
+        """``(M, C + G)`` in one call: one coordinate conversion, one CRBA, one RNEA.
 
-    # -- kinematics ---------------------------------------------------------------------------------
+        This is the hot path of simulations; it skips the shape checks of the other methods
+        (q and qdot must be float arrays of shape (n,)).
+        """
+        model, data = self.model, self.data
+        if self._identity_q:
+            M = pin.crba(model, data, q)
+            M[self._lower] = M.T[self._lower]
+            b = pin.rnea(model, data, q, qdot, self._zero_v)
+            return M, b
+        q_pin, v_pin = self.to_pinocchio(q, qdot)
+        M = pin.crba(model, data, q_pin)
+        M[self._lower] = M.T[self._lower]
+        b = pin.rnea(model, data, q_pin, v_pin, self._acc_bias(q, qdot))
+        if self._planar:
+            T = self.velocity_map(q)
+            M = T.T @ M @ T
+            b = T.T @ b
+        return M, b
+
+    # -- kinematics ------------------------------------------------------------
 
     def frame_position(self, q: np.ndarray, frame: str | None = None) -> np.ndarray:
         """World position of a frame (default: the end-effector) [m], shape (3,)."""
@@ -424,7 +448,7 @@ class RobotModel:
         )
         return acc.linear.copy()
 
-    # -- limits ---------------------------------------------------------------------------------------
+    # -- limits ------------------------------------------------------------
 
     def effort_limits(self) -> np.ndarray:
         """URDF effort limits per paper coordinate [N, N m] (inf for a base joint)."""
@@ -441,7 +465,7 @@ class RobotModel:
                 out[iv : iv + nv] = values[iv : iv + nv]
         return out
 
-    # -- payload ------------------------------------------------------------------------------------
+    # -- payload ------------------------------------------------------------
 
     def with_payload(self, mass: float) -> RobotModel:
         """A new robot with a point payload of ``mass`` [kg] at the end-effector frame.
@@ -457,9 +481,9 @@ class RobotModel:
         frame = model.frames[self.ee_frame_id]
         if mass > 0.0:
             point = pin.Inertia(mass, np.zeros(3), np.zeros((3, 3)))
-            model.inertias[frame.parentJoint] = (
-                model.inertias[frame.parentJoint] + frame.placement.act(point)
-            )
+            model.inertias[frame.parentJoint] = model.inertias[
+                frame.parentJoint
+            ] + frame.placement.act(point)
         return RobotModel(
             model,
             self.ee_frame,
@@ -483,8 +507,8 @@ class RobotModel:
         """A short human-readable description of the model."""
         lines = [
             f"robot: {self.model.name} ({self.source})",
-            f"base: {self.base.kind}" + (f" axis {self.base.axis}" if self.base.kind == "prismatic"
-                                        else ""),
+            f"base: {self.base.kind}"
+            + (f" axis {self.base.axis}" if self.base.kind == "prismatic" else ""),
             f"coordinates (n_s = {self.n}): {', '.join(self.coordinate_names)}",
             f"end-effector frame: {self.ee_frame}",
             f"total mass: {self.total_mass():.3f} kg (payload {self.payload_mass:.3f} kg)",
@@ -496,8 +520,10 @@ class RobotModel:
         return "\n".join(lines)
 
     def __repr__(self) -> str:
-        return (f"RobotModel({self.model.name!r}, base={self.base.kind!r}, n={self.n}, "
-                f"ee_frame={self.ee_frame!r}, payload_mass={self.payload_mass})")
+        return (
+            f"RobotModel({self.model.name!r}, base={self.base.kind!r}, n={self.n}, "
+            f"ee_frame={self.ee_frame!r}, payload_mass={self.payload_mass})"
+        )
 
 
 def load_robot(
@@ -527,16 +553,19 @@ def load_robot(
         if axis not in _AXES:
             raise ModelError(f"prismatic axis {axis!r} unknown; valid: x, y, z or a 3-vector")
         axis = _AXES[axis]
-    spec = base if isinstance(base, BaseSpec) else BaseSpec(
-        str(base), tuple(float(a) for a in axis)
+    spec = (
+        base if isinstance(base, BaseSpec) else BaseSpec(str(base), tuple(float(a) for a in axis))
     )
     urdf = _expand_xacro(path) if path.suffix == ".xacro" else path
     _check_urdf_xml(urdf)
     dirs = [str(d) for d in (package_dirs or [])] + default_dirs
     root = spec.root_joint()
     try:
-        model = (pin.buildModelFromUrdf(str(urdf), root) if root is not None
-                 else pin.buildModelFromUrdf(str(urdf)))
+        model = (
+            pin.buildModelFromUrdf(str(urdf), root)
+            if root is not None
+            else pin.buildModelFromUrdf(str(urdf))
+        )
     except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with its own text
         raise ModelError(f"Pinocchio cannot build a model from {path}: {exc}") from exc
     visual_model = None
@@ -569,7 +598,9 @@ def _lock_joints(model, visual_model, locked: dict[str, float]):
         elif jm.nq == 2 and jm.nv == 1:
             q_ref[jm.idx_q : jm.idx_q + 2] = (math.cos(value), math.sin(value))
         else:
-            raise ModelError(f"joint {name!r} has {jm.nq} coordinates and cannot be locked at a value")
+            raise ModelError(
+                f"joint {name!r} has {jm.nq} coordinates and cannot be locked at a value"
+            )
         ids.append(jid)
     if visual_model is not None:
         model, visual_model = pin.buildReducedModel(model, visual_model, ids, q_ref)

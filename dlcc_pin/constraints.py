@@ -1,0 +1,360 @@
+"""Constraint layer: the rows of the augmented Jacobian J_a (paper Eq. 3-6).
+
+Three kinds of constraint act on the paper coordinates ``q`` (n_s,) of a :class:`RobotModel`:
+
+* :class:`FrameTask` — the end-effector task X(q) = X_d(t): chosen rows of a frame's world
+  position (paper Eq. 2-3); rows of J are those of the frame's world Jacobian.
+* :class:`CoordinatePath` — extra holonomic constraints X_z = Z(q) = Z_d(t) that fix chosen
+  coordinates as functions of time (paper Eq. 5, 37): the base path x_f(t), y_f(t), a track
+  position, or a joint locked at a constant.
+* :class:`NoSlip` — the differential drive's Pfaffian constraint J_c(q) qdot = 0 (paper Eq. 4,
+  36): the wheel axle midpoint G, a distance L0 behind the base frame origin F, has no lateral
+  velocity: ``xdot_f sin(theta0) - ydot_f cos(theta0) + L0 thetadot0 = 0``.
+
+Each constraint gives its Jacobian rows J_i(q) (dim, n_s), its drift ``Jdot_i(q, qdot) qdot``
+and its right-hand sides: for holonomic ones the target (position, velocity, acceleration) at
+time t, for nonholonomic ones zero. :class:`ConstraintSet` stacks them into the square J_a
+(paper Eq. 6) and solves Eq. 7-8 for qdot and qddot.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from typing import Protocol
+
+import numpy as np
+
+from .errors import ConstraintError, SingularJacobianError
+from .robot import RobotModel
+
+_AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
+
+
+class TrajectoryLike(Protocol):
+    """Anything with ``dim``, ``duration`` [s] and ``evaluate(t) -> (pos, vel, acc)``."""
+
+    dim: int
+    duration: float
+
+    def evaluate(self, t): ...
+
+
+class Constraint(ABC):
+    """A block of rows of the augmented Jacobian."""
+
+    name: str
+    kind: str  # "task", "holonomic" or "nonholonomic"
+
+    @property
+    @abstractmethod
+    def dim(self) -> int:
+        """Number of scalar equations."""
+
+    @abstractmethod
+    def jacobian(self, robot: RobotModel, q: np.ndarray) -> np.ndarray:
+        """Rows J_i(q), shape (dim, n_s)."""
+
+    @abstractmethod
+    def drift(self, robot: RobotModel, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        """``Jdot_i(q, qdot) qdot``, shape (dim,)."""
+
+    def value(self, robot: RobotModel, q: np.ndarray) -> np.ndarray:
+        """h_i(q) for a holonomic constraint (position level), shape (dim,)."""
+        raise NotImplementedError
+
+    def target(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Right-hand sides at time t [s]: (position, velocity, acceleration) targets."""
+        z = np.zeros(self.dim)
+        return z, z, z
+
+    @property
+    def holonomic(self) -> bool:
+        return self.kind != "nonholonomic"
+
+    def coordinates(self, robot: RobotModel) -> tuple[int, ...] | None:
+        """Indices of the coordinates this constraint involves, when known a priori."""
+        return None
+
+
+def _check_trajectory(traj: TrajectoryLike, dim: int, owner: str) -> None:
+    tdim = getattr(traj, "dim", None)
+    if tdim != dim:
+        raise ConstraintError(f"{owner}: trajectory has dim {tdim}, expected {dim}")
+
+
+class FrameTask(Constraint):
+    """End-effector position task: rows ``axes`` of a frame's world position follow a path.
+
+    Args:
+        trajectory: desired positions X_d(t) [m] with ``dim == len(axes)``.
+        axes: which world coordinates form the task, e.g. ``("x", "y")`` for a planar arm.
+        frame: frame name; ``None`` is the robot's end-effector frame.
+    """
+
+    kind = "task"
+
+    def __init__(
+        self,
+        trajectory: TrajectoryLike,
+        axes: Sequence[str] = ("x", "y", "z"),
+        frame: str | None = None,
+        name: str = "task",
+    ):
+        bad = [a for a in axes if a not in _AXIS_INDEX]
+        if bad or not axes or len(set(axes)) != len(axes):
+            raise ConstraintError(
+                f"{name}: task axes must be distinct names among x, y, z; got {list(axes)}"
+            )
+        self.axes = tuple(axes)
+        self.rows = [_AXIS_INDEX[a] for a in axes]
+        self.frame = frame
+        self.trajectory = trajectory
+        self.name = name
+        _check_trajectory(trajectory, len(self.rows), name)
+
+    @property
+    def dim(self) -> int:
+        return len(self.rows)
+
+    def jacobian(self, robot, q):
+        return robot.frame_jacobian(q, self.frame)[self.rows]
+
+    def drift(self, robot, q, qdot):
+        return robot.frame_acceleration_bias(q, qdot, self.frame)[self.rows]
+
+    def value(self, robot, q):
+        return robot.frame_position(q, self.frame)[self.rows]
+
+    def target(self, t):
+        p, v, a = self.trajectory.evaluate(float(t))
+        return np.atleast_1d(p), np.atleast_1d(v), np.atleast_1d(a)
+
+    def target_batch(self, times: np.ndarray):
+        """Targets at many times: three arrays of shape (len(times), dim)."""
+        p, v, a = self.trajectory.evaluate(np.asarray(times, dtype=float))
+        shape = (len(times), self.dim)
+        return np.reshape(p, shape), np.reshape(v, shape), np.reshape(a, shape)
+
+
+class CoordinatePath(Constraint):
+    """Holonomic constraint fixing coordinates as functions of time, Z(q) = q[idx] = Z_d(t).
+
+    Args:
+        coordinates: names of paper coordinates (``"x_f"``, ``"y_f"``, a joint name).
+        trajectory: their desired values over time; ``None`` with ``values`` locks them.
+        values: constant values [m or rad] (a locked joint).
+    """
+
+    kind = "holonomic"
+
+    def __init__(
+        self,
+        coordinates: Sequence[str],
+        trajectory: TrajectoryLike | None = None,
+        values: Sequence[float] | None = None,
+        name: str = "base_path",
+    ):
+        self.names = tuple(coordinates)
+        if not self.names:
+            raise ConstraintError(f"{name}: needs at least one coordinate")
+        if (trajectory is None) == (values is None):
+            raise ConstraintError(f"{name}: give either a trajectory or constant values")
+        if values is not None:
+            values = np.asarray(values, dtype=float).reshape(-1)
+            if values.shape != (len(self.names),):
+                raise ConstraintError(
+                    f"{name}: {len(self.names)} coordinates but {values.size} values"
+                )
+        else:
+            _check_trajectory(trajectory, len(self.names), name)
+        self.trajectory = trajectory
+        self.values = values
+        self.name = name
+        self._index_cache: dict[int, list[int]] = {}
+
+    @property
+    def dim(self) -> int:
+        return len(self.names)
+
+    def _idx(self, robot: RobotModel) -> list[int]:
+        key = id(robot)
+        if key not in self._index_cache:
+            self._index_cache[key] = [robot.index(n) for n in self.names]
+        return self._index_cache[key]
+
+    def coordinates(self, robot):
+        return tuple(self._idx(robot))
+
+    def jacobian(self, robot, q):
+        J = np.zeros((self.dim, robot.n))
+        J[np.arange(self.dim), self._idx(robot)] = 1.0
+        return J
+
+    def drift(self, robot, q, qdot):
+        return np.zeros(self.dim)
+
+    def value(self, robot, q):
+        return np.asarray(q, dtype=float)[self._idx(robot)]
+
+    def target(self, t):
+        if self.values is not None:
+            z = np.zeros(self.dim)
+            return self.values.copy(), z, z
+        p, v, a = self.trajectory.evaluate(float(t))
+        return np.atleast_1d(p), np.atleast_1d(v), np.atleast_1d(a)
+
+
+class NoSlip(Constraint):
+    """Differential-drive no-lateral-slip constraint (paper Eq. 36), one row.
+
+    With the base frame at F and the axle midpoint G a distance ``L0`` [m] behind F along the
+    base's x axis, the lateral velocity of G vanishes:
+    ``J_c qdot = xdot_f sin(theta0) - ydot_f cos(theta0) + L0 thetadot0 = 0``
+    (in Pinocchio's local planar velocities: ``vy - L0 wz = 0``).
+    """
+
+    kind = "nonholonomic"
+
+    def __init__(
+        self,
+        L0: float,
+        coordinates: Sequence[str] = ("x_f", "y_f", "theta0"),
+        name: str = "no_slip",
+    ):
+        if not (math.isfinite(L0)):
+            raise ConstraintError(f"{name}: L0 must be finite, got {L0}")
+        self.L0 = float(L0)
+        self.names = tuple(coordinates)
+        if len(self.names) != 3:
+            raise ConstraintError(f"{name}: needs the three base coordinates (x, y, heading)")
+        self.name = name
+
+    @property
+    def dim(self) -> int:
+        return 1
+
+    def coordinates(self, robot):
+        return tuple(robot.index(n) for n in self.names)
+
+    def jacobian(self, robot, q):
+        ix, iy, ith = self.coordinates(robot)
+        J = np.zeros((1, robot.n))
+        th = q[ith]
+        J[0, ix], J[0, iy], J[0, ith] = math.sin(th), -math.cos(th), self.L0
+        return J
+
+    def drift(self, robot, q, qdot):
+        ix, iy, ith = self.coordinates(robot)
+        th, w = q[ith], qdot[ith]
+        return np.array([w * (qdot[ix] * math.cos(th) + qdot[iy] * math.sin(th))])
+
+    def residual(self, robot: RobotModel, q: np.ndarray, qdot: np.ndarray) -> float:
+        """J_c(q) qdot [m/s]: zero when the constraint holds."""
+        return float(self.jacobian(robot, q)[0] @ qdot)
+
+
+class ConstraintSet:
+    """The augmented system ``J_a qdot = [Xdot_d, Zdot_d, 0]`` (paper Eq. 6-8).
+
+    Args:
+        robot: the robot (payload does not matter: the constraints are kinematic).
+        constraints: task, holonomic and nonholonomic constraints; their dimensions must add up
+            to n_s so that J_a is square.
+        max_condition: largest accepted condition number of J_a before it is called singular.
+    """
+
+    def __init__(
+        self, robot: RobotModel, constraints: Sequence[Constraint], max_condition: float = 1e8
+    ):
+        self.robot = robot
+        self.constraints = tuple(constraints)
+        self.max_condition = float(max_condition)
+        total = sum(c.dim for c in self.constraints)
+        if total != robot.n:
+            dims = ", ".join(f"{c.name}: {c.dim}" for c in self.constraints)
+            raise ConstraintError(
+                f"the constraints give {total} equations ({dims}) but the robot has n_s = "
+                f"{robot.n} coordinates ({', '.join(robot.coordinate_names)}); J_a must be "
+                "square: add or remove constraints (a base path, a locked joint)"
+            )
+        names = [c.name for c in self.constraints]
+        if len(set(names)) != len(names):
+            raise ConstraintError(f"constraint names must be distinct, got {names}")
+        self.row_owner: list[str] = []
+        for c in self.constraints:
+            self.row_owner += [c.name] * c.dim
+
+    @property
+    def holonomic(self) -> tuple[Constraint, ...]:
+        return tuple(c for c in self.constraints if c.holonomic)
+
+    @property
+    def nonholonomic(self) -> tuple[Constraint, ...]:
+        return tuple(c for c in self.constraints if not c.holonomic)
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """The augmented Jacobian J_a(q), shape (n_s, n_s) (paper Eq. 6)."""
+        return np.vstack([c.jacobian(self.robot, q) for c in self.constraints])
+
+    def drift(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        """``Jdot_a qdot``, shape (n_s,)."""
+        return np.concatenate([c.drift(self.robot, q, qdot) for c in self.constraints])
+
+    def targets(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Stacked right-hand sides at time t: positions (holonomic rows; 0 elsewhere),
+        velocities ``[Xdot_d, Zdot_d, 0]`` and accelerations ``[Xddot_d, Zddot_d, 0]``."""
+        parts = [c.target(t) for c in self.constraints]
+        return tuple(np.concatenate([p[k] for p in parts]) for k in range(3))
+
+    def position_residual(self, q: np.ndarray, t: float) -> np.ndarray:
+        """h(q) - h_d(t) on the holonomic rows, 0 on the nonholonomic rows, shape (n_s,)."""
+        out = []
+        for c in self.constraints:
+            if c.holonomic:
+                out.append(c.value(self.robot, q) - c.target(t)[0])
+            else:
+                out.append(np.zeros(c.dim))
+        return np.concatenate(out)
+
+    def velocity_residual(self, q: np.ndarray, qdot: np.ndarray, t: float) -> np.ndarray:
+        """``J_a qdot - [Xdot_d, Zdot_d, 0]``, shape (n_s,)."""
+        return self.jacobian(q) @ qdot - self.targets(t)[1]
+
+    def check_condition(self, J: np.ndarray, q: np.ndarray, t: float | None) -> float:
+        """Condition number of J_a; raise :class:`SingularJacobianError` when too large."""
+        s = np.linalg.svd(J, compute_uv=False)
+        cond = math.inf if s[-1] <= 0.0 else float(s[0] / s[-1])
+        if not cond <= self.max_condition:
+            U, _, _ = np.linalg.svd(J)
+            weights = np.abs(U[:, -1])
+            involved = sorted({self.row_owner[i] for i in np.flatnonzero(weights > 0.3)})
+            when = f" at t = {t:.4f} s" if t is not None else ""
+            raise SingularJacobianError(
+                f"augmented Jacobian J_a is singular{when} (condition {cond:.3g} > "
+                f"{self.max_condition:.3g}); constraints involved: {', '.join(involved)}; "
+                f"q = {np.array2string(np.asarray(q), precision=4)}",
+                t=t,
+                q=np.array(q),
+                condition=cond,
+            )
+        return cond
+
+    def velocities(self, q: np.ndarray, t: float) -> np.ndarray:
+        """qdot = J_a^-1 [Xdot_d, Zdot_d, 0] (paper Eq. 7)."""
+        return np.linalg.solve(self.jacobian(q), self.targets(t)[1])
+
+    def accelerations(self, q: np.ndarray, qdot: np.ndarray, t: float) -> np.ndarray:
+        """qddot = J_a^-1 ([Xddot_d, Zddot_d, 0] - Jdot_a qdot) (paper Eq. 8)."""
+        return np.linalg.solve(self.jacobian(q), self.targets(t)[2] - self.drift(q, qdot))
+
+
+__all__ = [
+    "Constraint",
+    "ConstraintSet",
+    "CoordinatePath",
+    "FrameTask",
+    "NoSlip",
+    "TrajectoryLike",
+]

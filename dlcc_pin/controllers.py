@@ -1,0 +1,208 @@
+"""Tracking controllers on the reduced model: GHJB optimal feedback, LQR, computed torque.
+
+All controllers act on the tracking error ``e = x - x_d(t)`` of the non-redundant state
+``x = [q_nr, qdot_nr]`` and add an inverse-dynamics feed-forward along the desired motion,
+
+    u = u_ff(t) + du(e, t),     u_ff(t) = M_nn(x_d) qddot_nr,d + h_n(x_d)    (paper Eq. 12),
+
+so that the error dynamics ``edot = f_e(e) + g_e(e) du`` (see ``ReducedModel.error_dynamics``)
+has ``f_e(0) = 0`` and the optimal-control problem of paper Eq. 16-17 is posed on ``e`` with the
+cost ``integral(e'Q e + du' R du)``. The paper writes that cost on x itself; for a tracking task
+the error is the natural state (paper's literal form would regulate the arm to q = 0).
+
+Each controller has a *design model* (a :class:`ReducedModel`): the empty robot, or the robot
+with the payload (``payload_aware``), which is what the paper implies. The plant may differ.
+
+The simulator calls :meth:`Controller.prepare` once with all the times it will ask for, then
+:meth:`Controller.command` with the index of the time, the state and the plant's terms.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+
+import numpy as np
+import scipy.linalg
+
+from .errors import ControllerError, NotStabilizingError, ShapeError
+from .reduced import ReducedModel, ReducedTerms
+
+
+def _as_matrix(value, n: int, name: str) -> np.ndarray:
+    """A scalar, a diagonal (n,) or a full (n, n) weight as an (n, n) matrix."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        return float(arr) * np.eye(n)
+    if arr.shape == (n,):
+        return np.diag(arr)
+    if arr.shape == (n, n):
+        return arr.copy()
+    raise ShapeError(name, f"(), ({n},) or ({n}, {n})", arr.shape)
+
+
+def linearize_error_dynamics(model: ReducedModel, t_star: float, eps: float = 1e-6):
+    """A = d f_e / d e at e = 0 (central differences) and B = g_e(0) at time t* [s]."""
+    f_e, g_e, _, _ = model.error_dynamics(t_star)
+    n = model.n_x
+    A = np.empty((n, n))
+    for i in range(n):
+        d = np.zeros(n)
+        d[i] = eps
+        A[:, i] = (f_e(d) - f_e(-d)) / (2 * eps)
+    return A, g_e(np.zeros(n))
+
+
+def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray):
+    """Continuous LQR: K = R^-1 B' P with P from the algebraic Riccati equation."""
+    try:
+        P = scipy.linalg.solve_continuous_are(A, B, Q, R)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise ControllerError(f"no stabilising LQR solution for this linearisation: {exc}") from exc
+    K = np.linalg.solve(R, B.T @ P)
+    eig = np.linalg.eigvals(A - B @ K)
+    if not np.all(eig.real < 0):
+        raise NotStabilizingError(
+            f"LQR closed loop is not Hurwitz: eigenvalues {np.round(eig, 4)}", eigenvalues=eig
+        )
+    return K, P
+
+
+class Controller(ABC):
+    """Tracking controller on a reduced model (see the module docstring)."""
+
+    name: str = "controller"
+
+    def __init__(self, design: ReducedModel):
+        self.design = design
+        self._times: np.ndarray | None = None
+        self._u_ff: np.ndarray | None = None
+        self._x_d: np.ndarray | None = None
+        self._qdd_d: np.ndarray | None = None
+
+    def prepare(self, times: np.ndarray, plant: ReducedModel | None = None) -> None:
+        """Precompute the feed-forward and desired states at every time the simulator uses.
+
+        When ``plant`` uses the same robot object as the design model, the plant's dynamic
+        terms are reused instead of being computed twice.
+        """
+        times = np.asarray(times, dtype=float)
+        self.design_is_plant = plant is not None and plant.robot is self.design.robot
+        self._times = times
+        self._u_ff = self.design.feedforward(times)
+        x_d, xdot_d = self.design.desired_state(times)
+        self._x_d = x_d
+        self._qdd_d = xdot_d[:, self.design.m :]
+
+    def feedforward_at(self, k: int) -> np.ndarray:
+        return self._u_ff[k]
+
+    def desired_at(self, k: int) -> np.ndarray:
+        return self._x_d[k]
+
+    def _design_terms(self, k: int, x: np.ndarray, plant: ReducedTerms | None) -> ReducedTerms:
+        """Terms of the design model at the actual state (shared with the plant if the same)."""
+        if plant is not None and self.design_is_plant:
+            return plant
+        return self.design.terms(float(self._times[k]), x)
+
+    design_is_plant: bool = False
+
+    @abstractmethod
+    def command(self, k: int, x: np.ndarray, plant: ReducedTerms | None = None) -> np.ndarray:
+        """Commanded torques u (m,) at time index k and state x (2m,)."""
+
+    def describe(self) -> dict:
+        """What a report needs to say about this controller."""
+        return {"name": self.name, "payload_aware": self.design_is_plant}
+
+
+class LqrController(Controller):
+    """u = u_ff(t) - K(t) e, K from the LQR of the error dynamics linearised at design times.
+
+    Args:
+        design: design model.
+        Q, R: weights on e (2m x 2m) and du (m x m).
+        design_times: times [s] of the designs; one time gives a frozen gain, several a gain
+            schedule interpolated linearly in time (held constant outside).
+    """
+
+    name = "lqr"
+
+    def __init__(self, design: ReducedModel, Q, R, design_times: Sequence[float] = (0.0,)):
+        super().__init__(design)
+        n, m = design.n_x, design.m
+        self.Q = _as_matrix(Q, n, "Q")
+        self.R = _as_matrix(R, m, "R")
+        self.design_times = np.array(sorted(design_times), dtype=float)
+        gains = []
+        for ts in self.design_times:
+            A, B = linearize_error_dynamics(design, float(ts))
+            gains.append(lqr_gain(A, B, self.Q, self.R)[0])
+        self.gains = np.array(gains)
+        self._K = None
+
+    def prepare(self, times, plant=None):
+        super().prepare(times, plant)
+        self._K = _interpolate_schedule(self.design_times, self.gains, np.asarray(times))
+
+    def command(self, k, x, plant=None):
+        return self._u_ff[k] - self._K[k] @ (x - self._x_d[k])
+
+    def describe(self):
+        return {
+            **super().describe(),
+            "design_times_s": self.design_times.tolist(),
+            "gain_at_first_design": self.gains[0].tolist(),
+        }
+
+
+class ComputedTorqueController(Controller):
+    """Computed torque with PD: u = M_nn(x)(qddot_d - Kp e_q - Kd e_v) + h_n(x).
+
+    Args:
+        kp: proportional gains [1/s^2] (scalar or per joint).
+        kd: derivative gains [1/s] (scalar or per joint); default 2 sqrt(kp) (critical damping).
+    """
+
+    name = "computed_torque"
+
+    def __init__(self, design: ReducedModel, kp=100.0, kd=None):
+        super().__init__(design)
+        m = design.m
+        self.kp = np.broadcast_to(np.asarray(kp, dtype=float), (m,)).copy()
+        if kd is None:
+            kd = 2.0 * np.sqrt(self.kp)
+        self.kd = np.broadcast_to(np.asarray(kd, dtype=float), (m,)).copy()
+        if np.any(self.kp <= 0) or np.any(self.kd <= 0):
+            raise ControllerError(f"computed-torque gains must be > 0: kp {self.kp}, kd {self.kd}")
+
+    def command(self, k, x, plant=None):
+        T = self._design_terms(k, x, plant)
+        m = self.design.m
+        e = x - self._x_d[k]
+        a = self._qdd_d[k] - self.kp * e[:m] - self.kd * e[m:]
+        return T.M_nn @ a + T.h_n
+
+    def describe(self):
+        return {**super().describe(), "kp": self.kp.tolist(), "kd": self.kd.tolist()}
+
+
+def _interpolate_schedule(design_times: np.ndarray, values: np.ndarray, times: np.ndarray):
+    """Linear interpolation of stacked values (d, ...) over design times, held outside."""
+    if len(design_times) == 1:
+        return np.broadcast_to(values[0], (len(times),) + values.shape[1:]).copy()
+    flat = values.reshape(len(design_times), -1)
+    out = np.empty((len(times), flat.shape[1]))
+    for j in range(flat.shape[1]):
+        out[:, j] = np.interp(times, design_times, flat[:, j])
+    return out.reshape((len(times),) + values.shape[1:])
+
+
+__all__ = [
+    "ComputedTorqueController",
+    "Controller",
+    "LqrController",
+    "linearize_error_dynamics",
+    "lqr_gain",
+]

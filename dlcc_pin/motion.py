@@ -1,0 +1,252 @@
+"""Desired motion q_d(t), qdot_d(t), qddot_d(t) from the augmented system (paper Eq. 7-8).
+
+The velocities solve ``J_a(q) qdot = [Xdot_d, Zdot_d, 0]`` (Eq. 7); integrating them gives q(t).
+The holonomic rows (task, base path) are then enforced exactly at every sample by Newton steps on
+the same square system, ``J_a dq = -[h(q) - h_d(t); 0]``: the correction itself satisfies the
+nonholonomic rows to first order, so it never moves the coordinates those rows determine (the
+heading of a differential drive). The nonholonomic rows cannot be projected (they are not
+integrable); they hold to the integrator's tolerance in q and to machine precision in qdot,
+which is solved from J_a at the corrected q. Accelerations come from Eq. 8.
+
+Between samples, :meth:`DesiredMotion.sample` interpolates with quintic Hermite polynomials
+(q, qdot, qddot at both ends), so the simulation can ask for any time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .constraints import ConstraintSet
+from .errors import ConstraintError, SingularJacobianError, UnreachableTargetError
+
+
+@dataclass(frozen=True)
+class DesiredMotion:
+    """The desired motion on a uniform time grid, in paper coordinates.
+
+    Attributes:
+        t: sample times [s], shape (N,).
+        q, qdot, qddot: coordinates and their derivatives, shape (N, n_s).
+        ee: world position of the end-effector frame [m], shape (N, 3).
+        condition: condition number of J_a at each sample, shape (N,).
+        holonomic_residual: max |h(q) - h_d(t)| over the holonomic rows [m or rad], (N,).
+        nonholonomic_residual: max |J_c qdot| over the nonholonomic rows [m/s], (N,).
+        velocity_residual: max |J_a qdot - rhs| [m/s or rad/s], (N,).
+        coordinate_names: names of the n_s coordinates.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    qddot: np.ndarray
+    ee: np.ndarray
+    condition: np.ndarray
+    holonomic_residual: np.ndarray
+    nonholonomic_residual: np.ndarray
+    velocity_residual: np.ndarray
+    coordinate_names: tuple[str, ...] = field(default=())
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] - self.t[0])
+
+    @property
+    def dt(self) -> float:
+        return float(self.t[1] - self.t[0])
+
+    def sample(self, times: np.ndarray | float):
+        """Quintic Hermite interpolation of (q, qdot, qddot) at ``times`` [s].
+
+        Returns arrays of shape (len(times), n_s) (or (n_s,) for a scalar time). Times outside
+        the grid are clamped to its ends.
+        """
+        scalar = np.ndim(times) == 0
+        ts = np.clip(np.atleast_1d(np.asarray(times, dtype=float)), self.t[0], self.t[-1])
+        h = self.dt
+        k = np.clip(np.floor((ts - self.t[0]) / h).astype(int), 0, len(self.t) - 2)
+        s = ((ts - self.t[k]) / h)[:, None]
+        p0, p1 = self.q[k], self.q[k + 1]
+        v0, v1 = self.qdot[k] * h, self.qdot[k + 1] * h
+        a0, a1 = self.qddot[k] * h * h, self.qddot[k + 1] * h * h
+        s2, s3, s4, s5 = s * s, s**3, s**4, s**5
+        # quintic Hermite basis (value, first and second derivative) on [0, 1]
+        h00 = 1 - 10 * s3 + 15 * s4 - 6 * s5
+        h10 = s - 6 * s3 + 8 * s4 - 3 * s5
+        h20 = 0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5
+        h01 = 10 * s3 - 15 * s4 + 6 * s5
+        h11 = -4 * s3 + 7 * s4 - 3 * s5
+        h21 = 0.5 * s3 - s4 + 0.5 * s5
+        d00 = -30 * s2 + 60 * s3 - 30 * s4
+        d10 = 1 - 18 * s2 + 32 * s3 - 15 * s4
+        d20 = s - 4.5 * s2 + 6 * s3 - 2.5 * s4
+        d01 = -d00
+        d11 = -12 * s2 + 28 * s3 - 15 * s4
+        d21 = 1.5 * s2 - 4 * s3 + 2.5 * s4
+        e00 = -60 * s + 180 * s2 - 120 * s3
+        e10 = -36 * s + 96 * s2 - 60 * s3
+        e20 = 1 - 9 * s + 18 * s2 - 10 * s3
+        e01 = -e00
+        e11 = -24 * s + 84 * s2 - 60 * s3
+        e21 = 3 * s - 12 * s2 + 10 * s3
+        q = h00 * p0 + h10 * v0 + h20 * a0 + h01 * p1 + h11 * v1 + h21 * a1
+        qd = (d00 * p0 + d10 * v0 + d20 * a0 + d01 * p1 + d11 * v1 + d21 * a1) / h
+        qdd = (e00 * p0 + e10 * v0 + e20 * a0 + e01 * p1 + e11 * v1 + e21 * a1) / (h * h)
+        if scalar:
+            return q[0], qd[0], qdd[0]
+        return q, qd, qdd
+
+    def max_residuals(self) -> dict[str, float]:
+        """Largest constraint residuals along the motion."""
+        return {
+            "holonomic": float(self.holonomic_residual.max()),
+            "nonholonomic": float(self.nonholonomic_residual.max()),
+            "velocity": float(self.velocity_residual.max()),
+            "max_condition": float(self.condition.max()),
+        }
+
+
+def project(
+    cset: ConstraintSet, q: np.ndarray, t: float, *, tol: float = 1e-12, max_iter: int = 25
+) -> np.ndarray:
+    """Newton-project q onto the holonomic constraints at time t (see the module docstring).
+
+    Raises:
+        UnreachableTargetError: Newton does not converge (the target is out of reach).
+        SingularJacobianError: J_a is singular on the way.
+    """
+    q = np.array(q, dtype=float)
+    res = cset.position_residual(q, t)
+    for _ in range(max_iter):
+        if np.max(np.abs(res)) <= tol:
+            return q
+        J = cset.jacobian(q)
+        cset.check_condition(J, q, t)
+        step = np.linalg.solve(J, res)
+        # damp huge steps (far from the solution) so Newton stays on the branch
+        norm = float(np.linalg.norm(step))
+        if norm > 0.5:
+            step *= 0.5 / norm
+        q -= step
+        res = cset.position_residual(q, t)
+    if np.max(np.abs(res)) <= max(tol, 1e-10):
+        return q
+    worst = int(np.argmax(np.abs(res)))
+    raise UnreachableTargetError(
+        f"cannot reach the target of constraint {cset.row_owner[worst]!r} at t = {t:.4f} s: "
+        f"residual {np.max(np.abs(res)):.3g} after {max_iter} Newton steps "
+        f"(q = {np.array2string(q, precision=4)}); the target is probably out of reach",
+        t=t,
+        distance=float(np.max(np.abs(res))),
+        q=q,
+    )
+
+
+def solve_desired_motion(
+    cset: ConstraintSet,
+    q0: np.ndarray,
+    duration: float,
+    dt: float = 0.005,
+    *,
+    rtol: float = 1e-11,
+    atol: float = 1e-12,
+    tol: float = 1e-12,
+    reach_check=None,
+) -> DesiredMotion:
+    """Integrate paper Eq. 7 from ``q0`` and project every sample (see the module docstring).
+
+    Args:
+        cset: the augmented constraint set.
+        q0: initial configuration guess [paper coordinates]; projected onto the constraints at
+            t = 0 first (so it only needs to pick the branch, e.g. the elbow sign).
+        duration: length of the motion [s].
+        dt: sample spacing [s] (the grid the result is stored on).
+        rtol, atol: tolerances of the DOP853 integration of Eq. 7.
+        tol: Newton tolerance on the holonomic residuals [m or rad].
+        reach_check: optional callable ``(t, q) -> None`` raising UnreachableTargetError early
+            with a domain-specific message (e.g. the distance to the shoulder).
+
+    Raises:
+        UnreachableTargetError, SingularJacobianError: with the time and configuration.
+    """
+    if not (duration > 0.0 and dt > 0.0):
+        raise ConstraintError(f"duration and dt must be > 0 s, got {duration}, {dt}")
+    robot = cset.robot
+    q0 = np.asarray(q0, dtype=float)
+    if q0.shape != (robot.n,):
+        raise ConstraintError(f"q0: expected shape ({robot.n},), found {q0.shape}")
+    n_steps = max(1, round(duration / dt))
+    times = np.linspace(0.0, n_steps * dt, n_steps + 1)
+    q_start = project(cset, q0, 0.0, tol=tol)
+
+    def rhs(t, q):
+        J = cset.jacobian(q)
+        try:
+            return np.linalg.solve(J, cset.targets(t)[1])
+        except np.linalg.LinAlgError:
+            cset.check_condition(J, q, t)
+            raise
+
+    sol = solve_ivp(
+        rhs, (0.0, times[-1]), q_start, method="DOP853", t_eval=times, rtol=rtol, atol=atol
+    )
+    if sol.status != 0 or sol.y.shape[1] != len(times):
+        # find where it broke: check the conditioning at the last point reached
+        t_bad = float(sol.t[-1]) if len(sol.t) else 0.0
+        q_bad = sol.y[:, -1] if sol.y.size else q_start
+        cset.check_condition(cset.jacobian(q_bad), q_bad, t_bad)
+        raise SingularJacobianError(
+            f"integration of the desired motion stopped at t = {t_bad:.4f} s: {sol.message}",
+            t=t_bad,
+            q=q_bad,
+        )
+    N, n = len(times), robot.n
+    q = np.empty((N, n))
+    qdot = np.empty((N, n))
+    qddot = np.empty((N, n))
+    ee = np.empty((N, 3))
+    cond = np.empty(N)
+    hres = np.empty(N)
+    nres = np.zeros(N)
+    vres = np.empty(N)
+    nonhol_rows = [
+        i for i, name in enumerate(cset.row_owner) if name in {c.name for c in cset.nonholonomic}
+    ]
+    for k, t in enumerate(times):
+        qk = project(cset, sol.y[:, k], float(t), tol=tol)
+        if reach_check is not None:
+            reach_check(float(t), qk)
+        J = cset.jacobian(qk)
+        cond[k] = cset.check_condition(J, qk, float(t))
+        _, vel, acc = cset.targets(float(t))
+        qd = np.linalg.solve(J, vel)
+        qdd = np.linalg.solve(J, acc - cset.drift(qk, qd))
+        q[k], qdot[k], qddot[k] = qk, qd, qdd
+        ee[k] = robot.frame_position(qk)
+        hres[k] = np.max(np.abs(cset.position_residual(qk, float(t))))
+        r = J @ qd - vel
+        vres[k] = np.max(np.abs(r))
+        if nonhol_rows:
+            nres[k] = np.max(np.abs(r[nonhol_rows]))
+    if not np.all(np.isfinite(q)):
+        bad = int(np.argmax(~np.isfinite(q).all(axis=1)))
+        raise SingularJacobianError(
+            f"non-finite desired motion at t = {times[bad]:.4f} s", t=float(times[bad])
+        )
+    return DesiredMotion(
+        t=times,
+        q=q,
+        qdot=qdot,
+        qddot=qddot,
+        ee=ee,
+        condition=cond,
+        holonomic_residual=hres,
+        nonholonomic_residual=nres,
+        velocity_residual=vres,
+        coordinate_names=robot.coordinate_names,
+    )
+
+
+__all__ = ["DesiredMotion", "project", "solve_desired_motion"]

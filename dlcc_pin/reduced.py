@@ -1,0 +1,265 @@
+"""Reduced state-space model of the non-redundant coordinates (paper Eq. 10-15).
+
+The coordinates split as ``q = [q_r, q_nr]`` (Eq. 10): ``q_r`` are fixed by the holonomic path
+constraints and the nonholonomic constraints, so they are known functions of time (the desired
+motion); ``q_nr`` (as many as task coordinates) carry the dynamics. The rows of Eq. 9 that belong
+to ``q_nr`` give (Eq. 12)
+
+    U_nr = M_nn(q) qddot_nr + h_n,     h_n = M_nr(q) qddot_r + C_nr(q, qdot) + G_nr(q),
+
+and with ``x = [q_nr, qdot_nr]`` (Eq. 13) the state-space model ``xdot = f(x, t) + g(x, t) u``
+(Eq. 14-15) has ``f = [qdot_nr; -M_nn^-1 h_n]`` and ``g = [0; M_nn^-1]``. The base forces
+``U_r = M_rr qddot_r + M_rn qddot_nr + C_r + G_r`` are reported, not limited.
+
+Note the paper writes ``M_{r,nr}`` in the second block row of Eq. 11; for the non-redundant row
+the block multiplying ``qddot_r`` is ``M[nr, r]`` (= ``M[r, nr]'``, M is symmetric).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .constraints import ConstraintSet
+from .errors import ConstraintError, ShapeError
+from .motion import DesiredMotion
+from .robot import RobotModel
+
+
+def small_solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve A x = b; closed form for 1x1 and 2x2 systems (numpy's call overhead dominates
+    there), ``np.linalg.solve`` otherwise."""
+    n = A.shape[0]
+    if n == 1:
+        return b / A[0, 0]
+    if n == 2:
+        a, c, d, e = A[0, 0], A[0, 1], A[1, 0], A[1, 1]
+        det = a * e - c * d
+        return np.array([(e * b[0] - c * b[1]) / det, (a * b[1] - d * b[0]) / det])
+    return np.linalg.solve(A, b)
+
+
+@dataclass(frozen=True)
+class ReducedTerms:
+    """Dynamic terms of the reduced model at one time and state.
+
+    Attributes:
+        q, qdot: full paper coordinates and rates, shape (n_s,).
+        qddot_r: accelerations of the redundant coordinates, shape (n_r,).
+        M_nn: inertia of the non-redundant coordinates, shape (m, m).
+        h_n: ``M_nr qddot_r + C_nr + G_nr`` [N m], shape (m,).
+        M_rn: coupling block ``M[r, nr]``, shape (n_r, m).
+        h_r: ``M_rr qddot_r + C_r + G_r`` [N, N m], shape (n_r,).
+    """
+
+    q: np.ndarray
+    qdot: np.ndarray
+    qddot_r: np.ndarray
+    M_nn: np.ndarray
+    h_n: np.ndarray
+    M_rn: np.ndarray
+    h_r: np.ndarray
+
+    def acceleration(self, u: np.ndarray) -> np.ndarray:
+        """qddot_nr = M_nn^-1 (u - h_n) (paper Eq. 14-15)."""
+        return small_solve(self.M_nn, u - self.h_n)
+
+    def base_forces(self, qddot_nr: np.ndarray) -> np.ndarray:
+        """U_r = M_rn qddot_nr + h_r: forces the prescribed base coordinates need [N, N m]."""
+        return self.M_rn @ qddot_nr + self.h_r
+
+
+class ReducedModel:
+    """The non-redundant dynamics of a robot along a desired motion.
+
+    Args:
+        robot: the plant (its payload included).
+        motion: the desired motion (gives q_r(t), qdot_r(t), qddot_r(t)).
+        nonredundant: names of the non-redundant coordinates q_nr (the controlled joints).
+        constraints: optional; when given, checked to involve only the redundant coordinates
+            outside the task, so that q_r really is a function of time alone.
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        motion: DesiredMotion,
+        nonredundant: Sequence[str],
+        constraints: ConstraintSet | None = None,
+    ):
+        self.robot = robot
+        self.motion = motion
+        self.idx_nr = np.array([robot.index(n) for n in nonredundant], dtype=int)
+        if len(set(self.idx_nr.tolist())) != len(self.idx_nr) or len(self.idx_nr) == 0:
+            raise ConstraintError(f"non-redundant coordinates must be distinct: {nonredundant}")
+        self.idx_r = np.array([i for i in range(robot.n) if i not in set(self.idx_nr)], int)
+        self.nonredundant = tuple(nonredundant)
+        self.redundant = tuple(robot.coordinate_names[i] for i in self.idx_r)
+        if motion.q.shape[1] != robot.n:
+            raise ShapeError("motion.q", (len(motion.t), robot.n), motion.q.shape)
+        if constraints is not None:
+            self._check_partition(constraints)
+        self._ix_rn = np.ix_(self.idx_r, self.idx_nr)
+        self._ix_rr = np.ix_(self.idx_r, self.idx_r)
+        self._ix_nn = np.ix_(self.idx_nr, self.idx_nr)
+
+    def _check_partition(self, cset: ConstraintSet) -> None:
+        task_dim = sum(c.dim for c in cset.constraints if c.kind == "task")
+        if task_dim != len(self.idx_nr):
+            raise ConstraintError(
+                f"{len(self.idx_nr)} non-redundant coordinates ({', '.join(self.nonredundant)}) "
+                f"but the task has {task_dim} rows; they must match (paper Eq. 10)"
+            )
+        red = set(self.idx_r.tolist())
+        for c in cset.constraints:
+            if c.kind == "task":
+                continue
+            coords = c.coordinates(self.robot)
+            if coords is not None and not set(coords) <= red:
+                names = [self.robot.coordinate_names[i] for i in coords if i not in red]
+                raise ConstraintError(
+                    f"constraint {c.name!r} involves the non-redundant coordinate(s) "
+                    f"{', '.join(names)}; extra and nonholonomic constraints may only act on "
+                    f"the redundant coordinates ({', '.join(self.redundant)})"
+                )
+
+    @property
+    def m(self) -> int:
+        """Number of non-redundant coordinates (= inputs)."""
+        return len(self.idx_nr)
+
+    @property
+    def n_x(self) -> int:
+        """State dimension 2 m."""
+        return 2 * len(self.idx_nr)
+
+    def with_robot(self, robot: RobotModel) -> ReducedModel:
+        """The same partition and motion on another robot (e.g. with a payload)."""
+        return ReducedModel(robot, self.motion, self.nonredundant)
+
+    # -- desired quantities ----------------------------------------------------------------------
+
+    def desired_state(self, t: float | np.ndarray):
+        """x_d(t) = [q_nr_d, qdot_nr_d] and its derivative xdot_d = [qdot_nr_d, qddot_nr_d]."""
+        q, qd, qdd = self.motion.sample(t)
+        x = np.concatenate([q[..., self.idx_nr], qd[..., self.idx_nr]], axis=-1)
+        xd = np.concatenate([qd[..., self.idx_nr], qdd[..., self.idx_nr]], axis=-1)
+        return x, xd
+
+    def full_state(self, x: np.ndarray, q_d: np.ndarray, qd_d: np.ndarray):
+        """Assemble full (q, qdot) from x and the desired redundant coordinates."""
+        m = self.m
+        q = q_d.copy()
+        qd = qd_d.copy()
+        q[self.idx_nr] = x[:m]
+        qd[self.idx_nr] = x[m:]
+        return q, qd
+
+    # -- dynamics -----------------------------------------------------------------------------------
+
+    def terms_from(
+        self, x: np.ndarray, q_d: np.ndarray, qd_d: np.ndarray, qdd_d: np.ndarray
+    ) -> ReducedTerms:
+        """Reduced terms at state x, with the desired full motion (q_d, qd_d, qdd_d) at the
+        same time supplying the redundant coordinates."""
+        q, qd = self.full_state(x, q_d, qd_d)
+        M, b = self.robot.mass_matrix_and_bias(q, qd)
+        qdd_r = qdd_d[self.idx_r]
+        M_rn = M[self._ix_rn]
+        h_n = M_rn.T @ qdd_r + b[self.idx_nr]
+        h_r = M[self._ix_rr] @ qdd_r + b[self.idx_r]
+        return ReducedTerms(q, qd, qdd_r, M[self._ix_nn], h_n, M_rn, h_r)
+
+    def terms(self, t: float, x: np.ndarray) -> ReducedTerms:
+        """Reduced terms at time t [s] and state x (2 m,)."""
+        x = np.asarray(x, dtype=float)
+        if x.shape != (self.n_x,):
+            raise ShapeError("x", (self.n_x,), x.shape)
+        q_d, qd_d, qdd_d = self.motion.sample(float(t))
+        return self.terms_from(x, q_d, qd_d, qdd_d)
+
+    def f_g(self, t: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """f(x, t) (2m,) and g(x, t) (2m, m) of ``xdot = f + g u`` (paper Eq. 14-15)."""
+        T = self.terms(t, x)
+        Minv = np.linalg.inv(T.M_nn)
+        m = self.m
+        f = np.concatenate([x[m:], -Minv @ T.h_n])
+        g = np.zeros((2 * m, m))
+        g[m:] = Minv
+        return f, g
+
+    def xdot(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Right-hand side f + g u of the reduced model."""
+        T = self.terms(t, x)
+        return np.concatenate([x[self.m :], T.acceleration(np.asarray(u, dtype=float))])
+
+    def inverse_dynamics(self, t: float, x: np.ndarray, qddot_nr: np.ndarray) -> np.ndarray:
+        """U_nr = M_nn qddot_nr + h_n at (t, x) (paper Eq. 12) [N m]."""
+        T = self.terms(t, x)
+        return T.M_nn @ qddot_nr + T.h_n
+
+    def feedforward(self, times: np.ndarray) -> np.ndarray:
+        """Inverse-dynamics torques along the desired motion, U_nr(t_k), shape (len, m)."""
+        times = np.atleast_1d(np.asarray(times, dtype=float))
+        q, qd, qdd = self.motion.sample(times)
+        out = np.empty((len(times), self.m))
+        for k in range(len(times)):
+            x = np.concatenate([q[k, self.idx_nr], qd[k, self.idx_nr]])
+            T = self.terms_from(x, q[k], qd[k], qdd[k])
+            out[k] = T.M_nn @ qdd[k, self.idx_nr] + T.h_n
+        return out
+
+    def error_dynamics(self, t_star: float):
+        """Tracking-error model frozen at time ``t_star`` [s].
+
+        With e = x - x_d(t*) and u = u_ff(t*) + du, ``edot = f_e(e) + g_e(e) du`` where
+        ``f_e(e) = f(x_d + e) + g(x_d + e) u_ff - xdot_d`` and ``g_e(e) = g(x_d + e)``, so that
+        ``f_e(0) = 0``. Returns ``(f_e, g_e, f_batch, g_batch)`` callables.
+        """
+        q_d, qd_d, qdd_d = self.motion.sample(float(t_star))
+        x_d, xdot_d = self.desired_state(float(t_star))
+        u_ff = self.feedforward(np.array([t_star]))[0]
+        m = self.m
+
+        def fg(e):
+            x = x_d + e
+            T = self.terms_from(x, q_d, qd_d, qdd_d)
+            Minv = np.linalg.inv(T.M_nn)
+            f = np.concatenate([x[m:], Minv @ (u_ff - T.h_n)]) - xdot_d
+            g = np.zeros((2 * m, m))
+            g[m:] = Minv
+            return f, g
+
+        def f_e(e):
+            return fg(np.asarray(e, dtype=float))[0]
+
+        def g_e(e):
+            return fg(np.asarray(e, dtype=float))[1]
+
+        def batch(E):
+            E = np.asarray(E, dtype=float)
+            F = np.empty_like(E)
+            G = np.empty((E.shape[0], 2 * m, m))
+            for i, e in enumerate(E):
+                F[i], G[i] = fg(e)
+            return F, G
+
+        cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+        def f_batch(E):
+            key = id(E)
+            cache[key] = batch(E)
+            return cache[key][0]
+
+        def g_batch(E):
+            key = id(E)
+            if key in cache:
+                return cache.pop(key)[1]
+            return batch(E)[1]
+
+        return f_e, g_e, f_batch, g_batch
+
+
+__all__ = ["ReducedModel", "ReducedTerms", "small_solve"]

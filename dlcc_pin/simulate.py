@@ -1,0 +1,291 @@
+"""Closed-loop simulation of the reduced model with motor saturation (paper Eq. 31-33).
+
+The non-redundant state ``x = [q_nr, qdot_nr]`` is integrated with classical fourth-order
+Runge-Kutta at a fixed step ``dt``; the redundant coordinates follow the desired motion (their
+constraints). The controller is evaluated at every Runge-Kutta stage (a continuous-time feedback)
+and its command is clipped to the DC-motor envelope at the stage's joint rates (Eq. 33).
+
+At every step the run is checked against
+
+* the tracking tolerance ``||X_d(t) - X(q(t))|| <= alpha`` on the task coordinates (Eq. 31);
+* optionally (``strict_torque``) the commanded torque staying inside the envelope (Eq. 32).
+
+``stop_on_violation`` ends the run at the first violation (what a payload search needs);
+a non-finite state raises :class:`SimulationError` with the time and state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .constraints import FrameTask
+from .controllers import Controller
+from .errors import ShapeError, SimulationError
+from .motor import MotorEnvelope
+from .reduced import ReducedModel
+
+
+@dataclass(frozen=True)
+class Violation:
+    """The first constraint a run violates.
+
+    Attributes:
+        constraint: ``"tracking"`` (Eq. 31), ``"torque"`` (Eq. 32, strict mode) or
+            ``"diverged"``.
+        time: when [s].
+        value: tracking error [m] or torque [N m] at that time.
+        limit: the tolerance [m] or torque limit [N m].
+        joint: the joint whose torque left the envelope (or saturated last before a tracking
+            violation), if any.
+    """
+
+    constraint: str
+    time: float
+    value: float
+    limit: float
+    joint: str | None = None
+
+    def to_dict(self) -> dict:
+        return {
+            "constraint": self.constraint,
+            "time_s": self.time,
+            "value": self.value,
+            "limit": self.limit,
+            "joint": self.joint,
+        }
+
+    def __str__(self) -> str:
+        j = f" ({self.joint})" if self.joint else ""
+        unit = "m" if self.constraint == "tracking" else "N m"
+        return (
+            f"{self.constraint}{j} at t = {self.time:.3f} s: {self.value:.4g} {unit} "
+            f"vs limit {self.limit:.4g} {unit}"
+        )
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """A closed-loop run, sampled at every step (all arrays share the first axis).
+
+    Attributes:
+        t: times [s], (K,).
+        x: reduced state [q_nr, qdot_nr], (K, 2m).
+        q, v: full paper coordinates and their rates, (K, n_s).
+        q_des, v_des: desired full coordinates and rates, (K, n_s).
+        tau, tau_cmd: applied (clipped) and commanded joint torques [N m], (K, m).
+        tau_min, tau_max: motor envelope at the actual joint rates [N m], (K, m).
+        ee, ee_des: actual and desired world position of the end-effector [m], (K, 3).
+        tracking_error: ||X_d - X|| over the task coordinates [m], (K,).
+        base_forces: U_r, forces on the redundant coordinates [N, N m], (K, n_r).
+        payload_kg: payload carried [kg].
+        feasible: no violation over the run.
+        violation: the first violation (None when feasible).
+        completed: the run reached the final time (False when stopped at a violation).
+        saturated: fraction of steps with at least one torque clipped.
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    q_des: np.ndarray
+    v_des: np.ndarray
+    tau: np.ndarray
+    tau_cmd: np.ndarray
+    tau_min: np.ndarray
+    tau_max: np.ndarray
+    ee: np.ndarray
+    ee_des: np.ndarray
+    tracking_error: np.ndarray
+    base_forces: np.ndarray
+    payload_kg: float
+    feasible: bool
+    violation: Violation | None
+    completed: bool
+    saturated: float
+    controller: dict = field(default_factory=dict)
+    coordinate_names: tuple[str, ...] = ()
+    joint_names: tuple[str, ...] = ()
+    tolerance_m: float = float("nan")
+
+    @property
+    def max_tracking_error(self) -> float:
+        return float(np.max(self.tracking_error))
+
+    def torque_margin(self) -> np.ndarray:
+        """min(tau - tau_min, tau_max - tau) of the applied torques [N m], (K, m)."""
+        return np.minimum(self.tau - self.tau_min, self.tau_max - self.tau)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The recorded arrays by name (what ``full_load.npz`` holds)."""
+        return {
+            "t": self.t,
+            "q": self.q,
+            "v": self.v,
+            "q_des": self.q_des,
+            "v_des": self.v_des,
+            "tau": self.tau,
+            "tau_cmd": self.tau_cmd,
+            "tau_min": self.tau_min,
+            "tau_max": self.tau_max,
+            "ee": self.ee,
+            "ee_des": self.ee_des,
+            "tracking_error": self.tracking_error,
+            "base_forces": self.base_forces,
+            "x": self.x,
+        }
+
+
+def simulate(
+    plant: ReducedModel,
+    controller: Controller,
+    motors: MotorEnvelope,
+    task: FrameTask,
+    *,
+    tolerance: float,
+    dt: float = 0.002,
+    duration: float | None = None,
+    x0: np.ndarray | None = None,
+    strict_torque: bool = False,
+    stop_on_violation: bool = True,
+    divergence_error: float = 1.0,
+) -> SimulationResult:
+    """Simulate the closed loop along the plant's desired motion.
+
+    Args:
+        plant: reduced model of the robot with its payload.
+        controller: the tracking controller (its design model may differ from the plant).
+        motors: envelope of the m non-redundant joints (Eq. 32-33).
+        task: the end-effector task (its rows define the error of Eq. 31).
+        tolerance: alpha [m] of Eq. 31.
+        dt: Runge-Kutta step [s].
+        duration: simulated time [s] (default: the desired motion's).
+        x0: initial state (default: the desired state at t = 0).
+        strict_torque: also count a command outside the envelope as a violation.
+        stop_on_violation: stop at the first violation.
+        divergence_error: a tracking error above this [m] stops the run even when
+            ``stop_on_violation`` is False (the run is meaningless past it).
+    """
+    m = plant.m
+    if motors.size != m:
+        raise ShapeError("motor envelope", (m,), (motors.size,))
+    if not tolerance > 0:
+        raise ValueError(f"tracking tolerance must be > 0 m, got {tolerance}")
+    T_end = plant.motion.duration if duration is None else float(duration)
+    n_steps = max(1, round(T_end / dt))
+    half = np.linspace(0.0, n_steps * dt, 2 * n_steps + 1)  # step and mid-step times
+    q_d_all, qd_d_all, qdd_d_all = plant.motion.sample(half)
+    controller.prepare(half, plant)
+    idx_nr = plant.idx_nr
+    robot = plant.robot
+    rows = task.rows
+    ee_des_all = task.target_batch(half[::2])[0]
+
+    x = plant.desired_state(0.0)[0] if x0 is None else np.array(x0, dtype=float)
+    if x.shape != (2 * m,):
+        raise ShapeError("x0", (2 * m,), x.shape)
+
+    K = n_steps + 1
+    rec_x = np.empty((K, 2 * m))
+    rec_tau = np.empty((K, m))
+    rec_cmd = np.empty((K, m))
+    rec_q = np.empty((K, robot.n))
+    rec_v = np.empty((K, robot.n))
+    rec_ee = np.empty((K, 3))
+    rec_err = np.empty(K)
+    rec_base = np.empty((K, len(plant.idx_r)))
+    sat_steps = 0
+    violation: Violation | None = None
+    last_saturated_joint: str | None = None
+
+    def stage(j: int, xs: np.ndarray):
+        """Derivative at half-grid index j; also returns command, applied torque and terms."""
+        terms = plant.terms_from(xs, q_d_all[j], qd_d_all[j], qdd_d_all[j])
+        u = controller.command(j, xs, terms)
+        tau = motors.clip(u, xs[m:])
+        acc = terms.acceleration(tau)
+        return np.concatenate([xs[m:], acc]), u, tau, terms, acc
+
+    k_done = 0
+    for k in range(K):
+        j = 2 * k
+        t = half[j]
+        if not np.all(np.isfinite(x)):
+            raise SimulationError(
+                f"non-finite state at t = {t:.4f} s: x = {x}", t=float(t), state=x.copy()
+            )
+        k1, u, tau, terms, acc = stage(j, x)
+        q, qd = terms.q, terms.qdot
+        ee = robot.frame_position(q, task.frame)
+        err = float(np.linalg.norm(ee[rows] - ee_des_all[k]))
+        rec_x[k], rec_cmd[k], rec_tau[k] = x, u, tau
+        rec_q[k], rec_v[k], rec_ee[k], rec_err[k] = q, qd, ee, err
+        rec_base[k] = terms.base_forces(acc)
+        clipped = np.abs(u - tau) > 1e-12
+        if np.any(clipped):
+            sat_steps += 1
+            last_saturated_joint = motors.names[int(np.argmax(np.abs(u - tau)))]
+        k_done = k + 1
+        if violation is None:
+            if err > tolerance:
+                violation = Violation(
+                    "tracking", float(t), err, float(tolerance), last_saturated_joint
+                )
+            elif strict_torque and np.any(clipped):
+                i = int(np.argmax(np.abs(u - tau)))
+                lo, hi = motors.limits(x[m:])
+                lim = hi[i] if u[i] > hi[i] else lo[i]
+                violation = Violation("torque", float(t), float(u[i]), float(lim), motors.names[i])
+        if violation is not None and stop_on_violation:
+            break
+        if err > divergence_error:
+            violation = violation or Violation("diverged", float(t), err, divergence_error)
+            break
+        if k == K - 1:
+            break
+        k2 = stage(j + 1, x + 0.5 * dt * k1)[0]
+        k3 = stage(j + 1, x + 0.5 * dt * k2)[0]
+        k4 = stage(j + 2, x + dt * k3)[0]
+        x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+    sl = slice(0, k_done)
+    t_rec = half[::2][sl]
+    lo, hi = motors.limits(rec_x[sl, m:])
+    return SimulationResult(
+        t=t_rec,
+        x=rec_x[sl],
+        q=rec_q[sl],
+        v=rec_v[sl],
+        q_des=q_d_all[::2][sl],
+        v_des=qd_d_all[::2][sl],
+        tau=rec_tau[sl],
+        tau_cmd=rec_cmd[sl],
+        tau_min=lo,
+        tau_max=hi,
+        ee=rec_ee[sl],
+        ee_des=_desired_ee(robot, task, q_d_all[::2][sl], ee_des_all[sl]),
+        tracking_error=rec_err[sl],
+        base_forces=rec_base[sl],
+        payload_kg=robot.payload_mass,
+        feasible=violation is None,
+        violation=violation,
+        completed=k_done == K,
+        saturated=sat_steps / max(k_done, 1),
+        controller=controller.describe(),
+        coordinate_names=robot.coordinate_names,
+        joint_names=tuple(robot.coordinate_names[i] for i in idx_nr),
+        tolerance_m=float(tolerance),
+    )
+
+
+def _desired_ee(robot, task: FrameTask, q_des: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """World positions of the desired end-effector: forward kinematics of q_des, with the task
+    rows set to the task's target (they agree to the desired motion's residual, < 1e-9 m)."""
+    out = np.array([robot.frame_position(q, task.frame) for q in q_des])
+    out[:, task.rows] = target
+    return out
+
+
+__all__ = ["SimulationResult", "Violation", "simulate"]
