@@ -123,7 +123,13 @@ def project(
         if np.max(np.abs(res)) <= tol:
             return q
         J = cset.jacobian(q)
-        cset.check_condition(J, q, t)
+        try:
+            cset.check_condition(J, q, t)
+        except SingularJacobianError as exc:
+            message = reach_diagnosis(cset, t, q)
+            if message is not None:
+                raise UnreachableTargetError(message, t=t, q=q) from exc
+            raise
         step = np.linalg.solve(J, res)
         # damp huge steps (far from the solution) so Newton stays on the branch
         norm = float(np.linalg.norm(step))
@@ -133,6 +139,9 @@ def project(
         res = cset.position_residual(q, t)
     if np.max(np.abs(res)) <= max(tol, 1e-10):
         return q
+    message = reach_diagnosis(cset, t, q)
+    if message is not None:
+        raise UnreachableTargetError(message, t=t, q=q)
     worst = int(np.argmax(np.abs(res)))
     raise UnreachableTargetError(
         f"cannot reach the target of constraint {cset.row_owner[worst]!r} at t = {t:.4f} s: "
@@ -142,6 +151,64 @@ def project(
         distance=float(np.max(np.abs(res))),
         q=q,
     )
+
+
+def reach_diagnosis(cset: ConstraintSet, t: float, q: np.ndarray) -> str | None:
+    """Say whether a task target at time t [s] lies beyond the arm's reach.
+
+    For every joint on the chain to the task frame, the distance from its origin to the target
+    is compared with the chain length beyond it (sum of the distances between consecutive joint
+    origins, then to the frame): a rigid chain cannot reach farther. Coordinates outside the task
+    rows take the current frame position. Returns a message for the worst violation, or None.
+    """
+    import pinocchio as pin
+
+    robot = cset.robot
+    q = np.array(q, dtype=float)
+    for c in cset.holonomic:  # prescribed coordinates take their values at time t
+        if c.kind == "holonomic" and c.coordinates(robot) is not None:
+            q[list(c.coordinates(robot))] = c.target(t)[0]
+    worst: tuple[float, str] | None = None
+    for c in cset.constraints:
+        if c.kind != "task":
+            continue
+        fid = robot.frame_id(getattr(c, "frame", None))
+        q_pin, _ = robot.to_pinocchio(q)
+        pin.framesForwardKinematics(robot.model, robot.data, q_pin)
+        target = robot.data.oMf[fid].translation.copy()
+        target[c.rows] = c.target(t)[0]
+        frame_pos = robot.data.oMf[fid].translation
+        chain = [j for j in robot.model.supports[robot.model.frames[fid].parentJoint] if j > 0]
+        origins = [robot.data.oMi[j].translation.copy() for j in chain] + [frame_pos.copy()]
+        lengths = [float(np.linalg.norm(origins[i + 1] - origins[i])) for i in range(len(chain))]
+        for i, j in enumerate(chain):
+            reach = sum(lengths[i:])
+            dist = float(np.linalg.norm(target - origins[i]))
+            excess = dist - reach
+            if excess > 1e-9 and (worst is None or excess > worst[0]):
+                worst = (
+                    excess,
+                    f"the target of {c.name!r} at t = {t:.4f} s, "
+                    f"{np.array2string(target, precision=3)} m, is {dist:.3f} m from joint "
+                    f"{robot.model.names[j]!r} but the arm beyond it reaches at most "
+                    f"{reach:.3f} m (out of reach by {excess:.3f} m)",
+                )
+    return None if worst is None else worst[1]
+
+
+def diagnose_failure(cset: ConstraintSet, t: float, q: np.ndarray, t_end: float, dt: float) -> None:
+    """Raise the most telling error for a desired motion that broke down at time t [s].
+
+    An arm that stretches towards an unreachable target makes J_a singular just *before* the
+    target leaves the reach, so the reach is checked from t up to ``t + 1 s`` (or ``t_end``).
+    """
+    for ts in np.arange(t, min(t + 1.0, t_end) + 0.5 * dt, dt):
+        message = reach_diagnosis(cset, float(ts), q)
+        if message is not None:
+            if ts > t:
+                message += f"; the desired motion breaks down at t = {t:.4f} s as the arm stretches"
+            raise UnreachableTargetError(message, t=float(ts), q=np.array(q))
+    cset.check_condition(cset.jacobian(q), q, t)
 
 
 def solve_desired_motion(
@@ -181,24 +248,40 @@ def solve_desired_motion(
     times = np.linspace(0.0, n_steps * dt, n_steps + 1)
     q_start = project(cset, q0, 0.0, tol=tol)
 
-    def rhs(t, q):
-        J = cset.jacobian(q)
-        try:
-            return np.linalg.solve(J, cset.targets(t)[1])
-        except np.linalg.LinAlgError:
-            cset.check_condition(J, q, t)
-            raise
+    log_max_cond = float(np.log(cset.max_condition))
 
-    sol = solve_ivp(
-        rhs, (0.0, times[-1]), q_start, method="DOP853", t_eval=times, rtol=rtol, atol=atol
-    )
-    if sol.status != 0 or sol.y.shape[1] != len(times):
-        # find where it broke: check the conditioning at the last point reached
-        t_bad = float(sol.t[-1]) if len(sol.t) else 0.0
-        q_bad = sol.y[:, -1] if sol.y.size else q_start
-        cset.check_condition(cset.jacobian(q_bad), q_bad, t_bad)
+    def rhs(t, q):
+        return np.linalg.solve(cset.jacobian(q), cset.targets(t)[1])
+
+    def singular(t, q):  # crosses zero where cond(J_a) reaches max_condition
+        sv = np.linalg.svd(cset.jacobian(q), compute_uv=False)
+        return log_max_cond - float(np.log(sv[0] / max(sv[-1], 1e-300)))
+
+    singular.terminal = True
+    try:
+        sol = solve_ivp(
+            rhs,
+            (0.0, times[-1]),
+            q_start,
+            method="DOP853",
+            t_eval=times,
+            rtol=rtol,
+            atol=atol,
+            events=singular,
+        )
+    except np.linalg.LinAlgError:
+        sol = None
+    if sol is None or sol.status != 0 or sol.y.shape[1] != len(times):
+        if sol is not None and len(sol.t_events[0]):
+            t_bad, q_bad = float(sol.t_events[0][0]), sol.y_events[0][0]
+        elif sol is not None and sol.y.size:
+            t_bad, q_bad = float(sol.t[-1]), sol.y[:, -1]
+        else:
+            t_bad, q_bad = 0.0, q_start
+        diagnose_failure(cset, t_bad, q_bad, float(times[-1]), dt)
         raise SingularJacobianError(
-            f"integration of the desired motion stopped at t = {t_bad:.4f} s: {sol.message}",
+            f"integration of the desired motion stopped at t = {t_bad:.4f} s "
+            f"({'' if sol is None else sol.message})",
             t=t_bad,
             q=q_bad,
         )

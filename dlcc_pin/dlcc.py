@@ -1,0 +1,340 @@
+"""The DLCC search (paper Figure 3) and the exact open-loop bound.
+
+**Closed loop.** For a payload m the plant is the robot with a point mass m at the end-effector
+frame; the controller is designed on the empty robot or, ``payload_aware``, on the loaded one;
+the run is *feasible* when the tracking error stays within alpha at every step while the applied
+torques are clipped to the motor envelope (Eq. 31-33), and, with ``strict_torque``, when the
+command never leaves the envelope. The DLCC is the largest feasible payload, found on the grid
+``m_min + k * precision``:
+
+* ``method="bisection"``: evaluate m_min (must be feasible), bracket from the open-loop bound
+  upwards (doubling while feasible), then bisect on the grid until the feasible and infeasible
+  ends are one step apart. Both ends are simulated, so the reported DLCC is verified feasible and
+  ``next_infeasible_kg`` verified infeasible.
+* ``method="scan"``: the paper's fixed increment: m_min, m_min + precision, ... until the first
+  infeasible payload.
+
+Bisection assumes feasibility is monotone in the payload (a heavier payload needs more torque on
+the same motion). It cannot see a feasible island above an infeasible payload; the scan would stop
+at the first infeasible payload too, so both answer the paper's question ("the largest payload
+below which every payload is feasible" for the scan). ``monotone_check=k`` simulates k extra
+payloads below the answer and reports any infeasible one in ``DlccResult.non_monotone``.
+
+**Open-loop bound.** Along the desired motion the inverse-dynamics torques are affine in the
+payload mass, ``tau(t, m) = tau0(t) + m tau1(t)`` (RNEA is linear in the inertias), and the
+envelope depends only on the desired joint rates; so the largest m with
+``tau_min(t) <= tau(t, m) <= tau_max(t)`` at every sample follows in one pass. It is what the
+motors could carry with perfect tracking (no feedback effort).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .constraints import FrameTask
+from .controllers import Controller
+from .errors import DlccError, NoFeasiblePayloadError
+from .motor import MotorEnvelope
+from .reduced import ReducedModel
+from .simulate import SimulationResult, Violation, simulate
+
+ControllerFactory = Callable[[ReducedModel], Controller]
+
+
+@dataclass(frozen=True)
+class OpenLoopBound:
+    """Largest payload the motors can drive along the desired motion with perfect tracking.
+
+    Attributes:
+        mass_kg: the bound [kg] (``inf`` when no sample limits it; 0 when even the empty robot
+            exceeds its motors, see ``feasible_at_zero``).
+        joint: the joint whose torque limit binds.
+        time: when [s].
+        feasible_at_zero: the empty robot's inverse-dynamics torques fit the envelope.
+        tau0, tau1: torques of the empty robot and per kg of payload [N m, N m / kg], (N, m).
+        t: sample times [s], (N,).
+    """
+
+    mass_kg: float
+    joint: str | None
+    time: float | None
+    feasible_at_zero: bool
+    tau0: np.ndarray
+    tau1: np.ndarray
+    t: np.ndarray
+
+    def to_dict(self) -> dict:
+        return {"mass_kg": self.mass_kg, "joint": self.joint, "time_s": self.time,
+                "feasible_at_zero": self.feasible_at_zero}
+
+
+def open_loop_bound(empty: ReducedModel, motors: MotorEnvelope,
+                    times: np.ndarray | None = None) -> OpenLoopBound:
+    """Exact open-loop DLCC bound (module docstring), from two inverse-dynamics passes."""
+    if empty.robot.payload_mass != 0.0:
+        empty = empty.with_robot(empty.robot.with_payload(0.0))
+    t = empty.motion.t if times is None else np.asarray(times, dtype=float)
+    tau0 = empty.feedforward(t)
+    unit = empty.with_robot(empty.robot.with_payload(1.0))
+    tau1 = unit.feedforward(t) - tau0
+    qd = empty.desired_state(t)[0][:, empty.m:]
+    lo, hi = motors.limits(qd)
+    ok0 = bool(np.all(tau0 <= hi + 1e-9) & np.all(tau0 >= lo - 1e-9))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        up = np.where(tau1 > 0, (hi - tau0) / tau1, np.where(tau1 < 0, (lo - tau0) / tau1, np.inf))
+    if not ok0:
+        bad = np.argwhere((tau0 > hi + 1e-9) | (tau0 < lo - 1e-9))[0]
+        return OpenLoopBound(0.0, motors.names[bad[1]], float(t[bad[0]]), False, tau0, tau1, t)
+    k, j = np.unravel_index(int(np.argmin(up)), up.shape)
+    m = float(max(up[k, j], 0.0))
+    if not math.isfinite(m):
+        return OpenLoopBound(math.inf, None, None, True, tau0, tau1, t)
+    return OpenLoopBound(m, motors.names[j], float(t[k]), True, tau0, tau1, t)
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One simulated payload."""
+
+    payload_kg: float
+    feasible: bool
+    violation: Violation | None
+    max_tracking_error_m: float
+    min_torque_margin_Nm: float
+    elapsed_s: float
+
+    def to_dict(self) -> dict:
+        return {"payload_kg": self.payload_kg, "feasible": self.feasible,
+                "violation": None if self.violation is None else self.violation.to_dict(),
+                "max_tracking_error_m": self.max_tracking_error_m,
+                "min_torque_margin_Nm": self.min_torque_margin_Nm,
+                "elapsed_s": self.elapsed_s}
+
+
+@dataclass(frozen=True)
+class DlccResult:
+    """Outcome of a DLCC search.
+
+    Attributes:
+        dlcc_kg: the largest feasible payload found [kg] (on the precision grid).
+        precision_kg: grid step [kg].
+        next_infeasible_kg: the smallest infeasible payload simulated above it [kg].
+        limiting: the violation at ``next_infeasible_kg`` (constraint, joint, time).
+        open_loop: the exact open-loop bound.
+        trials: every simulated payload, in order.
+        full_load, no_load: the runs at ``dlcc_kg`` and at ``m_min``.
+        limiting_run: the run at ``next_infeasible_kg`` (stopped at its violation).
+        method: ``"bisection"`` or ``"scan"``.
+        elapsed_s: wall time of the search [s].
+        non_monotone: payloads below the DLCC found infeasible by ``monotone_check``.
+    """
+
+    dlcc_kg: float
+    precision_kg: float
+    next_infeasible_kg: float | None
+    limiting: Violation | None
+    open_loop: OpenLoopBound
+    trials: tuple[Trial, ...]
+    full_load: SimulationResult
+    no_load: SimulationResult
+    limiting_run: SimulationResult | None
+    method: str
+    elapsed_s: float
+    tracking_tolerance_m: float
+    controller: dict = field(default_factory=dict)
+    non_monotone: tuple[float, ...] = ()
+    capped: bool = False
+
+    @property
+    def simulations(self) -> int:
+        return len(self.trials)
+
+    def to_dict(self) -> dict:
+        """The JSON-ready summary (``result.json``)."""
+        lim = self.limiting
+        return {
+            "dlcc_kg": self.dlcc_kg,
+            "precision_kg": self.precision_kg,
+            "next_infeasible_kg": self.next_infeasible_kg,
+            "open_loop_bound_kg": self.open_loop.mass_kg,
+            "open_loop_limit": self.open_loop.to_dict(),
+            "limiting": None if lim is None else lim.to_dict(),
+            "simulations": self.simulations,
+            "elapsed_s": self.elapsed_s,
+            "tracking_tolerance_m": self.tracking_tolerance_m,
+            "controller": self.controller,
+            "method": self.method,
+            "non_monotone_kg": list(self.non_monotone),
+            "capped": self.capped,
+            "full_load": {"max_tracking_error_m": self.full_load.max_tracking_error,
+                          "saturated_fraction": self.full_load.saturated,
+                          "min_torque_margin_Nm": float(self.full_load.torque_margin().min())},
+            "trials": [t.to_dict() for t in self.trials],
+        }
+
+
+class DlccProblem:
+    """Everything a payload trial needs: build the plant, the controller, simulate.
+
+    Args:
+        empty: reduced model of the empty robot along the desired motion.
+        task: the end-effector task (for Eq. 31).
+        motors: motor envelope of the non-redundant joints.
+        controller_factory: builds a controller from a design model.
+        tolerance: alpha [m].
+        payload_aware: design the controller with the payload (paper) or once, empty.
+        strict_torque: a command outside the envelope is a violation too.
+        dt: simulation step [s].
+    """
+
+    def __init__(self, empty: ReducedModel, task: FrameTask, motors: MotorEnvelope,
+                 controller_factory: ControllerFactory, *, tolerance: float,
+                 payload_aware: bool = True, strict_torque: bool = False, dt: float = 0.002):
+        if empty.robot.payload_mass != 0.0:
+            empty = empty.with_robot(empty.robot.with_payload(0.0))
+        self.empty = empty
+        self.task = task
+        self.motors = motors
+        self.controller_factory = controller_factory
+        self.tolerance = float(tolerance)
+        self.payload_aware = bool(payload_aware)
+        self.strict_torque = bool(strict_torque)
+        self.dt = float(dt)
+        self._empty_controller: Controller | None = None
+
+    def controller_for(self, plant: ReducedModel) -> Controller:
+        if self.payload_aware:
+            return self.controller_factory(plant)
+        if self._empty_controller is None:
+            self._empty_controller = self.controller_factory(self.empty)
+        return self._empty_controller
+
+    def simulate(self, mass: float, *, stop_on_violation: bool = True) -> SimulationResult:
+        """Closed-loop run with a payload of ``mass`` [kg]."""
+        plant = self.empty.with_robot(self.empty.robot.with_payload(mass))
+        ctrl = self.controller_for(plant)
+        return simulate(plant, ctrl, self.motors, self.task, tolerance=self.tolerance,
+                        dt=self.dt, strict_torque=self.strict_torque,
+                        stop_on_violation=stop_on_violation)
+
+    def open_loop_bound(self) -> OpenLoopBound:
+        return open_loop_bound(self.empty, self.motors)
+
+
+def find_dlcc(
+    problem: DlccProblem,
+    *,
+    precision: float = 0.01,
+    method: str = "bisection",
+    m_min: float = 0.0,
+    m_max: float = 1000.0,
+    monotone_check: int = 0,
+    progress: bool = True,
+) -> DlccResult:
+    """Largest feasible payload to ``precision`` [kg] (see the module docstring).
+
+    Raises:
+        NoFeasiblePayloadError: ``m_min`` itself is infeasible (the message says why).
+    """
+    if method not in ("bisection", "scan"):
+        raise DlccError(f"unknown search method {method!r}; valid: bisection, scan")
+    if not precision > 0:
+        raise DlccError(f"precision must be > 0 kg, got {precision}")
+    start = time.perf_counter()
+    bound = problem.open_loop_bound()
+    trials: list[Trial] = []
+    runs: dict[int, SimulationResult] = {}
+    bar = _progress(progress, method)
+
+    def grid(k: int) -> float:
+        return round(m_min + k * precision, 10)
+
+    def run(k: int) -> bool:
+        if k in runs:
+            return runs[k].feasible
+        t0 = time.perf_counter()
+        res = problem.simulate(grid(k))
+        runs[k] = res
+        trials.append(Trial(grid(k), res.feasible, res.violation, res.max_tracking_error,
+                            float(res.torque_margin().min()), time.perf_counter() - t0))
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix_str(f"{grid(k):.3f} kg {'ok' if res.feasible else 'infeasible'}")
+        return res.feasible
+
+    k_cap = int(math.floor((m_max - m_min) / precision + 1e-9))
+    capped = False
+    try:
+        if not run(0):
+            v = runs[0].violation
+            raise NoFeasiblePayloadError(
+                f"infeasible already at the smallest payload {m_min:g} kg: {v}", reason=v
+            )
+        if method == "scan":
+            k = 0
+            while k < k_cap and run(k + 1):
+                k += 1
+            lo, hi = k, (k + 1 if k < k_cap else None)
+        else:
+            guess = bound.mass_kg if math.isfinite(bound.mass_kg) else 1.0
+            hi = min(max(1, int(math.ceil((guess * 1.02 - m_min) / precision))), k_cap)
+            lo = 0
+            while run(hi):
+                lo = hi
+                if hi >= k_cap:
+                    hi = None
+                    break
+                hi = min(2 * hi, k_cap)
+            if hi is not None:
+                if bar is not None:
+                    bar.total = len(trials) + max(1, math.ceil(math.log2(max(hi - lo, 1))))
+                while hi - lo > 1:
+                    mid = (lo + hi) // 2
+                    if run(mid):
+                        lo = mid
+                    else:
+                        hi = mid
+        if hi is None:
+            capped = True
+        non_mono = []
+        if monotone_check > 0 and lo > 0:
+            for k in np.unique(np.linspace(0, lo, monotone_check + 2)[1:-1].round().astype(int)):
+                if not run(int(k)):
+                    non_mono.append(grid(int(k)))
+    finally:
+        if bar is not None:
+            bar.close()
+    full = runs[lo]
+    limiting_run = runs.get(hi) if hi is not None else None
+    return DlccResult(
+        dlcc_kg=grid(lo), precision_kg=float(precision),
+        next_infeasible_kg=None if hi is None else grid(hi),
+        limiting=None if limiting_run is None else limiting_run.violation,
+        open_loop=bound, trials=tuple(trials), full_load=full, no_load=runs[0],
+        limiting_run=limiting_run, method=method, elapsed_s=time.perf_counter() - start,
+        tracking_tolerance_m=problem.tolerance, controller=full.controller,
+        non_monotone=tuple(non_mono), capped=capped,
+    )
+
+
+def _progress(enabled: bool, method: str):
+    if not enabled:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(desc=f"DLCC search ({method})", unit="sim", leave=False)
+
+
+__all__ = [
+    "DlccProblem",
+    "DlccResult",
+    "OpenLoopBound",
+    "Trial",
+    "find_dlcc",
+    "open_loop_bound",
+]

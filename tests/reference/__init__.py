@@ -1,0 +1,11 @@
+"""Independent reference models for the tests, written without Pinocchio.
+
+- :mod:`tests.reference.planar_lagrangian`: a sympy Lagrangian of the planar mobile manipulator
+  (paper Table 1, Eq. 34-38) in the paper's coordinates q = [x_f, y_f, theta0, theta1, theta2].
+- :mod:`tests.reference.puma_dh`: the standard DH product formula of the three-joint Puma on a
+  linear track (paper Table 2), its mass matrix from geometric Jacobians, and a hand-derived
+  gravity torque formula.
+
+They share the numbers of the URDFs in ``robots/`` but none of their code; see
+``robots/README.md`` for the modelling choices both sides follow.
+"""
