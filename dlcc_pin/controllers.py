@@ -90,9 +90,11 @@ class Controller(ABC):
         self.design_is_plant = plant is not None and plant.robot is self.design.robot
         self._times = times
         self._u_ff = self.design.feedforward(times)
-        x_d, xdot_d = self.design.desired_state(times)
-        self._x_d = x_d
-        self._qdd_d = xdot_d[:, self.design.m :]
+        q_d, qd_d, qdd_d = self.design.motion.sample(times)
+        self._q_full = (q_d, qd_d, qdd_d)
+        nr = self.design.idx_nr
+        self._x_d = np.concatenate([q_d[:, nr], qd_d[:, nr]], axis=1)
+        self._qdd_d = qdd_d[:, nr]
 
     def feedforward_at(self, k: int) -> np.ndarray:
         return self._u_ff[k]
@@ -104,7 +106,8 @@ class Controller(ABC):
         """Terms of the design model at the actual state (shared with the plant if the same)."""
         if plant is not None and self.design_is_plant:
             return plant
-        return self.design.terms(float(self._times[k]), x)
+        q_d, qd_d, qdd_d = self._q_full
+        return self.design.terms_from(x, q_d[k], qd_d[k], qdd_d[k])
 
     design_is_plant: bool = False
 
@@ -191,12 +194,12 @@ class ComputedTorqueController(Controller):
 def _interpolate_schedule(design_times: np.ndarray, values: np.ndarray, times: np.ndarray):
     """Linear interpolation of stacked values (d, ...) over design times, held outside."""
     if len(design_times) == 1:
-        return np.broadcast_to(values[0], (len(times),) + values.shape[1:]).copy()
+        return np.broadcast_to(values[0], (len(times), *values.shape[1:])).copy()
     flat = values.reshape(len(design_times), -1)
     out = np.empty((len(times), flat.shape[1]))
     for j in range(flat.shape[1]):
         out[:, j] = np.interp(times, design_times, flat[:, j])
-    return out.reshape((len(times),) + values.shape[1:])
+    return out.reshape((len(times), *values.shape[1:]))
 
 
 __all__ = [

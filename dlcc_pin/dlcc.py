@@ -69,12 +69,17 @@ class OpenLoopBound:
     t: np.ndarray
 
     def to_dict(self) -> dict:
-        return {"mass_kg": self.mass_kg, "joint": self.joint, "time_s": self.time,
-                "feasible_at_zero": self.feasible_at_zero}
+        return {
+            "mass_kg": self.mass_kg,
+            "joint": self.joint,
+            "time_s": self.time,
+            "feasible_at_zero": self.feasible_at_zero,
+        }
 
 
-def open_loop_bound(empty: ReducedModel, motors: MotorEnvelope,
-                    times: np.ndarray | None = None) -> OpenLoopBound:
+def open_loop_bound(
+    empty: ReducedModel, motors: MotorEnvelope, times: np.ndarray | None = None
+) -> OpenLoopBound:
     """Exact open-loop DLCC bound (module docstring), from two inverse-dynamics passes."""
     if empty.robot.payload_mass != 0.0:
         empty = empty.with_robot(empty.robot.with_payload(0.0))
@@ -82,7 +87,7 @@ def open_loop_bound(empty: ReducedModel, motors: MotorEnvelope,
     tau0 = empty.feedforward(t)
     unit = empty.with_robot(empty.robot.with_payload(1.0))
     tau1 = unit.feedforward(t) - tau0
-    qd = empty.desired_state(t)[0][:, empty.m:]
+    qd = empty.desired_state(t)[0][:, empty.m :]
     lo, hi = motors.limits(qd)
     ok0 = bool(np.all(tau0 <= hi + 1e-9) & np.all(tau0 >= lo - 1e-9))
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -109,11 +114,14 @@ class Trial:
     elapsed_s: float
 
     def to_dict(self) -> dict:
-        return {"payload_kg": self.payload_kg, "feasible": self.feasible,
-                "violation": None if self.violation is None else self.violation.to_dict(),
-                "max_tracking_error_m": self.max_tracking_error_m,
-                "min_torque_margin_Nm": self.min_torque_margin_Nm,
-                "elapsed_s": self.elapsed_s}
+        return {
+            "payload_kg": self.payload_kg,
+            "feasible": self.feasible,
+            "violation": None if self.violation is None else self.violation.to_dict(),
+            "max_tracking_error_m": self.max_tracking_error_m,
+            "min_torque_margin_Nm": self.min_torque_margin_Nm,
+            "elapsed_s": self.elapsed_s,
+        }
 
 
 @dataclass(frozen=True)
@@ -171,9 +179,11 @@ class DlccResult:
             "method": self.method,
             "non_monotone_kg": list(self.non_monotone),
             "capped": self.capped,
-            "full_load": {"max_tracking_error_m": self.full_load.max_tracking_error,
-                          "saturated_fraction": self.full_load.saturated,
-                          "min_torque_margin_Nm": float(self.full_load.torque_margin().min())},
+            "full_load": {
+                "max_tracking_error_m": self.full_load.max_tracking_error,
+                "saturated_fraction": self.full_load.saturated,
+                "min_torque_margin_Nm": float(self.full_load.torque_margin().min()),
+            },
             "trials": [t.to_dict() for t in self.trials],
         }
 
@@ -192,9 +202,18 @@ class DlccProblem:
         dt: simulation step [s].
     """
 
-    def __init__(self, empty: ReducedModel, task: FrameTask, motors: MotorEnvelope,
-                 controller_factory: ControllerFactory, *, tolerance: float,
-                 payload_aware: bool = True, strict_torque: bool = False, dt: float = 0.002):
+    def __init__(
+        self,
+        empty: ReducedModel,
+        task: FrameTask,
+        motors: MotorEnvelope,
+        controller_factory: ControllerFactory,
+        *,
+        tolerance: float,
+        payload_aware: bool = True,
+        strict_torque: bool = False,
+        dt: float = 0.002,
+    ):
         if empty.robot.payload_mass != 0.0:
             empty = empty.with_robot(empty.robot.with_payload(0.0))
         self.empty = empty
@@ -218,9 +237,16 @@ class DlccProblem:
         """Closed-loop run with a payload of ``mass`` [kg]."""
         plant = self.empty.with_robot(self.empty.robot.with_payload(mass))
         ctrl = self.controller_for(plant)
-        return simulate(plant, ctrl, self.motors, self.task, tolerance=self.tolerance,
-                        dt=self.dt, strict_torque=self.strict_torque,
-                        stop_on_violation=stop_on_violation)
+        return simulate(
+            plant,
+            ctrl,
+            self.motors,
+            self.task,
+            tolerance=self.tolerance,
+            dt=self.dt,
+            strict_torque=self.strict_torque,
+            stop_on_violation=stop_on_violation,
+        )
 
     def open_loop_bound(self) -> OpenLoopBound:
         return open_loop_bound(self.empty, self.motors)
@@ -260,14 +286,22 @@ def find_dlcc(
         t0 = time.perf_counter()
         res = problem.simulate(grid(k))
         runs[k] = res
-        trials.append(Trial(grid(k), res.feasible, res.violation, res.max_tracking_error,
-                            float(res.torque_margin().min()), time.perf_counter() - t0))
+        trials.append(
+            Trial(
+                grid(k),
+                res.feasible,
+                res.violation,
+                res.max_tracking_error,
+                float(res.torque_margin().min()),
+                time.perf_counter() - t0,
+            )
+        )
         if bar is not None:
             bar.update(1)
             bar.set_postfix_str(f"{grid(k):.3f} kg {'ok' if res.feasible else 'infeasible'}")
         return res.feasible
 
-    k_cap = int(math.floor((m_max - m_min) / precision + 1e-9))
+    k_cap = math.floor((m_max - m_min) / precision + 1e-9)
     capped = False
     try:
         if not run(0):
@@ -282,7 +316,7 @@ def find_dlcc(
             lo, hi = k, (k + 1 if k < k_cap else None)
         else:
             guess = bound.mass_kg if math.isfinite(bound.mass_kg) else 1.0
-            hi = min(max(1, int(math.ceil((guess * 1.02 - m_min) / precision))), k_cap)
+            hi = min(max(1, math.ceil((guess * 1.02 - m_min) / precision)), k_cap)
             lo = 0
             while run(hi):
                 lo = hi
@@ -312,13 +346,21 @@ def find_dlcc(
     full = runs[lo]
     limiting_run = runs.get(hi) if hi is not None else None
     return DlccResult(
-        dlcc_kg=grid(lo), precision_kg=float(precision),
+        dlcc_kg=grid(lo),
+        precision_kg=float(precision),
         next_infeasible_kg=None if hi is None else grid(hi),
         limiting=None if limiting_run is None else limiting_run.violation,
-        open_loop=bound, trials=tuple(trials), full_load=full, no_load=runs[0],
-        limiting_run=limiting_run, method=method, elapsed_s=time.perf_counter() - start,
-        tracking_tolerance_m=problem.tolerance, controller=full.controller,
-        non_monotone=tuple(non_mono), capped=capped,
+        open_loop=bound,
+        trials=tuple(trials),
+        full_load=full,
+        no_load=runs[0],
+        limiting_run=limiting_run,
+        method=method,
+        elapsed_s=time.perf_counter() - start,
+        tracking_tolerance_m=problem.tolerance,
+        controller=full.controller,
+        non_monotone=tuple(non_mono),
+        capped=capped,
     )
 
 

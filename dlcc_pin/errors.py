@@ -76,8 +76,9 @@ class ConstraintError(DlccError, ValueError):
 class SingularJacobianError(ConstraintError):
     """The augmented Jacobian J_a is singular or badly conditioned at time ``t`` [s]."""
 
-    def __init__(self, message: str, t: float | None = None, q: Any = None,
-                 condition: float | None = None):
+    def __init__(
+        self, message: str, t: float | None = None, q: Any = None, condition: float | None = None
+    ):
         self.t = t
         self.q = q
         self.condition = condition
@@ -87,8 +88,14 @@ class SingularJacobianError(ConstraintError):
 class UnreachableTargetError(ConstraintError):
     """The task target cannot be reached at time ``t`` [s] (``distance`` vs ``reach`` [m])."""
 
-    def __init__(self, message: str, t: float | None = None, distance: float | None = None,
-                 reach: float | None = None, q: Any = None):
+    def __init__(
+        self,
+        message: str,
+        t: float | None = None,
+        distance: float | None = None,
+        reach: float | None = None,
+        q: Any = None,
+    ):
         self.t = t
         self.distance = distance
         self.reach = reach
@@ -114,8 +121,9 @@ class NotStabilizingError(ControllerError, ValueError):
 class GalerkinError(ControllerError):
     """The successive Galerkin iteration failed; ``problem`` keeps what it failed on."""
 
-    def __init__(self, message: str, problem: Any = None, iteration: int | None = None,
-                 history: Any = None):
+    def __init__(
+        self, message: str, problem: Any = None, iteration: int | None = None, history: Any = None
+    ):
         self.problem = problem
         self.iteration = iteration
         self.history = history
@@ -173,3 +181,17 @@ __all__ = [
     "UnknownNameError",
     "UnreachableTargetError",
 ]
+
+
+class ProblemDefinitionError(ControllerError, ValueError):
+    """A controller design problem is ill-posed: a weight matrix that is not symmetric or not
+    (semi)definite, an empty state box, a negative running cost, an origin that is no equilibrium.
+    ``field`` names the input, ``value`` keeps what was found."""
+
+    def __init__(self, message: str, field: str | None = None, value: Any = None):
+        self.field = field
+        self.value = value
+        super().__init__(f"[{field}] {message}" if field else message)
+
+
+__all__ += ["ProblemDefinitionError"]

@@ -3,7 +3,8 @@
 For a joint with stall torque tau_s [N m] and no-load speed omega_nl [rad/s], both at the joint
 (after the gear), the admissible torque at joint rate qdot is
 
-    tau_max(qdot) = tau_s - (tau_s / omega_nl) qdot,   tau_min(qdot) = -tau_s - (tau_s / omega_nl) qdot.
+    tau_max(qdot) = tau_s - (tau_s / omega_nl) qdot,
+    tau_min(qdot) = -tau_s - (tau_s / omega_nl) qdot.
 
 With an optional gear ratio N and motor-side data (``motor_side=True``): tau_s,joint = N tau_s,motor
 and omega_nl,joint = omega_nl,motor / N (an ideal, lossless gear; efficiency is a parameter).

@@ -139,7 +139,7 @@ class ReducedModel:
         """The same partition and motion on another robot (e.g. with a payload)."""
         return ReducedModel(robot, self.motion, self.nonredundant)
 
-    # -- desired quantities ----------------------------------------------------------------------
+    # -- desired quantities -------------------------------------------------------------------
 
     def desired_state(self, t: float | np.ndarray):
         """x_d(t) = [q_nr_d, qdot_nr_d] and its derivative xdot_d = [qdot_nr_d, qddot_nr_d]."""
@@ -157,7 +157,7 @@ class ReducedModel:
         qd[self.idx_nr] = x[m:]
         return q, qd
 
-    # -- dynamics -----------------------------------------------------------------------------------
+    # -- dynamics -----------------------------------------------------------------------------
 
     def terms_from(
         self, x: np.ndarray, q_d: np.ndarray, qd_d: np.ndarray, qdd_d: np.ndarray
@@ -204,12 +204,8 @@ class ReducedModel:
         """Inverse-dynamics torques along the desired motion, U_nr(t_k), shape (len, m)."""
         times = np.atleast_1d(np.asarray(times, dtype=float))
         q, qd, qdd = self.motion.sample(times)
-        out = np.empty((len(times), self.m))
-        for k in range(len(times)):
-            x = np.concatenate([q[k, self.idx_nr], qd[k, self.idx_nr]])
-            T = self.terms_from(x, q[k], qd[k], qdd[k])
-            out[k] = T.M_nn @ qdd[k, self.idx_nr] + T.h_n
-        return out
+        rnea = self.robot.rnea
+        return np.array([rnea(q[k], qd[k], qdd[k])[self.idx_nr] for k in range(len(times))])
 
     def error_dynamics(self, t_star: float):
         """Tracking-error model frozen at time ``t_star`` [s].
@@ -246,18 +242,21 @@ class ReducedModel:
                 F[i], G[i] = fg(e)
             return F, G
 
-        cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        last: dict[str, np.ndarray] = {}
+
+        def cached(E):  # f_batch and g_batch are called on the same nodes: evaluate once
+            E = np.asarray(E, dtype=float)
+            X = last.get("X")
+            if X is None or X.shape != E.shape or not np.array_equal(X, E):
+                last["F"], last["G"] = batch(E)
+                last["X"] = E.copy()
+            return last["F"], last["G"]
 
         def f_batch(E):
-            key = id(E)
-            cache[key] = batch(E)
-            return cache[key][0]
+            return cached(E)[0].copy()
 
         def g_batch(E):
-            key = id(E)
-            if key in cache:
-                return cache.pop(key)[1]
-            return batch(E)[1]
+            return cached(E)[1].copy()
 
         return f_e, g_e, f_batch, g_batch
 

@@ -239,6 +239,9 @@ class RobotModel:
         self._planar = [s for s in segments if s[0] == "planar"]
         self._angles = [s for s in segments if s[0] == "angle"]
         self._identity_q = not self._planar and not self._angles
+        self._root_planar = (
+            len(self._planar) == 1 and segments[0][0] == "planar" and not self._angles
+        )
         self._lower = np.tril_indices(model.nv, -1)
         self._zero_v = np.zeros(model.nv)
 
@@ -397,6 +400,25 @@ class RobotModel:
             M = pin.crba(model, data, q)
             M[self._lower] = M.T[self._lower]
             b = pin.rnea(model, data, q, qdot, self._zero_v)
+            return M, b
+        if self._root_planar:  # planar root, one coordinate per other joint: inline T(q)
+            th = q[2]
+            c, s = math.cos(th), math.sin(th)
+            q_pin = np.empty(model.nq)
+            q_pin[0], q_pin[1], q_pin[2], q_pin[3] = q[0], q[1], c, s
+            q_pin[4:] = q[3:]
+            v_pin = qdot.copy()
+            vx, vy, w = qdot[0], qdot[1], qdot[2]
+            v_pin[0], v_pin[1] = c * vx + s * vy, -s * vx + c * vy
+            a_pin = np.zeros(model.nv)
+            a_pin[0], a_pin[1] = w * (-s * vx + c * vy), w * (-c * vx - s * vy)
+            M = pin.crba(model, data, q_pin)
+            M[self._lower] = M.T[self._lower]
+            b = pin.rnea(model, data, q_pin, v_pin, a_pin)
+            Rot = np.array(((c, -s), (s, c)))  # T' = blockdiag(R, I), T = blockdiag(R', I)
+            M[:2] = Rot @ M[:2]
+            M[:, :2] = M[:, :2] @ Rot.T
+            b[:2] = Rot @ b[:2]
             return M, b
         q_pin, v_pin = self.to_pinocchio(q, qdot)
         M = pin.crba(model, data, q_pin)

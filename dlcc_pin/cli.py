@@ -1,0 +1,233 @@
+"""Command line: ``dlcc run``, ``dlcc check``, ``dlcc replay``, ``dlcc info``.
+
+Every package error is printed as one line ``error: ...`` (exit status 2); nothing here does
+any computation of its own, it only calls the library.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from . import __version__
+from .errors import DlccError
+
+DEFAULT_SCENARIO = "planar_square.toml"
+
+
+def default_scenario() -> Path:
+    """``scenarios/planar_square.toml`` in the working directory or beside the package."""
+    for root in (Path.cwd(), Path(__file__).resolve().parents[1]):
+        candidate = root / "scenarios" / DEFAULT_SCENARIO
+        if candidate.exists():
+            return candidate
+    raise DlccError(
+        f"no scenario given and scenarios/{DEFAULT_SCENARIO} not found here or "
+        "beside the package; pass a scenario file"
+    )
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="dlcc",
+        description="Dynamic load carrying capacity of "
+        "mobile manipulators (nonlinear optimal feedback, Pinocchio).",
+    )
+    p.add_argument("--version", action="version", version=f"dlcc_pin {__version__}")
+    sub = p.add_subparsers(dest="command")
+
+    run = sub.add_parser("run", help="find the DLCC of a scenario")
+    run.add_argument("scenario", nargs="?", help="scenario TOML (default: the planar case)")
+    run.add_argument("--out", default="out", help="output folder (default: out)")
+    run.add_argument("--controller", choices=("ghjb", "lqr", "computed_torque"))
+    run.add_argument("--method", choices=("bisection", "scan"))
+    run.add_argument("--precision", type=float, help="payload precision [kg]")
+    run.add_argument("--tolerance", type=float, help="tracking tolerance alpha [m]")
+    run.add_argument(
+        "--strict-torque",
+        action="store_true",
+        default=None,
+        help="a command outside the motor envelope is infeasible too",
+    )
+    aware = run.add_mutually_exclusive_group()
+    aware.add_argument(
+        "--payload-aware",
+        dest="payload_aware",
+        action="store_true",
+        default=None,
+        help="design the controller with the payload",
+    )
+    aware.add_argument(
+        "--no-payload-aware",
+        dest="payload_aware",
+        action="store_false",
+        help="design the controller once, for the empty robot",
+    )
+    run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    run.add_argument("--no-replay", action="store_true", help="skip the HTML replay")
+
+    chk = sub.add_parser("check", help="validate a scenario without searching")
+    chk.add_argument("scenario", nargs="?")
+
+    rep = sub.add_parser("replay", help="replay a run folder in Meshcat")
+    rep.add_argument("dir", help="output folder of `dlcc run`")
+    rep.add_argument("--serve", action="store_true", help="live viewer instead of a file")
+    rep.add_argument("--host", default="127.0.0.1")
+    rep.add_argument("--port", type=int, default=None)
+    rep.add_argument(
+        "--seconds",
+        type=float,
+        default=None,
+        help="with --serve: stop after this many seconds (default: until Ctrl-C)",
+    )
+
+    info = sub.add_parser("info", help="print a robot model summary")
+    info.add_argument("urdf")
+    info.add_argument("--base", default="planar", choices=("planar", "prismatic", "fixed"))
+    info.add_argument("--ee-frame", default="ee")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if args.command is None:
+        args = _parser().parse_args(["run", *(argv or [])])
+    try:
+        if args.command == "run":
+            return _run(args)
+        if args.command == "check":
+            return _check(args)
+        if args.command == "replay":
+            return _replay(args)
+        if args.command == "info":
+            return _info(args)
+    except DlccError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+def _load(path: str | None):
+    from .scenario import load_scenario
+
+    return load_scenario(path if path else default_scenario())
+
+
+def _run(args) -> int:
+    from .dlcc import find_dlcc
+    from .report import summary_table, write_outputs
+    from .scenario import build_study
+
+    sc = _load(args.scenario)
+    overrides = {}
+    for name, field in (
+        ("controller", "controller"),
+        ("method", "method"),
+        ("precision", "precision"),
+        ("tolerance", "tolerance"),
+        ("strict_torque", "strict_torque"),
+        ("payload_aware", "payload_aware"),
+    ):
+        value = getattr(args, name)
+        if value is not None:
+            overrides[field] = value
+    if overrides:
+        sc = sc.with_overrides(**overrides)
+    t0 = time.perf_counter()
+    print(
+        f"scenario {sc.name}: building model, constraints and desired motion ...", file=sys.stderr
+    )
+    study = build_study(sc)
+    result = find_dlcc(
+        study.problem,
+        precision=sc.precision,
+        method=sc.method,
+        m_min=sc.m_min,
+        m_max=sc.m_max,
+        monotone_check=sc.monotone_check,
+        progress=not args.no_progress,
+    )
+    out = Path(args.out)
+    extra = {
+        "scenario_file": str(Path(sc.source).resolve()) if sc.source else None,
+        "robot": sc.robot,
+        "total_elapsed_s": time.perf_counter() - t0,
+        "desired_motion_residuals": study.motion.max_residuals(),
+        "paper_dlcc_kg": sc.paper.get("dlcc_kg"),
+    }
+    paths = write_outputs(result, out, motion=study.motion, scenario=sc.name, extra=extra)
+    if not args.no_figures:
+        paths.update(_optional("figures", lambda: _figures(result, study, out)))
+    if not args.no_replay:
+        paths.update(_optional("replay", lambda: _html(result, study, out)))
+    print(summary_table(result, name=sc.name, paper_kg=sc.paper.get("dlcc_kg")))
+    print(f"outputs in {out}/: " + ", ".join(sorted(p.name for p in paths.values())))
+    return 0
+
+
+def _optional(what: str, fn) -> dict:
+    """Figures and replay are extras of a run: report a failure without losing the result."""
+    try:
+        return fn()
+    except ImportError as exc:
+        print(f"warning: {what} skipped: {exc}", file=sys.stderr)
+    except DlccError as exc:
+        print(f"warning: {what} skipped: {exc}", file=sys.stderr)
+    return {}
+
+
+def _figures(result, study, out: Path) -> dict:
+    from .plots import save_figures
+
+    return save_figures(result, out, motion=study.motion)
+
+
+def _html(result, study, out: Path) -> dict:
+    from .replay import write_replay_html
+
+    path = write_replay_html(study.robot, result, out / "replay.html", task=study.task)
+    return {"replay": path}
+
+
+def _check(args) -> int:
+    from .scenario import check_scenario
+
+    sc = _load(args.scenario)
+    report = check_scenario(sc)
+    for line in report.lines:
+        print(line)
+    if not report.ok:
+        print(f"error: {report.error}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _replay(args) -> int:
+    from .replay import replay_from_dir
+
+    return replay_from_dir(
+        args.dir, serve=args.serve, host=args.host, port=args.port, seconds=args.seconds
+    )
+
+
+def _info(args) -> int:
+    from .robot import load_robot
+
+    robot = load_robot(args.urdf, base=args.base, ee_frame=args.ee_frame)
+    print(robot.summary())
+    return 0
+
+
+def _json_dump(obj) -> str:  # pragma: no cover - debugging aid
+    return json.dumps(obj, indent=2)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,157 @@
+"""Results on disk and on screen: ``result.json``, ``full_load.npz`` / ``no_load.npz``, a table.
+
+The npz files hold the paper's coordinates (for a planar base ``x_f, y_f, theta0`` in the world
+frame, then the arm joints; ``v = dq/dt``), the applied and commanded torques, the motor envelope
+at the actual joint rates, and world positions of the end-effector, so that anyone can re-check a
+run: ``ee`` must equal forward kinematics of ``q``, ``tau`` must lie in ``[tau_min, tau_max]``.
+The desired motion itself (``q_des``, ``v_des``, ``ee_des`` on its own grid) is in
+``desired_motion.npz``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .dlcc import DlccResult
+from .motion import DesiredMotion
+from .simulate import SimulationResult
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        v = float(value)
+        return v if math.isfinite(v) else (None if math.isnan(v) else str(v))
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.bool_,)):
+        return bool(value)
+    return value
+
+
+def result_dict(
+    result: DlccResult, *, scenario: str | None = None, extra: dict | None = None
+) -> dict:
+    """The content of ``result.json``."""
+    d = result.to_dict()
+    d["scenario"] = scenario
+    if extra:
+        d.update(extra)
+    return _jsonable(d)
+
+
+def save_run(run: SimulationResult, path: str | Path) -> Path:
+    """Write a run's arrays (see the module docstring) to an ``.npz`` file."""
+    path = Path(path)
+    arrays = run.arrays()
+    np.savez_compressed(
+        path,
+        **arrays,
+        coordinate_names=np.array(run.coordinate_names),
+        joint_names=np.array(run.joint_names),
+        payload_kg=run.payload_kg,
+        tolerance_m=run.tolerance_m,
+    )
+    return path
+
+
+def save_motion(motion: DesiredMotion, path: str | Path) -> Path:
+    """Write the desired motion (``t``, ``q_des``, ``v_des``, ``a_des``, ``ee_des``, residuals)."""
+    path = Path(path)
+    np.savez_compressed(
+        path,
+        t=motion.t,
+        q_des=motion.q,
+        v_des=motion.qdot,
+        a_des=motion.qddot,
+        ee_des=motion.ee,
+        condition=motion.condition,
+        holonomic_residual=motion.holonomic_residual,
+        nonholonomic_residual=motion.nonholonomic_residual,
+        coordinate_names=np.array(motion.coordinate_names),
+    )
+    return path
+
+
+def write_outputs(
+    result: DlccResult,
+    out_dir: str | Path,
+    *,
+    motion: DesiredMotion | None = None,
+    scenario: str | None = None,
+    extra: dict | None = None,
+) -> dict[str, Path]:
+    """Write ``result.json``, ``full_load.npz``, ``no_load.npz`` (and ``limiting_run.npz``,
+    ``desired_motion.npz``) into ``out_dir``; returns the paths by name."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {
+        "result": out / "result.json",
+        "full_load": save_run(result.full_load, out / "full_load.npz"),
+        "no_load": save_run(result.no_load, out / "no_load.npz"),
+    }
+    if result.limiting_run is not None:
+        paths["limiting_run"] = save_run(result.limiting_run, out / "limiting_run.npz")
+    if motion is not None:
+        paths["desired_motion"] = save_motion(motion, out / "desired_motion.npz")
+    paths["result"].write_text(
+        json.dumps(result_dict(result, scenario=scenario, extra=extra), indent=2) + "\n"
+    )
+    return paths
+
+
+def summary_table(result: DlccResult, *, name: str = "", paper_kg: float | None = None) -> str:
+    """A plain-text summary of a DLCC search."""
+    ol = result.open_loop
+    rows = [
+        ("scenario", name),
+        (
+            "controller",
+            str(result.controller.get("name", "?"))
+            + (" (payload-aware)" if result.controller.get("payload_aware") else ""),
+        ),
+        (
+            "DLCC",
+            f"{result.dlcc_kg:.2f} kg (precision {result.precision_kg:g} kg)"
+            + (" [search capped at m_max]" if result.capped else ""),
+        ),
+        (
+            "next infeasible",
+            "-" if result.next_infeasible_kg is None else f"{result.next_infeasible_kg:.2f} kg",
+        ),
+        ("limited by", "-" if result.limiting is None else str(result.limiting)),
+        (
+            "open-loop bound",
+            f"{ol.mass_kg:.3f} kg ({ol.joint} at t = {ol.time:.3f} s)"
+            if ol.joint is not None
+            else f"{ol.mass_kg} kg",
+        ),
+        ("tracking tolerance", f"{result.tracking_tolerance_m:g} m"),
+        ("full-load max error", f"{result.full_load.max_tracking_error:.4g} m"),
+        ("full-load saturation", f"{100 * result.full_load.saturated:.1f} % of steps"),
+        ("simulations", f"{result.simulations} ({result.method}), {result.elapsed_s:.1f} s"),
+    ]
+    if paper_kg is not None:
+        rows.append(("paper", f"{paper_kg:g} kg"))
+    if result.non_monotone:
+        rows.append(
+            (
+                "NON-MONOTONE",
+                ", ".join(f"{m:g}" for m in result.non_monotone) + " kg infeasible below the DLCC",
+            )
+        )
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
+
+
+__all__ = ["result_dict", "save_motion", "save_run", "summary_table", "write_outputs"]

@@ -1,0 +1,101 @@
+"""Quadrature rules on a box: exactness of tensor Gauss, Sobol properties, box validation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dlcc_pin.errors import ProblemDefinitionError, ShapeError
+from dlcc_pin.quadrature import (
+    MAX_GAUSS_NODES,
+    box_from_domain,
+    gauss_legendre_rule,
+    gauss_nodes_for_degree,
+    make_rule,
+    sobol_rule,
+)
+
+LOW = np.array([-0.5, 0.2, -3.0])
+HIGH = np.array([1.5, 0.9, 1.0])
+
+
+def _exact_mean(powers: tuple[int, ...]) -> float:
+    """Mean over the box of prod x_a^k_a, from the antiderivative."""
+    out = 1.0
+    for lo, hi, k in zip(LOW, HIGH, powers, strict=True):
+        out *= (hi ** (k + 1) - lo ** (k + 1)) / ((k + 1) * (hi - lo))
+    return out
+
+
+@pytest.mark.parametrize("p", [1, 2, 3, 5])
+def test_gauss_exact_up_to_per_variable_degree(p: int) -> None:
+    rule = gauss_legendre_rule(LOW, HIGH, p)
+    assert rule.size == p**3
+    assert rule.weights.sum() == pytest.approx(1.0, abs=1e-14)
+    assert rule.volume == pytest.approx(np.prod(HIGH - LOW))
+    X = rule.nodes
+    assert np.all((X > LOW) & (X < HIGH))
+    top = 2 * p - 1
+    for powers in [(top, 0, 0), (top, top, top), (1, top, 2 % (top + 1))]:
+        got = rule.mean(np.prod(X ** np.array(powers), axis=1))
+        assert got == pytest.approx(_exact_mean(powers), rel=1e-12, abs=1e-12)
+    # one degree more in one variable is not exact any more
+    powers = (2 * p, 0, 0)
+    got = rule.mean(np.prod(X ** np.array(powers), axis=1))
+    assert abs(got - _exact_mean(powers)) > 1e-8
+
+
+def test_gauss_nodes_for_degree() -> None:
+    assert [gauss_nodes_for_degree(d) for d in (0, 1, 2, 3, 4, 5, 6)] == [1, 1, 2, 2, 3, 3, 4]
+
+
+def test_sobol_rule_is_seeded_inside_and_accurate() -> None:
+    a = sobol_rule(LOW, HIGH, 2**12, seed=3)
+    b = sobol_rule(LOW, HIGH, 2**12, seed=3)
+    c = sobol_rule(LOW, HIGH, 2**12, seed=4)
+    assert a.kind == "sobol" and a.size == 4096
+    np.testing.assert_array_equal(a.nodes, b.nodes)
+    assert not np.array_equal(a.nodes, c.nodes)
+    assert np.all((a.nodes >= LOW) & (a.nodes <= HIGH))
+    assert a.weights.sum() == pytest.approx(1.0, abs=1e-12)
+    # a smooth integrand: QMC error well below 1e-3 with 4096 points
+    vals = np.prod(a.nodes ** np.array([2, 1, 2]), axis=1)
+    assert a.mean(vals) == pytest.approx(_exact_mean((2, 1, 2)), rel=1e-3)
+
+
+def test_sobol_needs_power_of_two() -> None:
+    with pytest.raises(ProblemDefinitionError, match="power of two"):
+        sobol_rule(LOW, HIGH, 1000)
+
+
+def test_rules_are_read_only_copies() -> None:
+    rule = gauss_legendre_rule(LOW, HIGH, 2)
+    with pytest.raises(ValueError):
+        rule.nodes[0, 0] = 1.0
+    low = LOW.copy()
+    rule = gauss_legendre_rule(low, HIGH, 2)
+    low[0] = 100.0
+    assert rule.low[0] == LOW[0]
+
+
+def test_make_rule_auto_switches_to_sobol() -> None:
+    small = make_rule("auto", np.zeros(4) - 1, np.ones(4), degree=8)  # 5^4 = 625 nodes
+    assert small.kind == "gauss" and small.nodes_per_dim == 5
+    n = 8  # 5^8 = 390625 > MAX_GAUSS_NODES
+    big = make_rule("auto", np.zeros(n) - 1, np.ones(n), degree=8)
+    assert 5**n > MAX_GAUSS_NODES
+    assert big.kind == "sobol" and big.size == 2**13
+    with pytest.raises(ProblemDefinitionError, match="quadrature"):
+        make_rule("simpson", np.zeros(2), np.ones(2), degree=2)  # type: ignore[arg-type]
+
+
+def test_box_validation() -> None:
+    low, high = box_from_domain([(-1, 2), (0, 3)], 2)
+    np.testing.assert_array_equal(low, [-1, 0])
+    np.testing.assert_array_equal(high, [2, 3])
+    with pytest.raises(ShapeError, match=r"expected shape \(3, 2\), found \(2, 2\)"):
+        box_from_domain([(-1, 2), (0, 3)], 3)
+    with pytest.raises(ProblemDefinitionError, match="x2 needs low < high"):
+        box_from_domain([(-1, 2), (3, 3)], 2)
+    with pytest.raises(ProblemDefinitionError, match="finite"):
+        box_from_domain([(-1, np.inf)], 1)
