@@ -126,7 +126,7 @@ def project(
         try:
             cset.check_condition(J, q, t)
         except SingularJacobianError as exc:
-            message = reach_diagnosis(cset, t, q)
+            message = reach_diagnosis(cset, [t], q)
             if message is not None:
                 raise UnreachableTargetError(message, t=t, q=q) from exc
             raise
@@ -139,7 +139,7 @@ def project(
         res = cset.position_residual(q, t)
     if np.max(np.abs(res)) <= max(tol, 1e-10):
         return q
-    message = reach_diagnosis(cset, t, q)
+    message = reach_diagnosis(cset, [t], q)
     if message is not None:
         raise UnreachableTargetError(message, t=t, q=q)
     worst = int(np.argmax(np.abs(res)))
@@ -153,61 +153,93 @@ def project(
     )
 
 
-def reach_diagnosis(cset: ConstraintSet, t: float, q: np.ndarray) -> str | None:
-    """Say whether a task target at time t [s] lies beyond the arm's reach.
+def _arm_coordinates(cset: ConstraintSet) -> list[int]:
+    """Coordinates no extra or nonholonomic constraint prescribes (the arm's)."""
+    used: set[int] = set()
+    for c in cset.constraints:
+        if c.kind != "task":
+            used |= set(c.coordinates(cset.robot) or ())
+    return [i for i in range(cset.robot.n) if i not in used]
 
-    For every joint on the chain to the task frame, the distance from its origin to the target
-    is compared with the chain length beyond it (sum of the distances between consecutive joint
-    origins, then to the frame): a rigid chain cannot reach farther. Coordinates outside the task
-    rows take the current frame position. Returns a message for the worst violation, or None.
+
+def reach_diagnosis(cset: ConstraintSet, times, q: np.ndarray) -> str | None:
+    """Say whether a task target lies beyond the arm's reach at some of ``times`` [s].
+
+    The *anchor* is the last joint on the chain to the task frame whose origin the arm
+    coordinates cannot move (e.g. a shoulder on the axis of a base rotation); a rigid chain
+    reaches at most the sum of the distances between the following joint origins and the frame.
+    Prescribed coordinates take their values at each time; other coordinates (a heading, the arm)
+    keep those of ``q``; coordinates outside the task rows take the current frame position.
+    Returns a message naming the first time out of reach, the distance and the reach, or None.
     """
     import pinocchio as pin
 
     robot = cset.robot
-    q = np.array(q, dtype=float)
-    for c in cset.holonomic:  # prescribed coordinates take their values at time t
-        if c.kind == "holonomic" and c.coordinates(robot) is not None:
-            q[list(c.coordinates(robot))] = c.target(t)[0]
-    worst: tuple[float, str] | None = None
-    for c in cset.constraints:
-        if c.kind != "task":
-            continue
-        fid = robot.frame_id(getattr(c, "frame", None))
-        q_pin, _ = robot.to_pinocchio(q)
-        pin.framesForwardKinematics(robot.model, robot.data, q_pin)
-        target = robot.data.oMf[fid].translation.copy()
-        target[c.rows] = c.target(t)[0]
-        frame_pos = robot.data.oMf[fid].translation
-        chain = [j for j in robot.model.supports[robot.model.frames[fid].parentJoint] if j > 0]
-        origins = [robot.data.oMi[j].translation.copy() for j in chain] + [frame_pos.copy()]
-        lengths = [float(np.linalg.norm(origins[i + 1] - origins[i])) for i in range(len(chain))]
-        for i, j in enumerate(chain):
-            reach = sum(lengths[i:])
-            dist = float(np.linalg.norm(target - origins[i]))
-            excess = dist - reach
-            if excess > 1e-9 and (worst is None or excess > worst[0]):
-                worst = (
-                    excess,
-                    f"the target of {c.name!r} at t = {t:.4f} s, "
-                    f"{np.array2string(target, precision=3)} m, is {dist:.3f} m from joint "
-                    f"{robot.model.names[j]!r} but the arm beyond it reaches at most "
-                    f"{reach:.3f} m (out of reach by {excess:.3f} m)",
-                )
-    return None if worst is None else worst[1]
+    arm = _arm_coordinates(cset)
+    first = None
+    worst = None
+    for t in np.atleast_1d(np.asarray(times, dtype=float)):
+        qt = np.array(q, dtype=float)
+        for c in cset.holonomic:
+            if c.kind == "holonomic" and c.coordinates(robot) is not None:
+                qt[list(c.coordinates(robot))] = c.target(float(t))[0]
+        q_pin, _ = robot.to_pinocchio(qt)
+        pin.forwardKinematics(robot.model, robot.data, q_pin)
+        pin.updateFramePlacements(robot.model, robot.data)
+        pin.computeJointJacobians(robot.model, robot.data, q_pin)
+        for c in cset.constraints:
+            if c.kind != "task":
+                continue
+            fid = robot.frame_id(getattr(c, "frame", None))
+            frame_pos = robot.data.oMf[fid].translation.copy()
+            target = frame_pos.copy()
+            target[c.rows] = c.target(float(t))[0]
+            chain = [j for j in robot.model.supports[robot.model.frames[fid].parentJoint] if j > 0]
+            origins = [robot.data.oMi[j].translation.copy() for j in chain] + [frame_pos]
+            anchor = 0
+            for i, j in enumerate(chain):
+                J = pin.getJointJacobian(
+                    robot.model, robot.data, j, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+                )[:3]
+                J = J @ robot.velocity_map(qt) if robot.base.kind == "planar" else J
+                if np.max(np.abs(J[:, arm]), initial=0.0) < 1e-9:
+                    anchor = i
+            reach = sum(
+                float(np.linalg.norm(origins[k + 1] - origins[k]))
+                for k in range(anchor, len(chain))
+            )
+            dist = float(np.linalg.norm(target - origins[anchor]))
+            if dist > reach + 1e-9:
+                info = (float(t), dist, reach, robot.model.names[chain[anchor]], c.name, target)
+                first = first or info
+                if worst is None or dist - reach > worst[1] - worst[2]:
+                    worst = info
+    if first is None:
+        return None
+    t0, d0, reach, joint, name, target = first
+    msg = (
+        f"the target of {name!r} leaves the reach at t = {t0:.4f} s: "
+        f"{np.array2string(target, precision=3)} m is {d0:.3f} m from joint {joint!r}, "
+        f"beyond which the arm reaches at most {reach:.3f} m"
+    )
+    if worst is not first:
+        msg += (
+            f"; the farthest target, at t = {worst[0]:.4f} s, is {worst[1]:.3f} m from it "
+            f"(out of reach by {worst[1] - worst[2]:.3f} m)"
+        )
+    return msg
 
 
 def diagnose_failure(cset: ConstraintSet, t: float, q: np.ndarray, t_end: float, dt: float) -> None:
     """Raise the most telling error for a desired motion that broke down at time t [s].
 
     An arm that stretches towards an unreachable target makes J_a singular just *before* the
-    target leaves the reach, so the reach is checked from t up to ``t + 1 s`` (or ``t_end``).
+    target leaves the reach, so the reach is checked from t to the end of the motion.
     """
-    for ts in np.arange(t, min(t + 1.0, t_end) + 0.5 * dt, dt):
-        message = reach_diagnosis(cset, float(ts), q)
-        if message is not None:
-            if ts > t:
-                message += f"; the desired motion breaks down at t = {t:.4f} s as the arm stretches"
-            raise UnreachableTargetError(message, t=float(ts), q=np.array(q))
+    message = reach_diagnosis(cset, np.arange(t, t_end + 0.5 * dt, dt), q)
+    if message is not None:
+        message += f" (the desired motion breaks down at t = {t:.4f} s as the arm stretches)"
+        raise UnreachableTargetError(message, t=t, q=np.array(q))
     cset.check_condition(cset.jacobian(q), q, t)
 
 
