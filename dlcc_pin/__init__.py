@@ -1,3 +1,98 @@
-"""dlcc_pin: dynamic load carrying capacity of mobile manipulators, on Pinocchio."""
+"""dlcc_pin: dynamic load carrying capacity of mobile manipulators, on Pinocchio.
+
+The modules follow the data (paper section in brackets):
+
+* :mod:`~dlcc_pin.robot` — URDF on a planar / prismatic / fixed base, paper coordinates (Eq. 1-9)
+* :mod:`~dlcc_pin.constraints`, :mod:`~dlcc_pin.motion` — augmented Jacobian, desired motion
+  (Eq. 3-8)
+* :mod:`~dlcc_pin.reduced` — reduced state-space model of the non-redundant joints (Eq. 10-15)
+* :mod:`~dlcc_pin.trajectory`, :mod:`~dlcc_pin.paper_paths` — paths and time laws
+* :mod:`~dlcc_pin.basis`, :mod:`~dlcc_pin.quadrature`, :mod:`~dlcc_pin.ghjb` — successive
+  Galerkin approximation of the HJB equation (Eq. 16-30)
+* :mod:`~dlcc_pin.controllers`, :mod:`~dlcc_pin.ghjb_controller` — tracking controllers
+* :mod:`~dlcc_pin.motor`, :mod:`~dlcc_pin.simulate`, :mod:`~dlcc_pin.dlcc` — motor envelope,
+  closed loop, payload search (Eq. 31-33, Figure 3)
+* :mod:`~dlcc_pin.scenario`, :mod:`~dlcc_pin.report`, :mod:`~dlcc_pin.cli` — TOML scenarios,
+  outputs, command line; :mod:`~dlcc_pin.plots` and :mod:`~dlcc_pin.replay` (matplotlib,
+  Meshcat) are imported on demand.
+"""
+
+from .basis import CustomBasis, MonomialBasis, monomial_basis
+from .constraints import ConstraintSet, CoordinatePath, FrameTask, NoSlip
+from .controllers import ComputedTorqueController, Controller, LqrController
+from .dlcc import DlccProblem, DlccResult, OpenLoopBound, find_dlcc, open_loop_bound
+from .errors import (
+    ConstraintError,
+    ControllerError,
+    DivergenceError,
+    DlccError,
+    GalerkinError,
+    ModelError,
+    NoFeasiblePayloadError,
+    NotStabilizingError,
+    ScenarioError,
+    SimulationError,
+    SingularGalerkinError,
+    SingularJacobianError,
+    UnknownNameError,
+    UnreachableTargetError,
+)
+from .ghjb import GhjbSolution, solve_ghjb
+from .ghjb_controller import GhjbController
+from .motion import DesiredMotion, solve_desired_motion
+from .motor import MotorEnvelope
+from .reduced import ReducedModel
+from .robot import RobotModel, load_robot
+from .scenario import Scenario, Study, build_study, check_scenario, load_scenario
+from .simulate import SimulationResult, simulate
 
 __version__ = "0.1.0"
+
+__all__ = [
+    "ComputedTorqueController",
+    "ConstraintError",
+    "ConstraintSet",
+    "Controller",
+    "ControllerError",
+    "CoordinatePath",
+    "CustomBasis",
+    "DesiredMotion",
+    "DivergenceError",
+    "DlccError",
+    "DlccProblem",
+    "DlccResult",
+    "FrameTask",
+    "GalerkinError",
+    "GhjbController",
+    "GhjbSolution",
+    "LqrController",
+    "ModelError",
+    "MonomialBasis",
+    "MotorEnvelope",
+    "NoFeasiblePayloadError",
+    "NoSlip",
+    "NotStabilizingError",
+    "OpenLoopBound",
+    "ReducedModel",
+    "RobotModel",
+    "Scenario",
+    "ScenarioError",
+    "SimulationError",
+    "SimulationResult",
+    "SingularGalerkinError",
+    "SingularJacobianError",
+    "Study",
+    "UnknownNameError",
+    "UnreachableTargetError",
+    "__version__",
+    "build_study",
+    "check_scenario",
+    "find_dlcc",
+    "load_robot",
+    "load_scenario",
+    "monomial_basis",
+    "open_loop_bound",
+    "simulate",
+    "solve_desired_motion",
+    "solve_ghjb",
+]

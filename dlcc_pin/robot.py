@@ -485,6 +485,7 @@ class RobotModel:
         for kind, _, iv, nv in self._segments:
             if kind != "planar":
                 out[iv : iv + nv] = values[iv : iv + nv]
+        out[out >= 1e300] = np.inf  # a root joint without limits gets the largest double
         return out
 
     # -- payload ------------------------------------------------------------
