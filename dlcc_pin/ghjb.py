@@ -337,7 +337,7 @@ class GhjbSolution:
 
     @property
     def quadrature(self) -> str:
-        """Kind of quadrature rule used: ``"gauss"`` or ``"sobol"``."""
+        """Kind of quadrature rule used: ``"gauss"``, ``"sparse"`` or ``"sobol"``."""
         return self.rule.kind
 
     @property
@@ -429,8 +429,8 @@ class GhjbSolution:
     def control(self, x: np.ndarray) -> np.ndarray:
         """``u(x) = -1/2 R^-1 g(x)' grad V(x)`` (paper Eq. 28) for one state: array (m,).
 
-        For a quadratic basis this is ``-R^-1 g(x)' P x``. Costs one call of ``g`` plus a few
-        small products; see also :meth:`controller`.
+        For a quadratic basis this is ``-R^-1 g(x)' P x``. Costs one call of the single-state
+        ``g`` plus a few small products (about 3 us on top of g); see also :meth:`controller`.
         """
         x = np.asarray(x, dtype=float)
         fast = self._fast
@@ -504,6 +504,7 @@ def _initial_controller(
     the gain or, for a callable, ``-du0/dx(0)`` by central differences.
     """
     n, m = problem.n, problem.m
+    _check_stabilizable(A, B)  # says so before any gain is tried
     if isinstance(u0, GhjbSolution):
         u0_fun: ArrayFn = u0.controls
         _check_hurwitz(A, B, _fd_gain(u0_fun, n, h), "the warm-start solution's controller u0")
@@ -527,12 +528,13 @@ def _initial_controller(
     return K0, None
 
 
-def _gauss_degree(d: int | None, model_degree: int) -> int | None:
-    """Per-variable degree of the Galerkin integrands for a basis of total degree d.
+def _integrand_degree(d: int | None, model_degree: int) -> int | None:
+    """Total degree of the Galerkin integrands for a basis of total degree d (None: unknown).
 
     With r = model_degree >= max(deg f - 1, deg M, deg l - 2) (r = 0: linear f, constant g,
-    quadratic l): phi_j dphi_k f has degree 2d + r, phi_j dphi_k M dphi_l 3d - 2 + r, phi_j l
-    d + 2 + r.
+    quadratic l): phi_j dphi_k . f has degree 2d + r, phi_j dphi_k' M dphi_l 3d - 2 + r and
+    phi_j l d + 2 + r. The total degree bounds the degree in each variable, so it serves the
+    tensor Gauss rule (per variable) and the Smolyak grid (total) alike.
     """
     if d is None:
         return None
@@ -624,9 +626,13 @@ def solve_ghjb(
     tol : stop when ``||c^(i) - c^(i-1)||_inf <= tol * ||c^(i)||_inf`` (relative, max-norm).
     max_iter : most improvement steps (Galerkin solves after the one for u0).
     quadrature : ``"gauss"`` (tensor Gauss-Legendre), ``"sobol"`` (scrambled, ``n_points`` a
-        power of two, default 2^13, ``seed``) or ``"auto"`` (Gauss while it has <= 20 000 nodes).
-    nodes_per_dim : Gauss nodes per state; default exact for polynomial integrands when f, g R^-1
-        g' and l exceed the linear-quadratic degrees by at most ``model_degree`` (docs/ghjb.md).
+        power of two, default 2^13, ``seed``), ``"sparse"`` (Smolyak grid of Gauss rules, exact
+        for total degree ``2 sparse_level + 1``) or ``"auto"`` (Gauss while it has <= 20 000
+        nodes, Sobol otherwise).
+    nodes_per_dim, sparse_level : Gauss nodes per state, Smolyak level; by default exact for
+        polynomial integrands when f, g R^-1 g' and l exceed the linear-quadratic degrees by at
+        most ``model_degree`` (docs/ghjb.md): degree D = max(2d, 3d - 2, d + 2) + model_degree
+        for a basis of degree d, p = ceil((D + 1) / 2) nodes, level ceil((D - 1) / 2).
     f_batch, g_batch : batched ``f(X) -> (P, n)``, ``g(X) -> (P, n, m)``, used when given.
     running_cost : batched ``l(X) -> (P,)`` replacing ``x' Q x`` (Q then only shapes the LQR u0);
         must be >= 0 on the box and 0 at the origin.
@@ -699,7 +705,7 @@ def solve_ghjb(
     K0, u0_fun = _initial_controller(problem, u0, u0_batch, A_lin, B_lin, h)
 
     # --- quadrature and everything that does not depend on c ---
-    degree = _gauss_degree(getattr(basis, "max_degree", None), model_degree)
+    degree = _integrand_degree(getattr(basis, "max_degree", None), model_degree)
     rule = make_rule(
         quadrature,
         low,

@@ -26,7 +26,7 @@ import numpy as np
 
 from .basis import monomial_basis
 from .controllers import Controller, _as_matrix, _interpolate_schedule
-from .errors import ControllerError
+from .errors import ControllerError, NotStabilizingError
 from .ghjb import GhjbSolution, solve_ghjb
 from .reduced import ReducedModel, small_solve
 
@@ -103,20 +103,17 @@ class GhjbController(Controller):
                         f"the absolute Galerkin box does not contain the desired state "
                         f"{np.round(x_d, 4)} at t = {ts:g} s"
                     )
-            sol = solve_ghjb(
-                f_e,
-                g_e,
-                self.Q,
-                self.R,
-                self.basis,
-                box,
-                u0=previous,
-                tol=tol,
-                max_iter=max_iter,
-                quadrature=quadrature,
-                f_batch=f_b,
-                g_batch=g_b,
+            kwargs = dict(
+                tol=tol, max_iter=max_iter, quadrature=quadrature, f_batch=f_b, g_batch=g_b
             )
+            try:
+                sol = solve_ghjb(f_e, g_e, self.Q, self.R, self.basis, box, u0=previous, **kwargs)
+            except NotStabilizingError:
+                if previous is None:
+                    raise
+                # the previous design does not stabilise this time's linearisation: restart
+                # from the LQR of the new linearisation (the paper's initial controller)
+                sol = solve_ghjb(f_e, g_e, self.Q, self.R, self.basis, box, u0=None, **kwargs)
             self.solutions.append(sol)
             previous = sol
         self.coefficients = np.array([s.coefficients for s in self.solutions])
@@ -137,8 +134,11 @@ class GhjbController(Controller):
         if self._quadratic:
             grad_v = 2.0 * (self._sched[k][m:] @ e)
         else:
-            grad = self.basis.gradients(e[None, :])[0]  # (N, n)
-            grad_v = (self._sched[k] @ grad)[m:]
+            if len(self.solutions) == 1:
+                grad_v = self.solutions[0].gradient(e)[m:]
+            else:
+                grad = self.basis.gradients(e[None, :])[0]  # (N, n)
+                grad_v = (self._sched[k] @ grad)[m:]
         du = -0.5 * (self.Rinv @ small_solve(T.M_nn, grad_v))
         return self._u_ff[k] + du
 

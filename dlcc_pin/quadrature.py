@@ -37,7 +37,6 @@ from .errors import ProblemDefinitionError, ShapeError
 
 __all__ = [
     "MAX_GAUSS_NODES",
-    "MAX_SPARSE_NODES",
     "QuadratureRule",
     "box_from_domain",
     "gauss_legendre_rule",
@@ -50,10 +49,6 @@ __all__ = [
 
 MAX_GAUSS_NODES = 20_000
 """``quadrature="auto"`` uses the tensor Gauss rule while it has at most this many nodes."""
-
-MAX_SPARSE_NODES = 40_000
-"""``quadrature="auto"`` uses the Smolyak grid (when Gauss is too big) while it has at most this many
-nodes."""
 
 _HARD_MAX_NODES = 4_000_000
 
@@ -191,7 +186,8 @@ def smolyak_rule(low: np.ndarray, high: np.ndarray, level: int) -> QuadratureRul
 
     Combination technique: with ``Q_i`` the ``i``-node Gauss-Legendre rule and ``j = i - 1``,
 
-        A(k, n) = sum_{max(0, k-n+1) <= |j| <= k} (-1)^(k-|j|) C(n-1, k-|j|) Q_{j_1+1} x ... x Q_{j_n+1}
+        A(k, n) = sum_{max(0, k-n+1) <= |j| <= k} (-1)^(k-|j|) C(n-1, k-|j|)
+                  Q_{j_1+1} x ... x Q_{j_n+1}
 
     Coinciding nodes (the centre, shared by every odd rule) are merged and their weights summed.
     """
@@ -204,7 +200,10 @@ def smolyak_rule(low: np.ndarray, high: np.ndarray, level: int) -> QuadratureRul
     if math.comb(n + k, k) > 200_000:
         raise ProblemDefinitionError(
             f"a Smolyak grid of level {k} in {n} states combines {math.comb(n + k, k)} tensor "
-            "grids; use quadrature='sobol'", "level", k)
+            "grids; use quadrature='sobol'",
+            "level",
+            k,
+        )
     rules = [np.polynomial.legendre.leggauss(i) for i in range(1, k + 2)]
     nodes: list[np.ndarray] = []
     weights: list[np.ndarray] = []
@@ -231,8 +230,16 @@ def smolyak_rule(low: np.ndarray, high: np.ndarray, level: int) -> QuadratureRul
     keep = np.abs(Wm) > 1e-14 * np.abs(Wm).max()
     mid = 0.5 * (low + high)
     half = 0.5 * (high - low)
-    return QuadratureRule(mid + half * keys[keep], Wm[keep], low, high, "sparse",
-                          nodes_per_dim=None, seed=None, level=k)
+    return QuadratureRule(
+        mid + half * keys[keep],
+        Wm[keep],
+        low,
+        high,
+        "sparse",
+        nodes_per_dim=None,
+        seed=None,
+        level=k,
+    )
 
 
 def smolyak_level_for_degree(degree: int) -> int:
@@ -256,8 +263,9 @@ def make_rule(
     ``degree`` is the polynomial degree (per variable for ``"gauss"``, total for ``"sparse"``;
     the solver's bound holds for both) the rule should integrate exactly, None if the basis is not
     polynomial (then 4 Gauss nodes per state, Smolyak level 3). ``"auto"`` takes the tensor Gauss
-    rule while it has at most :data:`MAX_GAUSS_NODES` nodes, else the Smolyak grid of the same
-    exactness while it has at most :data:`MAX_SPARSE_NODES` nodes, else Sobol.
+    rule while it has at most :data:`MAX_GAUSS_NODES` nodes, Sobol otherwise (the Smolyak grid is
+    exact for polynomial integrands, but on smooth non-polynomial models in 14 states it was no
+    more accurate than Sobol at equal node count, see docs/ghjb.md, so it is opt-in).
     """
     n = np.asarray(low).size
     p = (
@@ -271,13 +279,7 @@ def make_rule(
         else (smolyak_level_for_degree(degree) if degree is not None else 3)
     )
     if kind == "auto":
-        if p**n <= MAX_GAUSS_NODES:
-            return gauss_legendre_rule(low, high, p)
-        if math.comb(n + k, k) <= 20_000:
-            rule = smolyak_rule(low, high, k)
-            if rule.size <= MAX_SPARSE_NODES:
-                return rule
-        return sobol_rule(low, high, 2**13 if n_points is None else n_points, seed)
+        kind = "gauss" if p**n <= MAX_GAUSS_NODES else "sobol"
     if kind == "gauss":
         return gauss_legendre_rule(low, high, p)
     if kind == "sparse":

@@ -236,6 +236,7 @@ class Scenario:
     R: Any
     basis_degrees: tuple[int, ...]
     domain: tuple[tuple[float, float], ...] | None
+    domain_frame: str
     ghjb_tol: float
     ghjb_max_iter: int
     quadrature: str
@@ -364,6 +365,7 @@ def parse_scenario(
         domain = tuple((float(a), float(b)) for a, b in raw)
         if any(not a < b for a, b in domain):
             raise ctl.error("domain", f"each pair needs low < high, found {raw!r}")
+    domain_frame = ctl.string("domain_frame", "error", choices=("error", "absolute"))
     tol = ctl.number("tol", 1e-2, positive=True)
     max_iter = ctl.integer("max_iter", 50, minimum=1)
     quad = ctl.string("quadrature", "auto", choices=("auto", "gauss", "sobol"))
@@ -418,6 +420,7 @@ def parse_scenario(
         R=R,
         basis_degrees=degrees,
         domain=domain,
+        domain_frame=domain_frame,
         ghjb_tol=tol,
         ghjb_max_iter=max_iter,
         quadrature=quad,
@@ -565,6 +568,7 @@ def _controller_factory(sc: Scenario) -> Callable[[ReducedModel], Controller]:
             sc.R,
             degrees=sc.basis_degrees,
             domain=sc.domain,
+            domain_frame=sc.domain_frame,
             design_times=sc.design_times,
             tol=sc.ghjb_tol,
             max_iter=sc.ghjb_max_iter,

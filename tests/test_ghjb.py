@@ -224,6 +224,29 @@ def test_nevistic_primbs_quartic_terms_stay_zero() -> None:
     np.testing.assert_allclose(tensor.history, sol.history, atol=1e-10)
 
 
+def test_default_gauss_rule_is_exact_for_polynomial_models() -> None:
+    """f of degree 5 and g R^-1 g' of degree 4 (model_degree 4): 5 nodes per state are exact."""
+
+    def f(x: np.ndarray) -> np.ndarray:
+        return np.array([x[1], -x[0] - x[0] ** 3 + 0.1 * x[0] ** 5 - x[1]])
+
+    def g(x: np.ndarray) -> np.ndarray:
+        return np.array([[0.0], [1.0 + x[0] ** 2]])
+
+    def run(**kw) -> np.ndarray:
+        return solve_ghjb(
+            f, g, np.eye(2), 1.0, monomial_basis(2, (2,)), [(-1.0, 1.0)] * 2, tol=1e-13, **kw
+        ).history
+
+    default = run()
+    assert default.shape[1] == 3
+    fine = run(nodes_per_dim=9)
+    np.testing.assert_allclose(default, fine, rtol=0, atol=1e-12)  # same iterates
+    coarse = run(nodes_per_dim=4)  # one node fewer is not exact any more
+    assert np.abs(coarse[-1] - fine[-1]).max() > 1e-8
+    np.testing.assert_allclose(run(quadrature="sparse"), fine, rtol=0, atol=1e-12)
+
+
 # --- 2. linear-quadratic: Riccati ------------------------------------------------------------
 
 
@@ -257,6 +280,19 @@ def test_double_integrators_match_riccati(u0: str) -> None:
     K = np.linalg.solve(R, B.T @ P)
     np.testing.assert_allclose(sol.linear_gain(), K, rtol=1e-6, atol=1e-6 * np.abs(K).max())
     assert np.abs(K).max() > 99  # gains about 100, as in the paper's planar case
+
+
+def test_lq_with_every_quadrature_matches_riccati() -> None:
+    """The LQ fixed point is in the span, so any rule with a nonsingular A gives it exactly."""
+    A = np.array([[0.0, 1.0, 0.0], [2.0, 0.0, 1.0], [0.0, 0.0, -1.0]])
+    B = np.array([[0.0], [1.0], [0.5]])
+    Q, R = np.eye(3), np.array([[0.1]])
+    P = scipy.linalg.solve_continuous_are(A, B, Q, R)
+    box = [(-1.0, 2.0), (-1.0, 1.0), (-0.3, 0.7)]
+    for quadrature in ("gauss", "sparse", "sobol"):
+        sol = _lq(A, B, Q, R, box, quadrature=quadrature)
+        assert sol.quadrature == quadrature
+        assert np.abs(sol.quadratic_matrix() - P).max() <= 1e-8 * np.abs(P).max()
 
 
 def test_random_linear_system_matches_riccati() -> None:

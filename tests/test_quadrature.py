@@ -12,6 +12,8 @@ from dlcc_pin.quadrature import (
     gauss_legendre_rule,
     gauss_nodes_for_degree,
     make_rule,
+    smolyak_level_for_degree,
+    smolyak_rule,
     sobol_rule,
 )
 
@@ -43,6 +45,29 @@ def test_gauss_exact_up_to_per_variable_degree(p: int) -> None:
     powers = (2 * p, 0, 0)
     got = rule.mean(np.prod(X ** np.array(powers), axis=1))
     assert abs(got - _exact_mean(powers)) > 1e-8
+
+
+@pytest.mark.parametrize("level", [0, 1, 2, 3])
+def test_smolyak_exact_up_to_total_degree(level: int) -> None:
+    rule = smolyak_rule(LOW, HIGH, level)
+    assert rule.kind == "sparse" and rule.level == level
+    assert rule.weights.sum() == pytest.approx(1.0, abs=1e-12)
+    X = rule.nodes
+    assert np.all((X > LOW) & (X < HIGH))
+    top = 2 * level + 1
+    for powers in [(top, 0, 0), (0, 0, top), (top - 1, 1, 0), (1, 1, top - 2 if top > 2 else 0)]:
+        got = rule.mean(np.prod(X ** np.array(powers), axis=1))
+        assert got == pytest.approx(_exact_mean(powers), rel=1e-11, abs=1e-11)
+    powers = (top + 1, 0, 0)  # one degree more is not exact any more
+    got = rule.mean(np.prod(X ** np.array(powers), axis=1))
+    assert abs(got - _exact_mean(powers)) > 1e-8
+
+
+def test_smolyak_node_counts_and_level_choice() -> None:
+    # far fewer nodes than the tensor rule of the same exactness (4^14, 5^14)
+    assert smolyak_rule(-np.ones(14), np.ones(14), 3).size == 4117
+    assert smolyak_rule(-np.ones(4), np.ones(4), 3).size == 137
+    assert [smolyak_level_for_degree(d) for d in (1, 2, 3, 6, 7, 8)] == [0, 1, 1, 3, 3, 4]
 
 
 def test_gauss_nodes_for_degree() -> None:

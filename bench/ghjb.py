@@ -1,0 +1,206 @@
+"""Benchmark of the GHJB controller design (dlcc_pin.ghjb.solve_ghjb).
+
+Run as ``python bench/ghjb.py`` (``--quick`` skips the slow comparisons). Not collected by pytest.
+
+System: a chain of k = n/2 inverted pendulums coupled by springs, state (q1, v1, ..., qk, vk),
+
+    q_i' = v_i,
+    v_i' = sin q_i - 0.5 (2 q_i - q_{i-1} - q_{i+1}) - 0.1 v_i
+           + b_i(q) u_i + 0.2 cos(q_i - q_{i+1}) u_{i+1},       b_i(q) = 1 / (1 + 0.5 sin^2 q_i),
+
+(free ends), Q = I, R = 0.01 I, box |q_i| <= 1 rad, |v_i| <= 2 rad/s, quadratic basis: n = 4 with
+10 terms, n = 6 with 21 and n = 14 with 105. f and g are given in batched form, as the robot model
+will supply them; the per-node loop over the single-state functions is timed too. Each design is
+run 3 times and the fastest run is reported (the first, cold run pays for page faults on the
+large node arrays); the machine's other load shows in the spread.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import sys
+import time
+import timeit
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from dlcc_pin.basis import monomial_basis
+from dlcc_pin.ghjb import GhjbSolution, solve_ghjb
+
+
+def chain(k: int):
+    """(f, g, f_batch, g_batch, domain) of the pendulum chain with k links (n = 2k)."""
+    n = 2 * k
+
+    def f_batch(X: np.ndarray) -> np.ndarray:
+        q, v = X[:, 0::2], X[:, 1::2]
+        lap = 2.0 * q
+        lap[:, 1:] -= q[:, :-1]
+        lap[:, :-1] -= q[:, 1:]
+        lap[:, 0] -= q[:, 0]
+        lap[:, -1] -= q[:, -1]
+        out = np.empty_like(X)
+        out[:, 0::2] = v
+        out[:, 1::2] = np.sin(q) - 0.5 * lap - 0.1 * v
+        return out
+
+    def g_batch(X: np.ndarray) -> np.ndarray:
+        q = X[:, 0::2]
+        G = np.zeros((X.shape[0], n, k))
+        i = np.arange(k)
+        G[:, 2 * i + 1, i] = 1.0 / (1.0 + 0.5 * np.sin(q) ** 2)
+        if k > 1:
+            G[:, 2 * i[:-1] + 1, i[1:]] = 0.2 * np.cos(q[:, :-1] - q[:, 1:])
+        return G
+
+    def f(x: np.ndarray) -> np.ndarray:
+        return f_batch(x[None])[0]
+
+    def g(x: np.ndarray) -> np.ndarray:
+        return g_batch(x[None])[0]
+
+    return f, g, f_batch, g_batch, [(-1.0, 1.0), (-2.0, 2.0)] * k
+
+
+def design(n: int, *, batched: bool = True, **kw) -> GhjbSolution:
+    f, g, fb, gb, box = chain(n // 2)
+    extra = {"f_batch": fb, "g_batch": gb} if batched else {}
+    return solve_ghjb(
+        f,
+        g,
+        np.eye(n),
+        0.01 * np.eye(n // 2),
+        monomial_basis(n, (2,)),
+        box,
+        tol=1e-6,
+        **extra,
+        **kw,
+    )
+
+
+def best_of(repeat: int, n: int, **kw) -> GhjbSolution:
+    """The fastest of ``repeat`` identical designs (by total time)."""
+    runs = [design(n, **kw) for _ in range(repeat)]
+    return min(runs, key=lambda s: s.total_time)
+
+
+def row(label: str, sol: GhjbSolution) -> str:
+    it = sol.iteration_times
+    return (
+        f"| {label} | {sol.problem.n} | {sol.basis.size} | {sol.quadrature} "
+        f"{sol.n_nodes} | {sol.iterations} | {sol.precompute_time:.3f} | "
+        f"{1e3 * it[1:].mean() if it.size > 1 else float('nan'):.2f} | "
+        f"{sol.total_time:.3f} | {sol.residual_relative:.2e} |"
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="skip the slow comparisons")
+    ap.add_argument(
+        "--accuracy",
+        action="store_true",
+        help="also compare rules at n = 6 and 14 against fine references (about 40 s, 3 GB)",
+    )
+    args = ap.parse_args()
+    print(
+        f"python {platform.python_version()}, numpy {np.__version__}, "
+        f"{platform.processor() or platform.machine()}"
+    )
+    design(4)  # warm up imports (scipy.linalg, scipy.stats) outside the timings
+    design(4, quadrature="sobol", n_points=2**10)
+
+    print("\n## design time, batched f and g, default quadrature (auto)\n")
+    print(
+        "| case | n | N | nodes | iterations | precompute [s] | per iteration [ms] | "
+        "total [s] | rel. HJB residual |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
+    sols = {}
+    rep = 1 if args.quick else 3
+    for n in (4, 6, 14):
+        sols[n] = best_of(rep, n)
+        print(row("auto", sols[n]))
+    if not args.quick:
+        for n in (4, 6, 14):
+            print(row("per-node loop over f(x), g(x)", best_of(rep, n, batched=False)))
+        for n in (4, 6, 14):
+            print(row("assembly='tensor' (paper Eq. 29)", best_of(rep, n, assembly="tensor")))
+        print(row("sobol 2^14", best_of(rep, 14, quadrature="sobol", n_points=2**14)))
+        print(row("sparse level 3", best_of(rep, 14, quadrature="sparse", sparse_level=3)))
+        print(row("sparse level 4", best_of(rep, 14, quadrature="sparse", sparse_level=4)))
+
+    print("\n## agreement between quadrature rules (max |c - c_ref| / max |c_ref|)\n")
+    ref4 = design(4, quadrature="gauss", nodes_per_dim=12)
+    for label, kw in [
+        ("gauss default (5^4)", {}),
+        ("gauss 8^4", {"nodes_per_dim": 8}),
+        ("sobol 2^13", {"quadrature": "sobol"}),
+        ("sobol 2^14", {"quadrature": "sobol", "n_points": 2**14}),
+    ]:
+        c = design(4, **kw).coefficients
+        d = np.abs(c - ref4.coefficients).max() / np.abs(ref4.coefficients).max()
+        print(f"- n = 4, {label} vs gauss 12^4: {d:.2e}")
+    if not args.quick:
+        c13 = sols[14].coefficients
+        c14 = design(14, quadrature="sobol", n_points=2**14, seed=1).coefficients
+        d = np.abs(c13 - c14).max() / np.abs(c14).max()
+        print(f"- n = 14, sobol 2^13 (seed 0) vs sobol 2^14 (seed 1): {d:.2e}")
+
+    if args.accuracy:
+        for n, ref_kw, cands in [
+            (
+                6,
+                {"quadrature": "gauss", "nodes_per_dim": 8},
+                [
+                    {},
+                    {"quadrature": "sparse", "sparse_level": 4},
+                    {"quadrature": "sobol"},
+                    {"quadrature": "sobol", "n_points": 2**15},
+                ],
+            ),
+            (
+                14,
+                {"quadrature": "sparse", "sparse_level": 5},
+                [
+                    {},
+                    {"quadrature": "sparse", "sparse_level": 3},
+                    {"quadrature": "sparse", "sparse_level": 4},
+                    {"quadrature": "sobol", "n_points": 2**15, "seed": 2},
+                ],
+            ),
+        ]:
+            ref = design(n, **ref_kw)
+            for kw in cands:
+                sol = design(n, **kw)
+                d = np.abs(sol.coefficients - ref.coefficients).max()
+                d /= np.abs(ref.coefficients).max()
+                print(
+                    f"- n = {n}, {sol.quadrature} {sol.n_nodes} nodes vs {ref.quadrature} "
+                    f"{ref.n_nodes}: {d:.2e} ({sol.total_time:.2f} s)"
+                )
+
+    print("\n## controller evaluation, one state (simulation loop)\n")
+    for n in (4, 6, 14):
+        sol = sols[n]
+        x = np.full(n, 0.1)
+        ctl = sol.controller()
+        g = sol.problem.g
+        t_g = min(timeit.repeat(lambda: g(x), number=2000, repeat=3)) / 2000  # noqa: B023
+        t_c = min(timeit.repeat(lambda: ctl(x), number=2000, repeat=3)) / 2000  # noqa: B023
+        t_m = min(timeit.repeat(lambda: sol.control(x), number=2000, repeat=3)) / 2000  # noqa: B023
+        print(
+            f"- n = {n}: controller()(x) {1e6 * t_c:.1f} us, .control(x) {1e6 * t_m:.1f} us, "
+            f"of which g(x) {1e6 * t_g:.1f} us"
+        )
+    t0 = time.perf_counter()
+    _ = sols[14].controls(np.full((10_000, 14), 0.1))
+    print(f"- n = 14: .controls(X) for 10 000 states: {time.perf_counter() - t0:.3f} s")
+
+
+if __name__ == "__main__":
+    main()
