@@ -1,0 +1,140 @@
+"""Sweeps: the DLCC of a scenario under several variants of its open choices.
+
+A variant is a mapping of :class:`~dlcc_pin.scenario.Scenario` fields to new values, plus two
+shortcuts: ``trajectory`` (parameters merged into the task trajectory and, when it has the same
+type, the base path: e.g. ``{"direction": "ccw"}`` for the planar square) and ``robot`` (another
+URDF). Variants that keep the robot and the trajectory reuse the desired motion. A variant whose
+search fails (no feasible payload, a controller that cannot be designed) gives a row with the
+error instead of stopping the sweep.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+
+from .dlcc import find_dlcc
+from .errors import DlccError
+from .scenario import Scenario, build_study
+
+
+@dataclass(frozen=True)
+class SweepRow:
+    """One variant's outcome (masses in kg, times in s)."""
+
+    name: str
+    overrides: dict
+    dlcc_kg: float | None
+    next_infeasible_kg: float | None
+    open_loop_bound_kg: float | None
+    limiting: str | None
+    simulations: int
+    elapsed_s: float
+    max_tracking_error_m: float | None = None
+    saturated_fraction: float | None = None
+    error: str | None = None
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def apply_variant(sc: Scenario, overrides: Mapping) -> Scenario:
+    """The scenario with a variant's overrides (see the module docstring)."""
+    changes = dict(overrides)
+    traj = changes.pop("trajectory", None)
+    if traj:
+        task = replace(sc.task_trajectory, params={**sc.task_trajectory.params, **traj})
+        changes["task_trajectory"] = task
+        if sc.base_path is not None and sc.base_path.type == sc.task_trajectory.type:
+            changes["base_path"] = replace(sc.base_path, params={**sc.base_path.params, **traj})
+    return sc.with_overrides(**changes)
+
+
+def sweep(
+    sc: Scenario, variants: Mapping[str, Mapping], *, progress: bool = True
+) -> list[SweepRow]:
+    """Run the DLCC search for every variant; returns one row each, in order."""
+    rows: list[SweepRow] = []
+    base_motion = None
+    items = list(variants.items())
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(items), desc="DLCC sweep", unit="variant")
+    try:
+        for name, overrides in items:
+            t0 = time.perf_counter()
+            same_motion = not ({"trajectory", "robot", "motion_dt", "q0"} & set(overrides))
+            try:
+                variant = apply_variant(sc, overrides)
+                study = build_study(variant, motion=base_motion if same_motion else None)
+                if same_motion and base_motion is None:
+                    base_motion = study.motion
+                res = find_dlcc(
+                    study.problem,
+                    precision=variant.precision,
+                    method=variant.method,
+                    m_min=variant.m_min,
+                    m_max=variant.m_max,
+                    progress=False,
+                )
+                rows.append(
+                    SweepRow(
+                        name,
+                        dict(overrides),
+                        res.dlcc_kg,
+                        res.next_infeasible_kg,
+                        res.open_loop.mass_kg,
+                        None if res.limiting is None else str(res.limiting),
+                        res.simulations,
+                        time.perf_counter() - t0,
+                        res.full_load.max_tracking_error,
+                        res.full_load.saturated,
+                    )
+                )
+            except DlccError as exc:
+                rows.append(
+                    SweepRow(
+                        name,
+                        dict(overrides),
+                        None,
+                        None,
+                        None,
+                        None,
+                        0,
+                        time.perf_counter() - t0,
+                        error=str(exc),
+                    )
+                )
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix_str(name)
+    finally:
+        if bar is not None:
+            bar.close()
+    return rows
+
+
+def markdown_table(rows: list[SweepRow], *, paper_kg: float | None = None) -> str:
+    """The rows as a markdown table."""
+    head = "| variant | DLCC [kg] | open-loop bound [kg] | limited by | sims | time [s] |"
+    lines = [head, "| --- | ---: | ---: | --- | ---: | ---: |"]
+    for r in rows:
+        if r.error is not None:
+            lines.append(
+                f"| {r.name} | - | - | {r.error.replace('|', '/')} | 0 | {r.elapsed_s:.1f} |"
+            )
+            continue
+        bound = "inf" if r.open_loop_bound_kg == float("inf") else f"{r.open_loop_bound_kg:.2f}"
+        lines.append(
+            f"| {r.name} | {r.dlcc_kg:.2f} | {bound} | {r.limiting or '-'} | "
+            f"{r.simulations} | {r.elapsed_s:.1f} |"
+        )
+    if paper_kg is not None:
+        lines.append(f"| paper | {paper_kg:g} | | | | |")
+    return "\n".join(lines)
+
+
+__all__ = ["SweepRow", "apply_variant", "markdown_table", "sweep"]
