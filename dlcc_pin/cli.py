@@ -70,6 +70,19 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     run.add_argument("--no-replay", action="store_true", help="skip the HTML replay")
 
+    swp = sub.add_parser("sweep", help="DLCC under variants of a scenario's choices")
+    swp.add_argument("scenario", nargs="?")
+    swp.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=V1,V2,...",
+        help="vary a scenario field (repeat for a grid), e.g. tolerance=0.005,0.01 "
+        "or controller=ghjb,lqr; trajectory.KEY=... varies a trajectory parameter",
+    )
+    swp.add_argument("--out", default="out_sweep", help="folder for sweep.json and sweep.md")
+    swp.add_argument("--no-progress", action="store_true")
+
     chk = sub.add_parser("check", help="validate a scenario without searching")
     chk.add_argument("scenario", nargs="?")
 
@@ -99,6 +112,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "run":
             return _run(args)
+        if args.command == "sweep":
+            return _sweep(args)
         if args.command == "check":
             return _check(args)
         if args.command == "replay":
@@ -196,6 +211,50 @@ def _html(result, study, out: Path) -> dict:
     return {"replay": path}
 
 
+def _parse_value(text: str):
+    """A command-line value as TOML would read it (number, boolean, string)."""
+    from .scenario import tomllib
+
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _sweep(args) -> int:
+    import itertools
+
+    from .sweep import markdown_table, sweep
+
+    sc = _load(args.scenario)
+    axes = []
+    for item in args.set:
+        if "=" not in item:
+            raise DlccError(f"--set expects FIELD=V1,V2,..., found {item!r}")
+        key, values = item.split("=", 1)
+        axes.append([(key.strip(), _parse_value(v.strip())) for v in values.split(",")])
+    variants = {}
+    for combo in itertools.product(*axes) if axes else [()]:
+        overrides: dict = {}
+        for key, value in combo:
+            if key.startswith("trajectory."):
+                overrides.setdefault("trajectory", {})[key.split(".", 1)[1]] = value
+            else:
+                overrides[key] = value
+        name = ", ".join(f"{k}={v}" for k, v in combo) or "as given"
+        variants[name] = overrides
+    rows = sweep(sc, variants, progress=not args.no_progress)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    from .report import _jsonable
+
+    (out / "sweep.json").write_text(json.dumps(_jsonable([r.to_dict() for r in rows]), indent=2))
+    table = markdown_table(rows, paper_kg=sc.paper.get("dlcc_kg"))
+    (out / "sweep.md").write_text(table + "\n")
+    print(table)
+    return 0
+
+
 def _check(args) -> int:
     from .scenario import check_scenario
 
@@ -223,10 +282,6 @@ def _info(args) -> int:
     robot = load_robot(args.urdf, base=args.base, ee_frame=args.ee_frame)
     print(robot.summary())
     return 0
-
-
-def _json_dump(obj) -> str:  # pragma: no cover - debugging aid
-    return json.dumps(obj, indent=2)
 
 
 if __name__ == "__main__":  # pragma: no cover
