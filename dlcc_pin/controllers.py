@@ -73,8 +73,9 @@ class Controller(ABC):
 
     name: str = "controller"
 
-    def __init__(self, design: ReducedModel):
+    def __init__(self, design: ReducedModel, feedforward: bool = True):
         self.design = design
+        self.feedforward = bool(feedforward)
         self._times: np.ndarray | None = None
         self._u_ff: np.ndarray | None = None
         self._x_d: np.ndarray | None = None
@@ -90,6 +91,8 @@ class Controller(ABC):
         self.design_is_plant = plant is not None and plant.robot is self.design.robot
         self._times = times
         self._u_ff = self.design.feedforward(times)
+        if not self.feedforward:  # feedback only: the paper's controller taken literally
+            self._u_ff = np.zeros_like(self._u_ff)
         q_d, qd_d, qdd_d = self.design.motion.sample(times)
         self._q_full = (q_d, qd_d, qdd_d)
         nr = self.design.idx_nr
@@ -117,7 +120,11 @@ class Controller(ABC):
 
     def describe(self) -> dict:
         """What a report needs to say about this controller."""
-        return {"name": self.name, "payload_aware": self.design_is_plant}
+        return {
+            "name": self.name,
+            "payload_aware": self.design_is_plant,
+            "feedforward": self.feedforward,
+        }
 
 
 class LqrController(Controller):
@@ -132,8 +139,15 @@ class LqrController(Controller):
 
     name = "lqr"
 
-    def __init__(self, design: ReducedModel, Q, R, design_times: Sequence[float] = (0.0,)):
-        super().__init__(design)
+    def __init__(
+        self,
+        design: ReducedModel,
+        Q,
+        R,
+        design_times: Sequence[float] = (0.0,),
+        feedforward: bool = True,
+    ):
+        super().__init__(design, feedforward)
         n, m = design.n_x, design.m
         self.Q = _as_matrix(Q, n, "Q")
         self.R = _as_matrix(R, m, "R")

@@ -66,8 +66,9 @@ class GhjbController(Controller):
         tol: float = 1e-2,
         max_iter: int = 50,
         quadrature: str = "auto",
+        feedforward: bool = True,
     ):
-        super().__init__(design)
+        super().__init__(design, feedforward)
         n, m = design.n_x, design.m
         self.Q = _as_matrix(Q, n, "Q")
         self.R = _as_matrix(R, m, "R")

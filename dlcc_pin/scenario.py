@@ -242,6 +242,7 @@ class Scenario:
     quadrature: str
     design_times: tuple[float, ...]
     payload_aware: bool
+    feedforward: bool
     kp: float
     kd: float | None
     # DLCC
@@ -371,6 +372,7 @@ def parse_scenario(
     quad = ctl.string("quadrature", "auto", choices=("auto", "gauss", "sobol"))
     design_times = tuple(ctl.numbers("design_times", [0.0]))
     aware = ctl.boolean("payload_aware", True)
+    feedforward = ctl.boolean("feedforward", True)
     kp = ctl.number("kp", 400.0, positive=True, unit="1/s^2")
     kd = ctl.number("kd", None, positive=True, unit="1/s")
     ctl.finish()
@@ -426,6 +428,7 @@ def parse_scenario(
         quadrature=quad,
         design_times=design_times,
         payload_aware=aware,
+        feedforward=feedforward,
         kp=kp,
         kd=kd,
         tolerance=tolerance,
@@ -556,7 +559,9 @@ class Study:
 
 def _controller_factory(sc: Scenario) -> Callable[[ReducedModel], Controller]:
     if sc.controller == "lqr":
-        return lambda design: LqrController(design, sc.Q, sc.R, sc.design_times)
+        return lambda design: LqrController(
+            design, sc.Q, sc.R, sc.design_times, feedforward=sc.feedforward
+        )
     if sc.controller == "computed_torque":
         return lambda design: ComputedTorqueController(design, sc.kp, sc.kd)
     from .ghjb_controller import GhjbController
@@ -569,6 +574,7 @@ def _controller_factory(sc: Scenario) -> Callable[[ReducedModel], Controller]:
             degrees=sc.basis_degrees,
             domain=sc.domain,
             domain_frame=sc.domain_frame,
+            feedforward=sc.feedforward,
             design_times=sc.design_times,
             tol=sc.ghjb_tol,
             max_iter=sc.ghjb_max_iter,

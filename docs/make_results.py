@@ -32,6 +32,8 @@ def planar_variants(quick: bool) -> dict[str, dict]:
     if quick:
         return v
     v.update({
+        "GHJB feedback only, no feed-forward (paper, literally)": {"feedforward": False},
+        "LQR feedback only, no feed-forward": {"controller": "lqr", "feedforward": False},
         "strict torque: command never leaves the envelope": {"strict_torque": True},
         "alpha = 0.002 m": {"tolerance": 0.002},
         "alpha = 0.005 m": {"tolerance": 0.005},
