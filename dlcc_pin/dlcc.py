@@ -199,7 +199,8 @@ class DlccProblem:
         tolerance: alpha [m].
         payload_aware: design the controller with the payload (paper) or once, empty.
         strict_torque: a command outside the envelope is a violation too.
-        dt: simulation step [s].
+        dt: simulation step [s] or ``"auto"`` (see :func:`~dlcc_pin.simulate.stable_step`).
+        dt_max: largest step for ``"auto"`` [s].
     """
 
     def __init__(
@@ -212,7 +213,8 @@ class DlccProblem:
         tolerance: float,
         payload_aware: bool = True,
         strict_torque: bool = False,
-        dt: float = 0.002,
+        dt: float | str = "auto",
+        dt_max: float = 0.002,
     ):
         if empty.robot.payload_mass != 0.0:
             empty = empty.with_robot(empty.robot.with_payload(0.0))
@@ -223,7 +225,8 @@ class DlccProblem:
         self.tolerance = float(tolerance)
         self.payload_aware = bool(payload_aware)
         self.strict_torque = bool(strict_torque)
-        self.dt = float(dt)
+        self.dt = dt if dt == "auto" else float(dt)
+        self.dt_max = float(dt_max)
         self._empty_controller: Controller | None = None
 
     def controller_for(self, plant: ReducedModel) -> Controller:
@@ -244,6 +247,7 @@ class DlccProblem:
             self.task,
             tolerance=self.tolerance,
             dt=self.dt,
+            dt_max=self.dt_max,
             strict_torque=self.strict_torque,
             stop_on_violation=stop_on_violation,
         )

@@ -252,7 +252,8 @@ class Scenario:
     m_min: float
     m_max: float
     strict_torque: bool
-    dt: float
+    dt: float | str
+    dt_max: float
     motion_dt: float
     monotone_check: int
     paper: dict = field(default_factory=dict)
@@ -386,7 +387,12 @@ def parse_scenario(
     if m_max <= m_min:
         raise dl.error("m_max", f"must exceed m_min = {m_min:g} kg, found {m_max:g}")
     strict = dl.boolean("strict_torque", False)
-    dt = dl.number("dt", 0.002, positive=True, unit="s")
+    if dl.has("dt") and dl.data["dt"] == "auto":
+        dl.used.add("dt")
+        dt = "auto"
+    else:
+        dt = dl.number("dt", None, positive=True, unit="s") or "auto"
+    dt_max = dl.number("dt_max", 0.002, positive=True, unit="s")
     motion_dt = dl.number("motion_dt", 0.005, positive=True, unit="s")
     mono = dl.integer("monotone_check", 0, minimum=0)
     dl.finish()
@@ -438,6 +444,7 @@ def parse_scenario(
         m_max=m_max,
         strict_torque=strict,
         dt=dt,
+        dt_max=dt_max,
         motion_dt=motion_dt,
         monotone_check=mono,
         paper=dict(paper),
@@ -642,6 +649,7 @@ def build_study(sc: Scenario, *, motion: DesiredMotion | None = None) -> Study:
         payload_aware=sc.payload_aware,
         strict_torque=sc.strict_torque,
         dt=sc.dt,
+        dt_max=sc.dt_max,
     )
     return Study(sc, robot, cset, task, motion, empty, motors, factory, problem)
 

@@ -145,7 +145,9 @@ def simulate(
     task: FrameTask,
     *,
     tolerance: float,
-    dt: float = 0.002,
+    dt: float | str = "auto",
+    dt_max: float = 0.002,
+    safety: float = 2.0,
     duration: float | None = None,
     x0: np.ndarray | None = None,
     strict_torque: bool = False,
@@ -160,7 +162,11 @@ def simulate(
         motors: envelope of the m non-redundant joints (Eq. 32-33).
         task: the end-effector task (its rows define the error of Eq. 31).
         tolerance: alpha [m] of Eq. 31.
-        dt: Runge-Kutta step [s].
+        dt: Runge-Kutta step [s], or ``"auto"``: the largest step <= ``dt_max`` with
+            ``max |lambda| dt <= safety`` over the closed loop's linearisation along the motion
+            (:func:`stable_step`; RK4 is stable up to |lambda| dt = 2.78 on the real axis).
+        dt_max: largest step for ``"auto"`` [s].
+        safety: bound on ``max |lambda| dt`` for ``"auto"``.
         duration: simulated time [s] (default: the desired motion's).
         x0: initial state (default: the desired state at t = 0).
         strict_torque: also count a command outside the envelope as a violation.
@@ -174,6 +180,11 @@ def simulate(
     if not tolerance > 0:
         raise ValueError(f"tracking tolerance must be > 0 m, got {tolerance}")
     T_end = plant.motion.duration if duration is None else float(duration)
+    if dt == "auto":
+        dt = stable_step(plant, controller, T_end, dt_max=dt_max, safety=safety)
+    dt = float(dt)
+    if not dt > 0:
+        raise ValueError(f"time step must be > 0 s or 'auto', got {dt}")
     n_steps = max(1, round(T_end / dt))
     half = np.linspace(0.0, n_steps * dt, 2 * n_steps + 1)  # step and mid-step times
     q_d_all, qd_d_all, qdd_d_all = plant.motion.sample(half)
@@ -278,6 +289,62 @@ def simulate(
         joint_names=tuple(robot.coordinate_names[i] for i in idx_nr),
         tolerance_m=float(tolerance),
     )
+
+
+def closed_loop_eigenvalues(
+    plant: ReducedModel, controller: Controller, times, eps: float = 1e-6
+) -> np.ndarray:
+    """Eigenvalues of the closed loop's Jacobian d(xdot)/dx at the desired state, without
+    torque saturation, at each of ``times`` [s]: array (len(times), 2m) [1/s].
+
+    The controller is prepared on ``times`` (call :meth:`Controller.prepare` again before a
+    simulation). Central differences with step ``eps``.
+    """
+    times = np.asarray(times, dtype=float)
+    controller.prepare(times, plant)
+    q_d, qd_d, qdd_d = plant.motion.sample(times)
+    x_d = plant.desired_state(times)[0]
+    m = plant.m
+    n = 2 * m
+    out = np.empty((len(times), n), dtype=complex)
+    for j in range(len(times)):
+
+        def rhs(x, j=j):
+            terms = plant.terms_from(x, q_d[j], qd_d[j], qdd_d[j])
+            u = controller.command(j, x, terms)
+            return np.concatenate([x[m:], terms.acceleration(u)])
+
+        J = np.empty((n, n))
+        for i in range(n):
+            d = np.zeros(n)
+            d[i] = eps
+            J[:, i] = (rhs(x_d[j] + d) - rhs(x_d[j] - d)) / (2 * eps)
+        out[j] = np.linalg.eigvals(J)
+    return out
+
+
+def stable_step(
+    plant: ReducedModel,
+    controller: Controller,
+    duration: float,
+    *,
+    dt_max: float = 0.002,
+    safety: float = 2.0,
+    probes: int = 49,
+) -> float:
+    """Largest RK4 step [s] <= ``dt_max`` that keeps ``|lambda| dt <= safety`` for the fastest
+    closed-loop eigenvalue found at ``probes`` times along the motion (then rounded down so the
+    step divides the duration into an integer number of steps).
+
+    High-gain feedback (R = 1e-4 gives gains ~100 N m/rad) whose input matrix is M_nn(q)^-1, as
+    the GHJB law's is, has a fast pole that grows as the arm folds; a fixed step that is stable
+    at one configuration can make RK4 diverge (or, with torque clipping, chatter) at another.
+    """
+    lam = closed_loop_eigenvalues(plant, controller, np.linspace(0.0, duration, probes))
+    fastest = float(np.max(np.abs(lam)))
+    dt = dt_max if fastest * dt_max <= safety else safety / fastest
+    n = max(1, int(np.ceil(duration / dt - 1e-9)))
+    return duration / n
 
 
 def _desired_ee(robot, task: FrameTask, q_des: np.ndarray, target: np.ndarray) -> np.ndarray:
