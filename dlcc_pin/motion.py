@@ -36,6 +36,11 @@ class DesiredMotion:
         nonholonomic_residual: max |J_c qdot| over the nonholonomic rows [m/s], (N,).
         velocity_residual: max |J_a qdot - rhs| [m/s or rad/s], (N,).
         coordinate_names: names of the n_s coordinates.
+        qddot_left: left-hand limits of the accelerations, (N, n_s); they differ from ``qddot``
+            (right-hand) where a target's acceleration jumps at a grid time, e.g. at the corners
+            of a path with rest-to-rest laws. Interpolation on [t_k, t_k+1] uses ``qddot[k]``
+            and ``qddot_left[k+1]``; a jump *between* grid times is not represented, so put
+            the junctions of piecewise trajectories on the grid (``dt`` dividing them).
     """
 
     t: np.ndarray
@@ -48,6 +53,11 @@ class DesiredMotion:
     nonholonomic_residual: np.ndarray
     velocity_residual: np.ndarray
     coordinate_names: tuple[str, ...] = field(default=())
+    qddot_left: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.qddot_left is None:
+            object.__setattr__(self, "qddot_left", self.qddot)
 
     @property
     def duration(self) -> float:
@@ -70,7 +80,7 @@ class DesiredMotion:
         s = ((ts - self.t[k]) / h)[:, None]
         p0, p1 = self.q[k], self.q[k + 1]
         v0, v1 = self.qdot[k] * h, self.qdot[k + 1] * h
-        a0, a1 = self.qddot[k] * h * h, self.qddot[k + 1] * h * h
+        a0, a1 = self.qddot[k] * h * h, self.qddot_left[k + 1] * h * h
         s2, s3, s4, s5 = s * s, s**3, s**4, s**5
         # quintic Hermite basis (value, first and second derivative) on [0, 1]
         h00 = 1 - 10 * s3 + 15 * s4 - 6 * s5
@@ -321,6 +331,7 @@ def solve_desired_motion(
     q = np.empty((N, n))
     qdot = np.empty((N, n))
     qddot = np.empty((N, n))
+    qddot_left = np.empty((N, n))
     ee = np.empty((N, 3))
     cond = np.empty(N)
     hres = np.empty(N)
@@ -337,8 +348,13 @@ def solve_desired_motion(
         cond[k] = cset.check_condition(J, qk, float(t))
         _, vel, acc = cset.targets(float(t))
         qd = np.linalg.solve(J, vel)
-        qdd = np.linalg.solve(J, acc - cset.drift(qk, qd))
+        drift = cset.drift(qk, qd)
+        qdd = np.linalg.solve(J, acc - drift)
         q[k], qdot[k], qddot[k] = qk, qd, qdd
+        # left-hand limit: the target acceleration just before t (junctions of pieces)
+        acc_left = cset.targets(float(t) - 1e-9)[2] if k > 0 else acc
+        jump = np.max(np.abs(acc_left - acc), initial=0.0)
+        qddot_left[k] = np.linalg.solve(J, acc_left - drift) if jump > 1e-7 else qdd
         ee[k] = robot.frame_position(qk)
         hres[k] = np.max(np.abs(cset.position_residual(qk, float(t))))
         r = J @ qd - vel
@@ -361,6 +377,7 @@ def solve_desired_motion(
         nonholonomic_residual=nres,
         velocity_residual=vres,
         coordinate_names=robot.coordinate_names,
+        qddot_left=qddot_left,
     )
 
 

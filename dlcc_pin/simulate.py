@@ -187,8 +187,12 @@ def simulate(
         raise ValueError(f"time step must be > 0 s or 'auto', got {dt}")
     n_steps = max(1, round(T_end / dt))
     half = np.linspace(0.0, n_steps * dt, 2 * n_steps + 1)  # step and mid-step times
-    q_d_all, qd_d_all, qdd_d_all = plant.motion.sample(half)
-    controller.prepare(half, plant)
+    # the last stage of a step samples the desired motion just before the step's end, so that a
+    # jump of the desired acceleration at a grid time (a corner) is seen from the left there
+    n_half = len(half)
+    stage_times = np.concatenate([half, half[2::2] - 1e-10])
+    q_d_all, qd_d_all, qdd_d_all = plant.motion.sample(stage_times)
+    controller.prepare(stage_times, plant)
     idx_nr = plant.idx_nr
     robot = plant.robot
     rows = task.rows
@@ -258,7 +262,7 @@ def simulate(
             break
         k2 = stage(j + 1, x + 0.5 * dt * k1)[0]
         k3 = stage(j + 1, x + 0.5 * dt * k2)[0]
-        k4 = stage(j + 2, x + dt * k3)[0]
+        k4 = stage(n_half + k, x + dt * k3)[0]
         x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
     sl = slice(0, k_done)
@@ -269,14 +273,14 @@ def simulate(
         x=rec_x[sl],
         q=rec_q[sl],
         v=rec_v[sl],
-        q_des=q_d_all[::2][sl],
-        v_des=qd_d_all[::2][sl],
+        q_des=q_d_all[:n_half:2][sl],
+        v_des=qd_d_all[:n_half:2][sl],
         tau=rec_tau[sl],
         tau_cmd=rec_cmd[sl],
         tau_min=lo,
         tau_max=hi,
         ee=rec_ee[sl],
-        ee_des=_desired_ee(robot, task, q_d_all[::2][sl], ee_des_all[sl]),
+        ee_des=_desired_ee(robot, task, q_d_all[:n_half:2][sl], ee_des_all[sl]),
         tracking_error=rec_err[sl],
         base_forces=rec_base[sl],
         payload_kg=robot.payload_mass,
