@@ -14,6 +14,7 @@ Between samples, :meth:`DesiredMotion.sample` interpolates with quintic Hermite 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -286,7 +287,8 @@ def solve_desired_motion(
     q0 = np.asarray(q0, dtype=float)
     if q0.shape != (robot.n,):
         raise ConstraintError(f"q0: expected shape ({robot.n},), found {q0.shape}")
-    n_steps = max(1, round(duration / dt))
+    n_steps = max(1, math.ceil(duration / dt - 1e-9))
+    dt = duration / n_steps  # a whole number of steps that ends exactly at the end
     times = np.linspace(0.0, n_steps * dt, n_steps + 1)
     q_start = project(cset, q0, 0.0, tol=tol)
 

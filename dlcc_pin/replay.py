@@ -437,6 +437,8 @@ class ReplayScene:
         no_load_style: ``"robot"`` (its visual model) or ``"skeleton"``.
         payload_radius_m: radius of the full-load payload sphere [m].
         floor_z: height of the floor (grid and base path) [m].
+        scene_shift: translation of the whole scene (``/meshcat``) that puts its centre at the
+            origin, where meshcat's orbit controls look [m], (3,).
     """
 
     animation: Any
@@ -449,6 +451,7 @@ class ReplayScene:
     no_load_style: str
     payload_radius_m: float
     floor_z: float
+    scene_shift: np.ndarray
 
 
 def skeleton_model(model: pin.Model, frame_id: int | None = None, radius: float = 0.02):
@@ -711,20 +714,26 @@ def build_replay_scene(
     both_lo = np.minimum(lo, lo + offset)
     both_hi = np.maximum(hi, hi + offset)
     centre = 0.5 * (both_lo + both_hi)
-    vis["/Grid"].set_transform(_translation([centre[0], centre[1], floor_z]))
-    size = np.maximum(both_hi[:2] - both_lo[:2], 0.5) + 1.0
+    # the floor: a light slab under the scene (meshcat's 20 m grid, moved to the floor, is hidden;
+    # tick it in Open Controls -> Scene -> Grid)
+    vis["/Grid"].set_transform(_translation([0.0, 0.0, floor_z - centre[2]]))
+    vis["/Grid"].set_property("visible", False)
+    size = np.maximum(both_hi[:2] - both_lo[:2], 0.5) + 0.6
     vis["floor"].set_object(
         g.Box([float(size[0]), float(size[1]), 0.002]),
-        g.MeshLambertMaterial(color=0xE8E8E8, opacity=0.7),
+        g.MeshLambertMaterial(color=0xE4E6EA, opacity=0.8),
     )
     vis["floor"].set_transform(_translation([centre[0], centre[1], floor_z - 0.001]))
     # a light background (RGB in [0, 1], as Pinocchio's presets) so the grid and paths stand out
     vis["/Background"].set_property("top_color", [0.98, 0.98, 0.98])
     vis["/Background"].set_property("bottom_color", [0.78, 0.8, 0.84])
     half = 0.5 * float(np.linalg.norm(both_hi - both_lo)) + 0.1
-    dist = 1.05 * half / math.sin(math.radians(_CAMERA_FOV_DEG) / 2.0)  # the sphere fits
+    dist = 0.9 * half / math.sin(math.radians(_CAMERA_FOV_DEG) / 2.0)  # ~ the sphere fits
     eye = dist * _CAMERA_DIRECTION / np.linalg.norm(_CAMERA_DIRECTION)
-    vis["/Cameras/default"].set_transform(_translation(centre))
+    # meshcat's orbit controls always look at the world origin: shift the scene (/meshcat) so
+    # that its centre is there, and the world axes with it (they mark the robot's world origin)
+    vis.set_transform(_translation(-centre))
+    vis["/Axes"].set_transform(_translation(-centre))
     # the camera sits in meshcat's y-up "rotated" frame: world (x, y, z) = local (x, -z, y)
     vis["/Cameras/default/rotated/<object>"].set_property(
         "position", [float(eye[0]), float(eye[2]), float(-eye[1])]
@@ -742,6 +751,7 @@ def build_replay_scene(
         no_load_style=no_load_style,
         payload_radius_m=radius,
         floor_z=floor_z,
+        scene_shift=-centre,
     )
 
 

@@ -263,7 +263,76 @@ class Scenario:
         unknown = set(changes) - set(self.__dataclass_fields__)
         if unknown:
             raise ScenarioError(f"unknown scenario field(s): {', '.join(sorted(unknown))}")
-        return replace(self, **changes)
+        out = replace(self, **changes)
+        out.validate()
+        return out
+
+    def validate(self) -> None:
+        """Check the value ranges and combinations that parsing checks (for overrides)."""
+
+        def bad(field_name: str, message: str) -> ScenarioError:
+            return ScenarioError(message, field_name, self.source)
+
+        for name in (
+            "tolerance",
+            "precision",
+            "m_max",
+            "gear_ratio",
+            "ghjb_tol",
+            "dt_max",
+            "motion_dt",
+        ):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+                raise bad(_FIELD_NAMES.get(name, name), f"must be a number > 0, found {value!r}")
+        if not (isinstance(self.dt, str) and self.dt == "auto") and not (
+            isinstance(self.dt, (int, float)) and self.dt > 0
+        ):
+            raise bad("dlcc.dt", f'must be a number > 0 [s] or "auto", found {self.dt!r}')
+        if not self.m_min >= 0 or not self.m_max > self.m_min:
+            raise bad("dlcc.m_min", f"need 0 <= m_min < m_max, found {self.m_min}, {self.m_max}")
+        if self.controller not in CONTROLLERS:
+            raise bad(
+                "controller.type",
+                f"must be one of {', '.join(CONTROLLERS)}; found {self.controller!r}",
+            )
+        if self.method not in ("bisection", "scan"):
+            raise bad("dlcc.method", f"must be bisection or scan; found {self.method!r}")
+        if not self.design_times:
+            raise bad("controller.design_times", "must list at least one time [s]")
+        if not self.feedforward and self.controller == "computed_torque":
+            raise bad(
+                "controller.feedforward",
+                "computed torque always includes the "
+                "inverse dynamics; feedforward = false applies to ghjb and lqr",
+            )
+        if self.domain_frame == "absolute" and self.domain is None:
+            raise bad(
+                "controller.domain_frame",
+                "'absolute' needs an explicit domain (the default box is a box of errors)",
+            )
+        if "dlcc_kg" in self.paper and (
+            isinstance(self.paper["dlcc_kg"], bool)
+            or not isinstance(self.paper["dlcc_kg"], (int, float))
+        ):
+            raise bad("paper.dlcc_kg", f"must be a number [kg], found {self.paper['dlcc_kg']!r}")
+
+
+_FIELD_NAMES = {
+    "tolerance": "dlcc.tolerance",
+    "precision": "dlcc.precision",
+    "m_max": "dlcc.m_max",
+    "gear_ratio": "motors.gear_ratio",
+    "ghjb_tol": "controller.tol",
+    "dt_max": "dlcc.dt_max",
+    "motion_dt": "dlcc.motion_dt",
+}
+
+
+def _prefixed(exc: DlccError, prefix: str) -> DlccError:
+    """The same exception (type and attributes kept) with ``prefix`` before its message."""
+    exc.args = (prefix + str(exc), *exc.args[1:])
+    return exc
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -294,6 +363,7 @@ def parse_scenario(
 
     rob = top.table("robot", required=True)
     robot_src = rob.string("urdf", required=True)
+    robot_src = str(Path(robot_src).expanduser()) if robot_src.startswith("~") else robot_src
     if base_dir is not None and not robot_src.startswith("erd:"):
         candidate = Path(base_dir) / robot_src
         if candidate.exists() or "/" in robot_src or robot_src.endswith((".urdf", ".xacro")):
@@ -353,7 +423,10 @@ def parse_scenario(
     controller = ctl.string("type", "ghjb", choices=CONTROLLERS)
     Q = _weight(ctl, "Q", 1.0)
     R = _weight(ctl, "R", 1e-4)
-    degrees = tuple(int(d) for d in ctl.numbers("basis_degrees", [2.0]))
+    raw_degrees = ctl.numbers("basis_degrees", [2.0])
+    if any(d != int(d) for d in raw_degrees):
+        raise ctl.error("basis_degrees", f"must be integers, found {raw_degrees}")
+    degrees = tuple(int(d) for d in raw_degrees)
     if not degrees or any(d < 1 for d in degrees):
         raise ctl.error("basis_degrees", f"must be positive integers, found {list(degrees)}")
     domain = None
@@ -402,7 +475,7 @@ def parse_scenario(
         raise top.error("paper", "must be a table of reference values")
     top.finish()
 
-    return Scenario(
+    sc = Scenario(
         name=name,
         source=source,
         description=description,
@@ -449,6 +522,8 @@ def parse_scenario(
         monotone_check=mono,
         paper=dict(paper),
     )
+    sc.validate()
+    return sc
 
 
 def _number_table(t: _Table, key: str) -> dict:
@@ -606,13 +681,32 @@ def build_study(sc: Scenario, *, motion: DesiredMotion | None = None) -> Study:
             locked_joints=sc.locked_joints or None,
         )
     except DlccError as exc:
-        raise type(exc)(f"{sc.source or 'scenario'}: [robot] {exc}") from exc
+        field = "robot.ee_frame" if "frame" in str(exc) else "robot"
+        _prefixed(exc, f"{sc.source or 'scenario'}: [{field}] ")
+        raise
+    try:
+        return _build(sc, robot, motion)
+    except ScenarioError:
+        raise
+    except DlccError as exc:
+        _prefixed(exc, f"{sc.source or 'scenario'}: ")
+        raise
+
+
+def _build(sc: Scenario, robot: RobotModel, motion: DesiredMotion | None) -> Study:
     src = sc.source
     ee_traj = build_trajectory(sc.task_trajectory, src, len(sc.task_axes), "ee")
     task = FrameTask(ee_traj, sc.task_axes)
     cons = [task]
     if sc.base_path is not None:
         base_traj = build_trajectory(sc.base_path, src, len(sc.base_path_coordinates), "base")
+        if abs(base_traj.duration - ee_traj.duration) > 1e-9:
+            raise ScenarioError(
+                f"lasts {base_traj.duration:g} s but the task trajectory lasts "
+                f"{ee_traj.duration:g} s; they must match",
+                sc.base_path.field,
+                src,
+            )
         _check_names(robot, sc.base_path_coordinates, "redundancy.base_coordinates", src)
         cons.append(CoordinatePath(sc.base_path_coordinates, base_traj, name="base_path"))
     if sc.extra_locks:
@@ -743,7 +837,12 @@ def check_scenario(sc: Scenario) -> CheckReport:
                 f"desired motion ({ol.joint} at t = {ol.time:.3f} s): no payload "
                 "is feasible"
             )
-        lines.append(f"ok  open-loop bound {ol.mass_kg:.3f} kg ({ol.joint} at t = {ol.time:.3f} s)")
+        where = (
+            f" ({ol.joint} at t = {ol.time:.3f} s)"
+            if ol.joint is not None
+            else " (no torque limit binds along the motion)"
+        )
+        lines.append(f"ok  open-loop bound {ol.mass_kg:.3f} kg{where}")
         ctrl = study.controller_factory(study.empty)
         lines.append(f"ok  controller {ctrl.name} designed on the empty robot")
         return CheckReport(lines, True)

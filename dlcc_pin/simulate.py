@@ -16,6 +16,7 @@ a non-finite state raises :class:`SimulationError` with the time and state.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -185,7 +186,8 @@ def simulate(
     dt = float(dt)
     if not dt > 0:
         raise ValueError(f"time step must be > 0 s or 'auto', got {dt}")
-    n_steps = max(1, round(T_end / dt))
+    n_steps = max(1, math.ceil(T_end / dt - 1e-9))
+    dt = T_end / n_steps  # a whole number of steps that ends exactly at the end
     half = np.linspace(0.0, n_steps * dt, 2 * n_steps + 1)  # step and mid-step times
     # the last stage of a step samples the desired motion just before the step's end, so that a
     # jump of the desired acceleration at a grid time (a corner) is seen from the left there

@@ -24,11 +24,11 @@ def test_unknown_field_is_refused(planar_scenario):
 
 
 def test_sweep_rows_and_failure_row(planar_scenario):
-    """A feasible variant gives a DLCC on the precision grid; an impossible tolerance gives an
-    error row (no payload is feasible) instead of stopping the sweep."""
+    """A feasible variant gives a DLCC on the precision grid; motors too weak for the empty
+    robot give an error row (no payload is feasible) instead of stopping the sweep."""
     variants = {
         "lqr coarse": {"controller": "lqr", "precision": 5.0},
-        "impossible": {"controller": "lqr", "tolerance": 1e-7, "precision": 5.0},
+        "impossible": {"controller": "lqr", "stall_torque": (0.1, 0.1), "precision": 5.0},
     }
     rows = sweep(planar_scenario, variants, progress=False)
     assert [r.name for r in rows] == list(variants)
