@@ -83,7 +83,13 @@ def open_loop_bound(
     """Exact open-loop DLCC bound (module docstring), from two inverse-dynamics passes."""
     if empty.robot.payload_mass != 0.0:
         empty = empty.with_robot(empty.robot.with_payload(0.0))
-    t = empty.motion.t if times is None else np.asarray(times, dtype=float)
+    if times is None:
+        # every grid time, from both sides: a target acceleration that jumps at a grid time
+        # (a corner) has its largest torque on the left, at the end of the previous piece
+        grid = empty.motion.t
+        t = np.concatenate([grid, grid[1:] - 1e-10])
+    else:
+        t = np.asarray(times, dtype=float)
     tau0 = empty.feedforward(t)
     unit = empty.with_robot(empty.robot.with_payload(1.0))
     tau1 = unit.feedforward(t) - tau0

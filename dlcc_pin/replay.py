@@ -568,13 +568,12 @@ def _desired_path(run, task) -> np.ndarray:
 class _RunTrack:
     """One run drawn in the scene: its visualiser and keyframe data."""
 
-    def __init__(self, name, run, robot, geom_model, color, task):
+    def __init__(self, name, run, robot, geom_model, task):
         from pinocchio.visualize import MeshcatVisualizer
 
         self.name = name
         self.run = run
         self.viz = MeshcatVisualizer(robot.model, None, geom_model)
-        self.color = color
         self.q_pin = np.array([robot.to_pinocchio(q)[0] for q in np.asarray(run.q, dtype=float)])
         self.ee_fid = robot.ee_frame_id
         self.desired = _desired_path(run, task)
@@ -627,8 +626,8 @@ def build_replay_scene(
     no_geom = skeleton if no_load_style == "skeleton" else full_geom
 
     runs = [
-        _RunTrack("full_load", result.full_load, robot, full_geom, None, task),
-        _RunTrack("no_load", result.no_load, robot, no_geom, None, task),
+        _RunTrack("full_load", result.full_load, robot, full_geom, task),
+        _RunTrack("no_load", result.no_load, robot, no_geom, task),
     ]
     for track in runs:
         q = np.asarray(track.run.q)
@@ -1066,12 +1065,6 @@ def _bridge_main(argv: Sequence[str]) -> int:
     return 0
 
 
-if __name__ == "__main__":  # pragma: no cover - the server process of start_server
-    if "--serve-bridge" in sys.argv[1:]:
-        raise SystemExit(_bridge_main(sys.argv[1:]))
-    raise SystemExit("usage: python -m dlcc_pin.replay --serve-bridge --host HOST [--port PORT]")
-
-
 __all__ = [
     "DEFAULT_FPS",
     "MESH_BUDGET_BYTES",
@@ -1096,3 +1089,9 @@ __all__ = [
     "static_visualizer",
     "write_replay_html",
 ]
+
+
+if __name__ == "__main__":  # pragma: no cover - the server process of start_server
+    if "--serve-bridge" in sys.argv[1:]:
+        raise SystemExit(_bridge_main(sys.argv[1:]))
+    raise SystemExit("usage: python -m dlcc_pin.replay --serve-bridge --host HOST [--port PORT]")

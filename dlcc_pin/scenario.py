@@ -24,7 +24,7 @@ from . import paper_paths, trajectory
 from .constraints import ConstraintSet, CoordinatePath, FrameTask, NoSlip
 from .controllers import ComputedTorqueController, Controller, LqrController
 from .dlcc import DlccProblem
-from .errors import DlccError, ScenarioError
+from .errors import DlccError, RobotFileNotFoundError, ScenarioError
 from .motion import DesiredMotion, solve_desired_motion
 from .motor import MotorEnvelope
 from .reduced import ReducedModel
@@ -394,6 +394,12 @@ def parse_scenario(
     red = top.table("redundancy")
     nonhol = red.string("nonholonomic", "none", choices=("none", "differential_drive"))
     L0 = red.number("L0", 0.0, unit="m")
+    if nonhol == "differential_drive" and red.has("L0") and L0 == 0.0:
+        raise red.error(
+            "L0",
+            "must be non-zero: with the axle at F the no-slip row cannot "
+            "fix the heading (J_a would be singular)",
+        )
     if nonhol == "differential_drive" and not red.has("L0"):
         raise red.error("L0", "missing: the differential drive needs L0 [m] (axle to point F)")
     path_coords = tuple(red.strings("base_coordinates", []))
@@ -564,11 +570,43 @@ def _trajectory_spec(t: _Table) -> TrajectorySpec:
     return TrajectorySpec(kind, params, t.path)
 
 
+_NUMBER_PARAMS = {"duration", "side", "base_travel", "ee_corner_radius", "corner_radius"}
+_POINT_PARAMS = {"start", "end", "E0", "Ef", "base_goal"}
+_LIST_PARAMS = {"durations"}
+
+
+def _check_parameter_types(spec: TrajectorySpec, source: str | None) -> None:
+    """Name the parameter when a trajectory parameter has the wrong type."""
+
+    def is_number(v) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+    for key, value in spec.params.items():
+        where = f"{spec.field}.{key}"
+        if key in _NUMBER_PARAMS and not is_number(value):
+            raise ScenarioError(f"must be a number, found {value!r}", where, source)
+        if key in _POINT_PARAMS | _LIST_PARAMS and not (
+            isinstance(value, list) and value and all(is_number(v) for v in value)
+        ):
+            raise ScenarioError(f"must be a list of numbers, found {value!r}", where, source)
+        if key == "waypoints" and not (
+            isinstance(value, list)
+            and len(value) >= 2
+            and all(isinstance(w, list) and all(is_number(v) for v in w) for w in value)
+        ):
+            raise ScenarioError(
+                f"must be a list of at least two points (lists of numbers), found {value!r}",
+                where,
+                source,
+            )
+
+
 def build_trajectory(
     spec: TrajectorySpec, source: str | None, dim: int | None = None, part: str = "ee"
 ):
     """Build a trajectory from its spec; wraps every parameter error with the field name."""
     p = dict(spec.params)
+    _check_parameter_types(spec, source)
     try:
         if spec.type == "polyline":
             traj = trajectory.Polyline(
@@ -608,6 +646,10 @@ def build_trajectory(
         raise ScenarioError(str(exc), spec.field, source) from exc
     except DlccError as exc:
         raise ScenarioError(str(exc), spec.field, source) from exc
+    except ValueError as exc:  # e.g. float("abc") on a parameter of the wrong type
+        raise ScenarioError(
+            f"bad parameters for a {spec.type} trajectory: {exc}", spec.field, source
+        ) from exc
     if p:
         raise ScenarioError(
             f"unknown parameter(s) {', '.join(sorted(p))} for a {spec.type} trajectory",
@@ -681,7 +723,10 @@ def build_study(sc: Scenario, *, motion: DesiredMotion | None = None) -> Study:
             locked_joints=sc.locked_joints or None,
         )
     except DlccError as exc:
-        field = "robot.ee_frame" if "frame" in str(exc) else "robot"
+        kind = getattr(exc, "kind", None)
+        field = {"frame": "robot.ee_frame", "joint": "robot.locked_joints"}.get(kind, "robot")
+        if isinstance(exc, RobotFileNotFoundError):
+            field = "robot.urdf"
         _prefixed(exc, f"{sc.source or 'scenario'}: [{field}] ")
         raise
     try:

@@ -1,0 +1,272 @@
+"""Meshcat replay (dlcc_pin.replay): the static page holds the robot and a correctly timed
+animation, a run folder replays without rerunning the search, and the live server listens on
+127.0.0.1 only.
+
+The page's drawing commands are decoded (base64 msgpack, as the viewer reads them) and compared
+with the run: the payload keyframes must be the recorded end-effector positions at the nearest
+samples (tolerance 1e-9 m); the clip must last the run's duration at 30 keyframes per second.
+Every server step is bounded (start 30 s, each request 30 s, HTTP 10 s, thread join 60 s)."""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import re
+import socket
+import threading
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+replay = pytest.importorskip("dlcc_pin.replay")
+umsgpack = pytest.importorskip("umsgpack")
+
+from dlcc_pin.errors import DlccError  # noqa: E402
+from dlcc_pin.report import write_outputs  # noqa: E402
+
+COMMAND = re.compile(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)')
+
+
+def commands(html: str) -> list[dict]:
+    return [umsgpack.unpackb(base64.b64decode(m)) for m in COMMAND.findall(html)]
+
+
+def animation_clips(html: str) -> dict[str, dict]:
+    anims = [c for c in commands(html) if c["type"] == "set_animation"]
+    assert len(anims) == 1, "expected one set_animation command"
+    return {a["path"]: a["clip"] for a in anims[0]["animations"]}
+
+
+def track(clip: dict, name: str) -> list[dict]:
+    (t,) = [t for t in clip["tracks"] if t["name"] == "." + name]
+    return t["keys"]
+
+
+@pytest.fixture(scope="module")
+def html_path(planar_study, planar_result, tmp_path_factory):
+    path = tmp_path_factory.mktemp("replay") / "replay.html"
+    return replay.write_replay_html(planar_study.robot, planar_result, path, task=planar_study.task)
+
+
+@pytest.fixture(scope="module")
+def html(html_path) -> str:
+    return html_path.read_text(encoding="utf-8")
+
+
+@pytest.fixture()
+def run_dir(planar_result, planar_study, tmp_path):
+    write_outputs(
+        planar_result,
+        tmp_path,
+        motion=planar_study.motion,
+        scenario="planar_square",
+        extra={"scenario_file": str(Path(planar_study.scenario.source).resolve())},
+    )
+    return tmp_path
+
+
+def test_payload_radius():
+    # a 2000 kg/m^3 sphere of radius 0.1 m weighs 4/3 pi 0.1^3 2000 = 8.37758 kg
+    assert replay.payload_radius(4.0 / 3.0 * math.pi * 1e-3 * 2000.0) == pytest.approx(0.1)
+    assert replay.payload_radius(0.0) == replay.MIN_PAYLOAD_RADIUS == 0.02
+    assert replay.payload_radius(1e-3) == 0.02
+
+
+def test_frame_indices_follow_real_time():
+    t = np.arange(6001) * 0.002  # 12 s at 500 Hz
+    idx = replay.frame_indices(t, 30.0)
+    assert len(idx) == 361  # 0, 1/30, ..., 12 s
+    np.testing.assert_allclose(t[idx], np.arange(361) / 30.0, atol=0.001 + 1e-12)
+    short = replay.frame_indices(t[:1000], 30.0)  # a run that stopped at 1.998 s
+    assert len(short) == 60 and short[-1] <= 999
+
+
+def test_page_is_self_contained(html_path, html):
+    size = html_path.stat().st_size
+    assert 0.5e6 < size < 5e6, f"replay.html is {size / 1e6:.1f} MB"
+    assert "new MeshCat.Viewer" in html
+    assert "viewer.connect(" not in html  # no server needed
+    assert not re.search(r"""(src|href)=["']https?://""", html)  # no external resources
+
+
+def test_page_has_the_robot_paths_and_payload(planar_study, planar_result, html):
+    cmds = commands(html)
+    objects = {c["path"]: c for c in cmds if c["type"] == "set_object"}
+    for run in ("full_load", "no_load"):
+        for geom in planar_study.robot.visual_model.geometryObjects:
+            assert f"/meshcat/{run}/robot/visuals/{geom.name}" in objects
+        for name in ("desired_path", "actual_path", "base_path", "target"):
+            assert f"/meshcat/{run}/{name}" in objects
+    sphere = objects["/meshcat/full_load/payload"]["object"]["geometries"][0]
+    assert sphere["type"] == "SphereGeometry"
+    assert sphere["radius"] == pytest.approx(replay.payload_radius(planar_result.dlcc_kg))
+    if planar_result.no_load.payload_kg == 0:
+        assert "/meshcat/no_load/payload" not in objects
+
+
+def test_animation_timing_and_keyframes(planar_study, planar_result, html):
+    clips = animation_clips(html)
+    run = planar_result.full_load
+    idx = replay.frame_indices(run.t, replay.DEFAULT_FPS)
+    duration = run.t[-1] - run.t[0]
+    link = "/meshcat/full_load/robot/visuals/link2_0"
+    for path in (link, "/meshcat/full_load/payload", "/meshcat/no_load/robot/visuals/link2_0"):
+        clip = clips[path]
+        assert clip["fps"] == 30
+        keys = track(clip, "position")
+        assert len(keys) == len(idx) == math.floor(duration * 30 + 1e-6) + 1
+        assert keys[-1]["time"] / clip["fps"] == pytest.approx(duration, abs=1 / 30)
+        assert len(track(clip, "quaternion")) == len(keys)
+    # the payload rides on the end effector: its keyframes are the recorded ee positions
+    payload = np.array([k["value"] for k in track(clips["/meshcat/full_load/payload"], "position")])
+    np.testing.assert_allclose(payload, run.ee[idx], atol=1e-9)
+    # the links move (the animation is not a still)
+    pos = np.array([k["value"] for k in track(clips[link], "position")])
+    assert np.ptp(pos[:, 0]) > 1.0
+
+
+def test_no_load_group_is_offset_side_by_side(html):
+    transforms = {
+        c["path"]: np.array(c["matrix"]).reshape(4, 4).T
+        for c in commands(html)
+        if c["type"] == "set_transform"
+    }
+    np.testing.assert_array_equal(transforms["/meshcat/full_load"], np.eye(4))
+    shift = transforms["/meshcat/no_load"][:3, 3]
+    assert shift[0] == 0 and shift[2] == 0 and shift[1] > 1.0  # clear of the 1 m square
+
+
+def test_replay_from_dir_writes_the_page(run_dir, capsys):
+    assert replay.replay_from_dir(run_dir) == 0
+    page = (run_dir / "replay.html").read_text(encoding="utf-8")
+    assert len(animation_clips(page)) > 10
+    assert "replay.html" in capsys.readouterr().out
+
+
+def test_cli_replay(run_dir, tmp_path_factory, capsys):
+    from dlcc_pin.cli import main
+
+    assert main(["replay", str(run_dir)]) == 0
+    assert (run_dir / "replay.html").is_file()
+    empty = tmp_path_factory.mktemp("empty")
+    assert main(["replay", str(empty)]) == 2
+    assert "result.json" in capsys.readouterr().err
+
+
+def test_replay_dir_errors(run_dir, tmp_path):
+    with pytest.raises(replay.ReplayInputError, match="not a folder"):
+        replay.load_replay_dir(tmp_path / "missing")
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(DlccError, match=r"no result\.json"):
+        replay.load_replay_dir(empty)
+    info = json.loads((run_dir / "result.json").read_text())
+    info["scenario_file"] = None
+    (run_dir / "result.json").write_text(json.dumps(info))
+    with pytest.raises(replay.ReplayInputError, match="scenario_file"):
+        replay.load_replay_dir(run_dir)
+    info["scenario_file"] = str(tmp_path / "gone.toml")
+    (run_dir / "result.json").write_text(json.dumps(info))
+    with pytest.raises(replay.ReplayInputError, match="does not exist"):
+        replay.load_replay_dir(run_dir)
+
+
+def test_replay_dir_missing_run(run_dir):
+    (run_dir / "no_load.npz").unlink()
+    with pytest.raises(replay.ReplayInputError, match=r"no_load\.npz"):
+        replay.load_replay_dir(run_dir)
+
+
+def test_skeleton_for_heavy_meshes(planar_study, planar_result):
+    vis = replay.static_visualizer()
+    scene = replay.build_replay_scene(
+        vis, planar_study.robot, planar_result, no_load_style="skeleton", fps=5
+    )
+    assert scene.no_load_style == "skeleton"
+    objects = {c["path"] for c in commands(vis.static_html()) if c["type"] == "set_object"}
+    assert "/meshcat/no_load/robot/visuals/joint_3" in objects  # a ball per joint
+    assert not any(p.startswith("/meshcat/no_load/robot/visuals/link1_0") for p in objects)
+    assert scene.frames == 61
+
+
+# --- the live server ------------------------------------------------------------------------------
+
+
+def listening(port: int) -> set[str]:
+    """Local addresses listening on TCP ``port`` ("127.0.0.1", "0.0.0.0", "::"...), from /proc."""
+    found = set()
+    for table, v6 in (("/proc/net/tcp", False), ("/proc/net/tcp6", True)):
+        try:
+            rows = Path(table).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for row in rows:
+            local, state = row.split()[1], row.split()[3]
+            addr, p = local.split(":")
+            if state != "0A" or int(p, 16) != port:
+                continue
+            raw = bytes.fromhex(addr)
+            if v6:
+                words = b"".join(raw[i : i + 4][::-1] for i in range(0, 16, 4))
+                found.add(socket.inet_ntop(socket.AF_INET6, words))
+            else:
+                found.add(socket.inet_ntop(socket.AF_INET, raw[::-1]))
+    return found
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+needs_proc = pytest.mark.skipif(
+    not Path("/proc/net/tcp").exists(), reason="needs /proc/net/tcp (Linux)"
+)
+
+
+@needs_proc
+def test_live_server_binds_localhost(planar_study, planar_result):
+    server = replay.serve_replay(planar_study.robot, planar_result, fps=10)
+    try:
+        assert server.host == "127.0.0.1"
+        assert server.web_url == f"http://127.0.0.1:{server.port}/static/"
+        assert listening(server.port) == {"127.0.0.1"}
+        zmq_port = int(server.zmq_url.rsplit(":", 1)[1])
+        assert server.zmq_url.startswith("tcp://127.0.0.1:")
+        assert listening(zmq_port) == {"127.0.0.1"}
+        with urllib.request.urlopen(server.web_url, timeout=10) as page:
+            assert page.status == 200 and b"MeshCat" in page.read()
+        scene = server.visualizer.static_html()  # the server's own copy of the scene
+        assert len(animation_clips(scene)) > 10
+    finally:
+        server.close()
+    assert server.closed
+    assert listening(server.port) == set()
+
+
+@needs_proc
+def test_replay_from_dir_serves_for_seconds(run_dir):
+    port = free_port()
+    result: dict = {}
+    thread = threading.Thread(
+        target=lambda: result.setdefault(
+            "rc", replay.replay_from_dir(run_dir, serve=True, port=port, seconds=2.0)
+        ),
+        daemon=True,
+    )
+    start = time.monotonic()
+    thread.start()
+    seen: set[str] = set()
+    while thread.is_alive() and time.monotonic() - start < 60:
+        seen |= listening(port)
+        time.sleep(0.1)
+    thread.join(timeout=60)
+    assert not thread.is_alive(), "replay_from_dir(serve=True, seconds=2) did not return"
+    assert result.get("rc") == 0
+    assert seen == {"127.0.0.1"}
+    assert listening(port) == set()
