@@ -136,7 +136,6 @@ def _load(path: str | None):
 
 
 def _run(args) -> int:
-    from .dlcc import find_dlcc
     from .report import summary_table, write_outputs
     from .scenario import build_study
 
@@ -160,15 +159,7 @@ def _run(args) -> int:
         f"scenario {sc.name}: building model, constraints and desired motion ...", file=sys.stderr
     )
     study = build_study(sc)
-    result = find_dlcc(
-        study.problem,
-        precision=sc.precision,
-        method=sc.method,
-        m_min=sc.m_min,
-        m_max=sc.m_max,
-        monotone_check=sc.monotone_check,
-        progress=not args.no_progress,
-    )
+    result = study.search(progress=not args.no_progress)
     out = Path(args.out)
     extra = {
         "scenario_file": str(Path(sc.source).resolve()) if sc.source else None,

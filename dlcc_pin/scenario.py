@@ -23,7 +23,7 @@ import numpy as np
 from . import paper_paths, trajectory
 from .constraints import ConstraintSet, CoordinatePath, FrameTask, NoSlip
 from .controllers import ComputedTorqueController, Controller, LqrController
-from .dlcc import DlccProblem
+from .dlcc import DlccProblem, DlccResult, find_dlcc
 from .errors import DlccError, RobotFileNotFoundError, ScenarioError
 from .motion import DesiredMotion, solve_desired_motion
 from .motor import MotorEnvelope
@@ -679,6 +679,15 @@ class Study:
     motors: MotorEnvelope
     controller_factory: Callable[[ReducedModel], Controller]
     problem: DlccProblem
+
+    def search(self, *, progress: bool = True, **overrides) -> DlccResult:
+        """The DLCC search with the scenario's settings (``precision``, ``method``, ``m_min``,
+        ``m_max``, ``monotone_check``); keyword arguments override them."""
+        sc = self.scenario
+        kwargs = {"precision": sc.precision, "method": sc.method, "m_min": sc.m_min,
+                  "m_max": sc.m_max, "monotone_check": sc.monotone_check}
+        kwargs.update(overrides)
+        return find_dlcc(self.problem, progress=progress, **kwargs)
 
 
 def _controller_factory(sc: Scenario) -> Callable[[ReducedModel], Controller]:

@@ -14,7 +14,6 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 
-from .dlcc import find_dlcc
 from .errors import DlccError
 from .scenario import Scenario, build_study
 
@@ -72,14 +71,7 @@ def sweep(
                 study = build_study(variant, motion=base_motion if same_motion else None)
                 if same_motion and base_motion is None:
                     base_motion = study.motion
-                res = find_dlcc(
-                    study.problem,
-                    precision=variant.precision,
-                    method=variant.method,
-                    m_min=variant.m_min,
-                    m_max=variant.m_max,
-                    progress=False,
-                )
+                res = study.search(progress=False)
                 rows.append(
                     SweepRow(
                         name,

@@ -30,7 +30,6 @@ from IPython.display import display
 from matplotlib.figure import Figure
 
 from dlcc_pin import plots, replay
-from dlcc_pin.dlcc import find_dlcc
 from dlcc_pin.report import summary_table
 from dlcc_pin.scenario import build_study, load_scenario
 
@@ -90,14 +89,7 @@ display(fig)
 # command `dlcc run scenarios/planar_square.toml` runs the full-precision search (about 20 s).
 
 # %%
-result = find_dlcc(
-    study.problem,
-    precision=0.5,
-    method=scenario.method,
-    m_min=scenario.m_min,
-    m_max=scenario.m_max,
-    progress=False,
-)
+result = study.search(precision=0.5, progress=False)
 print(summary_table(result, name=scenario.name, paper_kg=scenario.paper.get("dlcc_kg")))
 
 # %% [markdown]

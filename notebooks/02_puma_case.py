@@ -26,7 +26,6 @@ from pathlib import Path
 from IPython.display import display
 
 from dlcc_pin import plots, replay
-from dlcc_pin.dlcc import find_dlcc
 from dlcc_pin.errors import DlccError
 from dlcc_pin.report import summary_table
 from dlcc_pin.scenario import build_study, check_scenario, load_scenario
@@ -63,14 +62,7 @@ study = build_study(scenario)
 print(study.robot.summary())
 
 # %%
-result = find_dlcc(
-    study.problem,
-    precision=scenario.precision,
-    method=scenario.method,
-    m_min=scenario.m_min,
-    m_max=scenario.m_max,
-    progress=False,
-)
+result = study.search(progress=False)
 print(summary_table(result, name=scenario.name, paper_kg=scenario.paper.get("dlcc_kg")))
 
 # %% [markdown]
