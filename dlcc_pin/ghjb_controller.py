@@ -10,8 +10,11 @@ controller) and returns ``V_i(e) = sum_j c_ij phi_j(e)``. The command is
 
 with ``g_e = [0; M_nn^-1]`` evaluated at the actual state by the design model and ``grad_v`` the
 part of the gradient along the velocity errors. Several design times give a schedule: the
-coefficients are interpolated linearly in time (V is linear in them), and each design is
-warm-started from the previous one.
+coefficients are interpolated linearly in time (V is linear in them). Each design starts from
+the LQR of its own linearisation (the paper's initial controller); ``warm_start=True`` starts it
+from the previous design instead, falling back to the LQR when that does not stabilise. On the
+planar case every cold-started design converges in 2 iterations, while warm starts made the
+iteration oscillate, so cold starts are the default.
 
 Galerkin domain: a box of *errors*, ``domain`` (default :data:`DEFAULT_ERROR_HALF_WIDTHS` per
 position / velocity error), or with ``domain_frame="absolute"`` a box of absolute states (the
@@ -49,6 +52,8 @@ class GhjbController(Controller):
         domain_frame: ``"error"`` or ``"absolute"`` (see the module docstring).
         design_times: times [s] of the designs.
         tol, max_iter, quadrature: passed to :func:`solve_ghjb` (paper's delta = ``tol``).
+        feedforward: add the inverse-dynamics feed-forward (False: feedback only).
+        warm_start: start each scheduled design from the previous one (module docstring).
     """
 
     name = "ghjb"
@@ -67,6 +72,7 @@ class GhjbController(Controller):
         max_iter: int = 50,
         quadrature: str = "auto",
         feedforward: bool = True,
+        warm_start: bool = False,
     ):
         super().__init__(design, feedforward)
         n, m = design.n_x, design.m
@@ -108,9 +114,10 @@ class GhjbController(Controller):
                 tol=tol, max_iter=max_iter, quadrature=quadrature, f_batch=f_b, g_batch=g_b
             )
             try:
-                sol = solve_ghjb(f_e, g_e, self.Q, self.R, self.basis, box, u0=previous, **kwargs)
+                u0 = previous if warm_start else None
+                sol = solve_ghjb(f_e, g_e, self.Q, self.R, self.basis, box, u0=u0, **kwargs)
             except NotStabilizingError:
-                if previous is None:
+                if previous is None or not warm_start:
                     raise
                 # the previous design does not stabilise this time's linearisation: restart
                 # from the LQR of the new linearisation (the paper's initial controller)
