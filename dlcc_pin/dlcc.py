@@ -14,6 +14,10 @@ command never leaves the envelope. The DLCC is the largest feasible payload, fou
 * ``method="scan"``: the paper's fixed increment: m_min, m_min + precision, ... until the first
   infeasible payload.
 
+A payload for which the controller cannot be designed (the successive Galerkin iteration
+diverges, say) is infeasible for the method: its trial records a ``"design"`` violation with the
+reason, and the search goes on.
+
 Bisection assumes feasibility is monotone in the payload (a heavier payload needs more torque on
 the same motion). It cannot see a feasible island above an infeasible payload; the scan would stop
 at the first infeasible payload too, so both answer the paper's question ("the largest payload
@@ -38,7 +42,7 @@ import numpy as np
 
 from .constraints import FrameTask
 from .controllers import Controller
-from .errors import DlccError, NoFeasiblePayloadError
+from .errors import ControllerError, DlccError, NoFeasiblePayloadError
 from .motor import MotorEnvelope
 from .reduced import ReducedModel
 from .simulate import SimulationResult, Violation, simulate
@@ -290,11 +294,25 @@ def find_dlcc(
     def grid(k: int) -> float:
         return round(m_min + k * precision, 10)
 
+    failed_designs: dict[int, Violation] = {}
+
     def run(k: int) -> bool:
         if k in runs:
             return runs[k].feasible
+        if k in failed_designs:
+            return False
         t0 = time.perf_counter()
-        res = problem.simulate(grid(k))
+        try:
+            res = problem.simulate(grid(k))
+        except ControllerError as exc:
+            # the method cannot carry a payload its controller cannot be designed for
+            v = Violation("design", 0.0, math.nan, math.nan, None, str(exc))
+            failed_designs[k] = v
+            trials.append(Trial(grid(k), False, v, math.nan, math.nan, time.perf_counter() - t0))
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix_str(f"{grid(k):.3f} kg design failed")
+            return False
         runs[k] = res
         trials.append(
             Trial(
@@ -315,7 +333,7 @@ def find_dlcc(
     capped = False
     try:
         if not run(0):
-            v = runs[0].violation
+            v = runs[0].violation if 0 in runs else failed_designs[0]
             raise NoFeasiblePayloadError(
                 f"infeasible already at the smallest payload {m_min:g} kg: {v}", reason=v
             )
@@ -359,7 +377,13 @@ def find_dlcc(
         dlcc_kg=grid(lo),
         precision_kg=float(precision),
         next_infeasible_kg=None if hi is None else grid(hi),
-        limiting=None if limiting_run is None else limiting_run.violation,
+        limiting=(
+            limiting_run.violation
+            if limiting_run is not None
+            else failed_designs.get(hi)
+            if hi is not None
+            else None
+        ),
         open_loop=bound,
         trials=tuple(trials),
         full_load=full,

@@ -33,8 +33,9 @@ class Violation:
     """The first constraint a run violates.
 
     Attributes:
-        constraint: ``"tracking"`` (Eq. 31), ``"torque"`` (Eq. 32, strict mode) or
-            ``"diverged"``.
+        constraint: ``"tracking"`` (Eq. 31), ``"torque"`` (Eq. 32, strict mode),
+            ``"diverged"``, or ``"design"`` (the controller could not be designed for this
+            payload; no run, ``detail`` says why).
         time: when [s].
         value: tracking error [m] or torque [N m] at that time.
         limit: the tolerance [m] or torque limit [N m].
@@ -47,6 +48,7 @@ class Violation:
     value: float
     limit: float
     joint: str | None = None
+    detail: str | None = None
 
     def to_dict(self) -> dict:
         return {
@@ -55,9 +57,12 @@ class Violation:
             "value": self.value,
             "limit": self.limit,
             "joint": self.joint,
+            "detail": self.detail,
         }
 
     def __str__(self) -> str:
+        if self.constraint == "design":
+            return f"controller design failed: {self.detail}"
         j = f" ({self.joint})" if self.joint else ""
         unit = "m" if self.constraint == "tracking" else "N m"
         return (
