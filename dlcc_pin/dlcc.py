@@ -224,7 +224,7 @@ class DlccProblem:
         payload_aware: bool = True,
         strict_torque: bool = False,
         dt: float | str = "auto",
-        dt_max: float = 0.002,
+        dt_max: float = 0.0025,
     ):
         if empty.robot.payload_mass != 0.0:
             empty = empty.with_robot(empty.robot.with_payload(0.0))

@@ -471,7 +471,7 @@ def parse_scenario(
         dt = "auto"
     else:
         dt = dl.number("dt", None, positive=True, unit="s") or "auto"
-    dt_max = dl.number("dt_max", 0.002, positive=True, unit="s")
+    dt_max = dl.number("dt_max", 0.0025, positive=True, unit="s")
     motion_dt = dl.number("motion_dt", 0.005, positive=True, unit="s")
     mono = dl.integer("monotone_check", 0, minimum=0)
     dl.finish()

@@ -152,7 +152,7 @@ def simulate(
     *,
     tolerance: float,
     dt: float | str = "auto",
-    dt_max: float = 0.002,
+    dt_max: float = 0.0025,
     safety: float = 2.0,
     duration: float | None = None,
     x0: np.ndarray | None = None,
@@ -339,13 +339,13 @@ def stable_step(
     controller: Controller,
     duration: float,
     *,
-    dt_max: float = 0.002,
+    dt_max: float = 0.0025,
     safety: float = 2.0,
     probes: int = 49,
 ) -> float:
     """Largest RK4 step [s] <= ``dt_max`` that keeps ``|lambda| dt <= safety`` for the fastest
-    closed-loop eigenvalue found at ``probes`` times along the motion (then rounded down so the
-    step divides the duration into an integer number of steps).
+    closed-loop eigenvalue found at ``probes`` times along the motion, rounded down so that it
+    divides the desired motion's grid step (or, failing that, the duration).
 
     High-gain feedback (R = 1e-4 gives gains ~100 N m/rad) whose input matrix is M_nn(q)^-1, as
     the GHJB law's is, has a fast pole that grows as the arm folds; a fixed step that is stable
@@ -354,7 +354,12 @@ def stable_step(
     lam = closed_loop_eigenvalues(plant, controller, np.linspace(0.0, duration, probes))
     fastest = float(np.max(np.abs(lam)))
     dt = dt_max if fastest * dt_max <= safety else safety / fastest
-    n = max(1, int(np.ceil(duration / dt - 1e-9)))
+    h = plant.motion.dt
+    if abs(duration / h - round(duration / h)) < 1e-9:
+        # a whole number of steps per desired-motion interval: the grid times (where a desired
+        # acceleration may jump, e.g. at a corner) are step boundaries, never inside a step
+        return h / math.ceil(h / dt - 1e-9)
+    n = max(1, math.ceil(duration / dt - 1e-9))
     return duration / n
 
 
