@@ -237,9 +237,9 @@ def _sweep(args) -> int:
     rows = sweep(sc, variants, progress=not args.no_progress)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    from .report import _jsonable
+    from .report import jsonable
 
-    (out / "sweep.json").write_text(json.dumps(_jsonable([r.to_dict() for r in rows]), indent=2))
+    (out / "sweep.json").write_text(json.dumps(jsonable([r.to_dict() for r in rows]), indent=2))
     table = markdown_table(rows, paper_kg=sc.paper.get("dlcc_kg"))
     (out / "sweep.md").write_text(table + "\n")
     print(table)

@@ -22,13 +22,15 @@ from .motion import DesiredMotion
 from .simulate import SimulationResult
 
 
-def _jsonable(value: Any) -> Any:
+def jsonable(value: Any) -> Any:
+    """``value`` with numpy arrays and scalars turned into lists and floats; NaN becomes None,
+    infinities the strings "inf" / "-inf" (JSON has neither)."""
     if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
+        return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v) for v in value]
     if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
+        return jsonable(value.tolist())
     if isinstance(value, (np.floating, float)):
         v = float(value)
         return v if math.isfinite(v) else (None if math.isnan(v) else str(v))
@@ -47,7 +49,7 @@ def result_dict(
     d["scenario"] = scenario
     if extra:
         d.update(extra)
-    return _jsonable(d)
+    return jsonable(d)
 
 
 def save_run(run: SimulationResult, path: str | Path) -> Path:
@@ -154,4 +156,4 @@ def summary_table(result: DlccResult, *, name: str = "", paper_kg: float | None 
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
 
 
-__all__ = ["result_dict", "save_motion", "save_run", "summary_table", "write_outputs"]
+__all__ = ["jsonable", "result_dict", "save_motion", "save_run", "summary_table", "write_outputs"]
