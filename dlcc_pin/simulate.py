@@ -271,6 +271,20 @@ def simulate(
         k3 = stage(j + 1, x + 0.5 * dt * k2)[0]
         k4 = stage(n_half + k, x + dt * k3)[0]
         x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        if strict_torque and violation is None and np.all(np.isfinite(x)):
+            # the command just before t_k+1 too: where the desired acceleration jumps at a grid
+            # time (a corner), the left-hand limit is the one that can leave the envelope
+            _, u_l, tau_l, _, _ = stage(n_half + k, x)
+            if np.any(np.abs(u_l - tau_l) > 1e-12):
+                i = int(np.argmax(np.abs(u_l - tau_l)))
+                lo, hi = motors.limits(x[m:])
+                lim = hi[i] if u_l[i] > hi[i] else lo[i]
+                violation = Violation(
+                    "torque", float(half[j + 2]), float(u_l[i]), float(lim), motors.names[i]
+                )
+                if stop_on_violation:
+                    k_done = k + 1
+                    break
 
     sl = slice(0, k_done)
     t_rec = half[::2][sl]
