@@ -217,7 +217,7 @@ def test_run_writes_npz(run_dir, name):
     with np.load(out / f"{name}.npz") as z:
         K = len(z["t"])
         assert z["t"][0] == 0.0 and z["t"][-1] == pytest.approx(12.0)  # completed runs
-        assert np.allclose(np.diff(z["t"]), z["t"][1]) and z["t"][1] <= 0.002 + 1e-12
+        assert np.allclose(np.diff(z["t"]), z["t"][1]) and z["t"][1] <= 0.0025 + 1e-12  # dt_max
         for key, width in [("q", 5), ("v", 5), ("q_des", 5), ("v_des", 5)]:
             assert z[key].shape == (K, width), key
         for key in ("tau", "tau_cmd", "tau_min", "tau_max"):
