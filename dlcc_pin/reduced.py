@@ -104,6 +104,9 @@ class ReducedModel:
         self._ix_rn = np.ix_(self.idx_r, self.idx_nr)
         self._ix_rr = np.ix_(self.idx_r, self.idx_r)
         self._ix_nn = np.ix_(self.idx_nr, self.idx_nr)
+        # feed-forward of the empty robot and per kg of payload, by time grid (shared by the
+        # with_robot() copies): inverse dynamics is affine in the point payload's mass
+        self._ff_cache: dict = {}
 
     def _check_partition(self, cset: ConstraintSet) -> None:
         task_dim = sum(c.dim for c in cset.constraints if c.kind == "task")
@@ -137,7 +140,10 @@ class ReducedModel:
 
     def with_robot(self, robot: RobotModel) -> ReducedModel:
         """The same partition and motion on another robot (e.g. with a payload)."""
-        return ReducedModel(robot, self.motion, self.nonredundant)
+        other = ReducedModel(robot, self.motion, self.nonredundant)
+        if robot._empty_model is self.robot._empty_model:
+            other._ff_cache = self._ff_cache
+        return other
 
     # -- desired quantities -------------------------------------------------------------------
 
@@ -203,9 +209,23 @@ class ReducedModel:
     def feedforward(self, times: np.ndarray) -> np.ndarray:
         """Inverse-dynamics torques along the desired motion, U_nr(t_k), shape (len, m)."""
         times = np.atleast_1d(np.asarray(times, dtype=float))
-        q, qd, qdd = self.motion.sample(times)
-        rnea = self.robot.rnea
-        return np.array([rnea(q[k], qd[k], qdd[k])[self.idx_nr] for k in range(len(times))])
+        key = (len(times), hash(times.tobytes()))
+        if key not in self._ff_cache:
+            q, qd, qdd = self.motion.sample(times)
+            empty = self.robot.with_payload(0.0)
+            unit = self.robot.with_payload(1.0)
+            tau0 = np.array(
+                [empty.rnea(q[k], qd[k], qdd[k])[self.idx_nr] for k in range(len(times))]
+            )
+            tau1 = (
+                np.array([unit.rnea(q[k], qd[k], qdd[k])[self.idx_nr] for k in range(len(times))])
+                - tau0
+            )
+            if len(self._ff_cache) > 16:  # a few grids per study; keep memory bounded
+                self._ff_cache.clear()
+            self._ff_cache[key] = (tau0, tau1)
+        tau0, tau1 = self._ff_cache[key]
+        return tau0 + self.robot.payload_mass * tau1
 
     def error_dynamics(self, t_star: float):
         """Tracking-error model frozen at time ``t_star`` [s].
