@@ -30,44 +30,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from dlcc_pin.basis import monomial_basis
 from dlcc_pin.ghjb import GhjbSolution, solve_ghjb
-
-
-def chain(k: int):
-    """(f, g, f_batch, g_batch, domain) of the pendulum chain with k links (n = 2k)."""
-    n = 2 * k
-
-    def f_batch(X: np.ndarray) -> np.ndarray:
-        q, v = X[:, 0::2], X[:, 1::2]
-        lap = 2.0 * q
-        lap[:, 1:] -= q[:, :-1]
-        lap[:, :-1] -= q[:, 1:]
-        lap[:, 0] -= q[:, 0]
-        lap[:, -1] -= q[:, -1]
-        out = np.empty_like(X)
-        out[:, 0::2] = v
-        out[:, 1::2] = np.sin(q) - 0.5 * lap - 0.1 * v
-        return out
-
-    def g_batch(X: np.ndarray) -> np.ndarray:
-        q = X[:, 0::2]
-        G = np.zeros((X.shape[0], n, k))
-        i = np.arange(k)
-        G[:, 2 * i + 1, i] = 1.0 / (1.0 + 0.5 * np.sin(q) ** 2)
-        if k > 1:
-            G[:, 2 * i[:-1] + 1, i[1:]] = 0.2 * np.cos(q[:, :-1] - q[:, 1:])
-        return G
-
-    def f(x: np.ndarray) -> np.ndarray:
-        return f_batch(x[None])[0]
-
-    def g(x: np.ndarray) -> np.ndarray:
-        return g_batch(x[None])[0]
-
-    return f, g, f_batch, g_batch, [(-1.0, 1.0), (-2.0, 2.0)] * k
+from dlcc_pin.reference_problems import pendulum_chain
 
 
 def design(n: int, *, batched: bool = True, **kw) -> GhjbSolution:
-    f, g, fb, gb, box = chain(n // 2)
+    f, g, fb, gb, box = pendulum_chain(n // 2)
     extra = {"f_batch": fb, "g_batch": gb} if batched else {}
     return solve_ghjb(
         f,

@@ -22,6 +22,7 @@ from dlcc_pin.errors import (
     SingularGalerkinError,
 )
 from dlcc_pin.ghjb import GhjbSolution, lqr_at_origin, solve_ghjb
+from dlcc_pin.reference_problems import pendulum_chain
 
 RNG = np.random.default_rng(20240611)
 
@@ -71,40 +72,6 @@ def np_solve(**kw) -> GhjbSolution:
         kw.pop("basis", monomial_basis(2, (2,))),
         kw.pop("domain", NP_BOX),
         **kw,
-    )
-
-
-def chain(k: int):
-    """k coupled inverted pendulums (q_i, v_i interleaved), state-dependent g (bench system)."""
-    n = 2 * k
-
-    def f_batch(X: np.ndarray) -> np.ndarray:
-        q, v = X[:, 0::2], X[:, 1::2]
-        lap = 2.0 * q
-        lap[:, 1:] -= q[:, :-1]
-        lap[:, :-1] -= q[:, 1:]
-        lap[:, 0] -= q[:, 0]
-        lap[:, -1] -= q[:, -1]
-        out = np.empty_like(X)
-        out[:, 0::2] = v
-        out[:, 1::2] = np.sin(q) - 0.5 * lap - 0.1 * v
-        return out
-
-    def g_batch(X: np.ndarray) -> np.ndarray:
-        q = X[:, 0::2]
-        G = np.zeros((X.shape[0], n, k))
-        i = np.arange(k)
-        G[:, 2 * i + 1, i] = 1.0 / (1.0 + 0.5 * np.sin(q) ** 2)
-        if k > 1:
-            G[:, 2 * i[:-1] + 1, i[1:]] = 0.2 * np.cos(q[:, :-1] - q[:, 1:])
-        return G
-
-    return (
-        (lambda x: f_batch(x[None])[0]),
-        (lambda x: g_batch(x[None])[0]),
-        f_batch,
-        g_batch,
-        [(-1.0, 1.0), (-2.0, 2.0)] * k,
     )
 
 
@@ -365,7 +332,7 @@ def test_negative_running_cost_is_refused() -> None:
 
 
 def test_cost_non_increasing_and_history_recorded() -> None:
-    f, g, fb, gb, box = chain(2)
+    f, g, fb, gb, box = pendulum_chain(2)
     sol = solve_ghjb(
         f,
         g,
@@ -441,7 +408,7 @@ def test_batched_model_is_used_instead_of_single_calls() -> None:
 
 
 def test_solution_evaluation_paths_agree() -> None:
-    f, g, fb, gb, box = chain(2)
+    f, g, fb, gb, box = pendulum_chain(2)
     for degrees, p in [((2,), 4), ((2, 4), 6)]:
         sol = solve_ghjb(
             f,
@@ -599,7 +566,7 @@ def test_max_iter_raises_with_history_or_reports() -> None:
 
 
 def test_gauss_and_sobol_agree_on_four_state_problem() -> None:
-    f, g, fb, gb, box = chain(2)
+    f, g, fb, gb, box = pendulum_chain(2)
     common = dict(f_batch=fb, g_batch=gb, tol=1e-10)
     args = (f, g, np.eye(4), 0.01 * np.eye(2), monomial_basis(4, (2,)), box)
     gauss = solve_ghjb(*args, quadrature="gauss", nodes_per_dim=8, **common)
