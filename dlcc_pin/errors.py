@@ -8,6 +8,7 @@ it as attributes, so that a script can react without parsing the message.
 from __future__ import annotations
 
 from collections.abc import Iterable
+from pathlib import Path
 from typing import Any
 
 
@@ -158,6 +159,26 @@ class NoFeasiblePayloadError(DlccError, RuntimeError):
         super().__init__(message)
 
 
+# --- visualisation ---------------------------------------------------------------------------
+
+
+class ReplayInputError(DlccError, ValueError):
+    """A replay cannot be built from its input (a folder without ``result.json``, a run file that
+    does not match the robot...); ``path`` names the file or folder at fault."""
+
+    def __init__(self, message: str, path: Any = None):
+        self.path = None if path is None else Path(path)
+        super().__init__(message)
+
+
+class ReplayServerError(DlccError, RuntimeError):
+    """The live meshcat server did not start or stopped answering; ``log`` holds its output."""
+
+    def __init__(self, message: str, log: str = ""):
+        self.log = log
+        super().__init__(message)
+
+
 class MissingExtraError(DlccError, ImportError):
     """An optional dependency is missing; the message names the ``pip install`` that fixes it."""
 
@@ -172,6 +193,8 @@ __all__ = [
     "ModelError",
     "NoFeasiblePayloadError",
     "NotStabilizingError",
+    "ReplayInputError",
+    "ReplayServerError",
     "RobotFileNotFoundError",
     "ScenarioError",
     "ShapeError",

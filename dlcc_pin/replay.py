@@ -59,7 +59,7 @@ from urllib.parse import urlparse
 import numpy as np
 import pinocchio as pin
 
-from .errors import DlccError, MissingExtraError
+from .errors import DlccError, MissingExtraError, ReplayInputError, ReplayServerError
 
 PAYLOAD_DENSITY = 2000.0
 """Density of the payload sphere drawn in the replay [kg/m^3]."""
@@ -83,23 +83,6 @@ _SKELETON_RGBA = np.array([0.55, 0.6, 0.7, 1.0])
 _CAMERA_DIRECTION = np.array([0.35, -1.0, 0.85])
 _CAMERA_FOV_DEG = 75.0  # meshcat's default PerspectiveCamera
 _RUNS = ("full_load", "no_load")
-
-
-class ReplayInputError(DlccError, ValueError):
-    """A replay cannot be built from its input (a folder without ``result.json``, a run file that
-    does not match the robot...); ``path`` names the file or folder at fault."""
-
-    def __init__(self, message: str, path: str | Path | None = None):
-        self.path = None if path is None else Path(path)
-        super().__init__(message)
-
-
-class ReplayServerError(DlccError, RuntimeError):
-    """The live meshcat server did not start or stopped answering; ``log`` holds its output."""
-
-    def __init__(self, message: str, log: str = ""):
-        self.log = log
-        super().__init__(message)
 
 
 def _meshcat():
