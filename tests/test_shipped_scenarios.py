@@ -1,0 +1,30 @@
+"""Every scenario shipped in scenarios/ passes `dlcc check`, except the literal Puma one, which
+must be refused because its target is out of reach (and say so with the numbers)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from dlcc_pin.scenario import check_scenario, load_scenario
+
+SCENARIOS = sorted((Path(__file__).resolve().parents[1] / "scenarios").glob("*.toml"))
+
+
+def test_the_shipped_set():
+    names = {p.stem for p in SCENARIOS}
+    assert {"planar_square", "puma_track_paper", "puma_track", "ur5_rail",
+            "panda_diff_drive"} <= names
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
+def test_shipped_scenario_checks(path):
+    report = check_scenario(load_scenario(path))
+    if path.stem == "puma_track_paper":
+        assert not report.ok
+        assert "out of reach" in report.error and "1.404 m" in report.error
+        assert "at most 1.000 m" in report.error
+    else:
+        assert report.ok, report.error
+        assert any(line.startswith("ok  controller") for line in report.lines)
