@@ -219,10 +219,11 @@ class RobotModel:
             short = jm.shortname()
             if short == "JointModelPlanar":
                 segments.append(("planar", jm.idx_q, jm.idx_v, 3))
-                names += ["x_f", "y_f", "theta0"] if j == 1 else [f"{jname}_{s}" for s in "xyt"]
+                root = j == 1 and jname == "root_joint"
+                names += ["x_f", "y_f", "theta0"] if root else [f"{jname}_{s}" for s in "xyt"]
             elif jm.nq == jm.nv:
                 segments.append(("same", jm.idx_q, jm.idx_v, jm.nv))
-                if j == 1 and self.base.kind == "prismatic":
+                if j == 1 and jname == "root_joint" and self.base.kind == "prismatic":
                     names.append("x_f")
                 else:
                     names += [jname] if jm.nv == 1 else [f"{jname}_{k}" for k in range(jm.nv)]

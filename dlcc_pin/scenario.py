@@ -178,13 +178,14 @@ class _Table:
             raise self.error(key, f"must be a list of strings, found {value!r}")
         return list(value)
 
-    def finish(self) -> None:
-        """Reject keys that were never read (typos)."""
+    def finish(self, optional: tuple[str, ...] = ()) -> None:
+        """Reject keys that were never read (typos); ``optional`` names keys that are only read
+        when present, so that the hint lists them too."""
         unknown = sorted(set(self.data) - self.used)
         if unknown:
+            valid = sorted(self.used | set(optional))
             raise self.error(
-                unknown[0],
-                f"unknown key; valid keys here: {', '.join(sorted(self.used)) or '(none)'}",
+                unknown[0], f"unknown key; valid keys here: {', '.join(valid) or '(none)'}"
             )
 
 
@@ -409,7 +410,7 @@ def parse_scenario(
     if path_coords and base_path is None:
         raise red.error("base_path", "missing: base_coordinates are given but no base_path")
     extra = _number_table(red, "lock")
-    red.finish()
+    red.finish(optional=("base_path",))
 
     mot = top.table("motors")
     stall = mot.numbers("stall_torque", positive=True)
@@ -455,7 +456,7 @@ def parse_scenario(
     feedforward = ctl.boolean("feedforward", True)
     kp = ctl.number("kp", 400.0, positive=True, unit="1/s^2")
     kd = ctl.number("kd", None, positive=True, unit="1/s")
-    ctl.finish()
+    ctl.finish(optional=("domain",))
 
     dl = top.table("dlcc")
     tolerance = dl.number("tolerance", required=True, positive=True, unit="m")
@@ -474,7 +475,7 @@ def parse_scenario(
     dt_max = dl.number("dt_max", 0.0025, positive=True, unit="s")
     motion_dt = dl.number("motion_dt", 0.005, positive=True, unit="s")
     mono = dl.integer("monotone_check", 0, minimum=0)
-    dl.finish()
+    dl.finish(optional=("dt",))
 
     paper = top.raw("paper", {})
     if not isinstance(paper, Mapping):
