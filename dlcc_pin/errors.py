@@ -25,6 +25,7 @@ class ScenarioError(DlccError, ValueError):
     def __init__(self, message: str, field: str | None = None, source: str | None = None):
         self.field = field
         self.source = source
+        self.message = message
         where = ""
         if source:
             where += f"{source}: "

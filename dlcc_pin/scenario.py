@@ -24,7 +24,7 @@ from . import paper_paths, trajectory
 from .constraints import ConstraintSet, CoordinatePath, FrameTask, NoSlip
 from .controllers import ComputedTorqueController, Controller, LqrController
 from .dlcc import DlccProblem, DlccResult, find_dlcc
-from .errors import DlccError, RobotFileNotFoundError, ScenarioError
+from .errors import DlccError, RobotFileNotFoundError, ScenarioError, ShapeError
 from .motion import DesiredMotion, solve_desired_motion
 from .motor import MotorEnvelope
 from .reduced import ReducedModel
@@ -571,6 +571,13 @@ def _trajectory_spec(t: _Table) -> TrajectorySpec:
     return TrajectorySpec(kind, params, t.path)
 
 
+#: constructor argument of each trajectory type -> the scenario key that feeds it
+_TRAJECTORY_ARGS = {
+    "straight_line": {"p0": "start", "p1": "end", "T": "duration", "law": "time_law"},
+    "arc_length": {"T": "duration", "law": "time_law"},
+    "polyline": {"laws": "time_law"},
+}
+
 _NUMBER_PARAMS = {"duration", "side", "base_travel", "ee_corner_radius", "corner_radius"}
 _POINT_PARAMS = {"start", "end", "E0", "Ef", "base_goal"}
 _LIST_PARAMS = {"durations"}
@@ -644,7 +651,15 @@ def build_trajectory(
             f"bad parameters for a {spec.type} trajectory: {exc}", spec.field, source
         ) from exc
     except ScenarioError as exc:
-        raise ScenarioError(str(exc), spec.field, source) from exc
+        # the trajectory classes name their own arguments: say the scenario's key instead
+        inner = _TRAJECTORY_ARGS.get(spec.type, {}).get(exc.field, exc.field)
+        where = f"{spec.field}.{inner}" if inner else spec.field
+        raise ScenarioError(exc.message, where, source) from exc
+    except ShapeError as exc:
+        inner = _TRAJECTORY_ARGS.get(spec.type, {}).get(exc.name, exc.name)
+        raise ScenarioError(
+            f"expected shape {exc.expected}, found {exc.found}", f"{spec.field}.{inner}", source
+        ) from exc
     except DlccError as exc:
         raise ScenarioError(str(exc), spec.field, source) from exc
     except ValueError as exc:  # e.g. float("abc") on a parameter of the wrong type
@@ -685,8 +700,13 @@ class Study:
         """The DLCC search with the scenario's settings (``precision``, ``method``, ``m_min``,
         ``m_max``, ``monotone_check``); keyword arguments override them."""
         sc = self.scenario
-        kwargs = {"precision": sc.precision, "method": sc.method, "m_min": sc.m_min,
-                  "m_max": sc.m_max, "monotone_check": sc.monotone_check}
+        kwargs = {
+            "precision": sc.precision,
+            "method": sc.method,
+            "m_min": sc.m_min,
+            "m_max": sc.m_max,
+            "monotone_check": sc.monotone_check,
+        }
         kwargs.update(overrides)
         return find_dlcc(self.problem, progress=progress, **kwargs)
 
