@@ -18,7 +18,6 @@ the block multiplying ``qddot_r`` is ``M[nr, r]`` (= ``M[r, nr]'``, M is symmetr
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -41,26 +40,44 @@ def small_solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.linalg.solve(A, b)
 
 
-@dataclass(frozen=True)
 class ReducedTerms:
-    """Dynamic terms of the reduced model at one time and state.
+    """Dynamic terms of the reduced model at one time and state (read-only by convention).
 
     Attributes:
         q, qdot: full paper coordinates and rates, shape (n_s,).
         qddot_r: accelerations of the redundant coordinates, shape (n_r,).
         M_nn: inertia of the non-redundant coordinates, shape (m, m).
         h_n: ``M_nr qddot_r + C_nr + G_nr`` [N m], shape (m,).
-        M_rn: coupling block ``M[r, nr]``, shape (n_r, m).
-        h_r: ``M_rr qddot_r + C_r + G_r`` [N, N m], shape (n_r,).
+        M_rn: coupling block ``M[r, nr]``, shape (n_r, m) (computed on first access).
+        h_r: ``M_rr qddot_r + C_r + G_r`` [N, N m], shape (n_r,) (computed on first access).
+
+    A plain slotted class rather than a frozen dataclass: it is built at every Runge-Kutta stage,
+    and the redundant blocks are only needed where base forces are recorded.
     """
 
-    q: np.ndarray
-    qdot: np.ndarray
-    qddot_r: np.ndarray
-    M_nn: np.ndarray
-    h_n: np.ndarray
-    M_rn: np.ndarray
-    h_r: np.ndarray
+    __slots__ = ("M", "M_nn", "_h_r", "_model", "b", "h_n", "q", "qddot_r", "qdot")
+
+    def __init__(self, q, qdot, qddot_r, M_nn, h_n, M, b, model):
+        self.q = q
+        self.qdot = qdot
+        self.qddot_r = qddot_r
+        self.M_nn = M_nn
+        self.h_n = h_n
+        self.M = M
+        self.b = b
+        self._model = model
+        self._h_r = None
+
+    @property
+    def M_rn(self) -> np.ndarray:
+        return self.M[self._model._ix_rn]
+
+    @property
+    def h_r(self) -> np.ndarray:
+        if self._h_r is None:
+            r = self._model.idx_r
+            self._h_r = self.M[self._model._ix_rr] @ self.qddot_r + self.b[r]
+        return self._h_r
 
     def acceleration(self, u: np.ndarray) -> np.ndarray:
         """qddot_nr = M_nn^-1 (u - h_n) (paper Eq. 14-15)."""
@@ -104,6 +121,7 @@ class ReducedModel:
         self._ix_rn = np.ix_(self.idx_r, self.idx_nr)
         self._ix_rr = np.ix_(self.idx_r, self.idx_r)
         self._ix_nn = np.ix_(self.idx_nr, self.idx_nr)
+        self._ix_nr = np.ix_(self.idx_nr, self.idx_r)
         # feed-forward of the empty robot and per kg of payload, by time grid (shared by the
         # with_robot() copies): inverse dynamics is affine in the point payload's mass
         self._ff_cache: dict = {}
@@ -173,10 +191,8 @@ class ReducedModel:
         q, qd = self.full_state(x, q_d, qd_d)
         M, b = self.robot.mass_matrix_and_bias(q, qd)
         qdd_r = qdd_d[self.idx_r]
-        M_rn = M[self._ix_rn]
-        h_n = M_rn.T @ qdd_r + b[self.idx_nr]
-        h_r = M[self._ix_rr] @ qdd_r + b[self.idx_r]
-        return ReducedTerms(q, qd, qdd_r, M[self._ix_nn], h_n, M_rn, h_r)
+        h_n = M[self._ix_nr] @ qdd_r + b[self.idx_nr]
+        return ReducedTerms(q, qd, qdd_r, M[self._ix_nn], h_n, M, b, self)
 
     def terms(self, t: float, x: np.ndarray) -> ReducedTerms:
         """Reduced terms at time t [s] and state x (2 m,)."""
