@@ -78,6 +78,25 @@ class Constraint(ABC):
         return None
 
 
+def _memo_target(owner, trajectory: TrajectoryLike, t: float):
+    """``trajectory.evaluate(t)`` as three 1-D arrays, remembered for the last few times: the
+    desired-motion solver asks for the same time several times (projection, rates,
+    accelerations, residuals). The arrays are returned read-only, so a caller cannot alter the
+    cache."""
+    t = float(t)
+    memo = owner.__dict__.setdefault("_memo", {})
+    hit = memo.get(t)
+    if hit is None:
+        p, v, a = trajectory.evaluate(t)
+        hit = tuple(np.array(np.atleast_1d(x), dtype=float) for x in (p, v, a))
+        for x in hit:
+            x.flags.writeable = False
+        if len(memo) >= 8:
+            memo.clear()
+        memo[t] = hit
+    return hit
+
+
 def _check_trajectory(traj: TrajectoryLike, dim: int, owner: str) -> None:
     tdim = getattr(traj, "dim", None)
     if tdim != dim:
@@ -128,8 +147,7 @@ class FrameTask(Constraint):
         return robot.frame_position(q, self.frame)[self.rows]
 
     def target(self, t):
-        p, v, a = self.trajectory.evaluate(float(t))
-        return np.atleast_1d(p), np.atleast_1d(v), np.atleast_1d(a)
+        return _memo_target(self, self.trajectory, t)
 
     def target_batch(self, times: np.ndarray):
         """Targets at many times: three arrays of shape (len(times), dim)."""
@@ -202,8 +220,7 @@ class CoordinatePath(Constraint):
         if self.values is not None:
             z = np.zeros(self.dim)
             return self.values.copy(), z, z
-        p, v, a = self.trajectory.evaluate(float(t))
-        return np.atleast_1d(p), np.atleast_1d(v), np.atleast_1d(a)
+        return _memo_target(self, self.trajectory, t)
 
 
 class NoSlip(Constraint):
