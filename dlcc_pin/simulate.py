@@ -256,10 +256,7 @@ def simulate(
                     "tracking", float(t), err, float(tolerance), last_saturated_joint
                 )
             elif strict_torque and np.any(clipped):
-                i = int(np.argmax(np.abs(u - tau)))
-                lo, hi = motors.limits(x[m:])
-                lim = hi[i] if u[i] > hi[i] else lo[i]
-                violation = Violation("torque", float(t), float(u[i]), float(lim), motors.names[i])
+                violation = _torque_violation(motors, u, tau, x[m:], float(t))
         if violation is not None and stop_on_violation:
             break
         if err > divergence_error:
@@ -276,12 +273,7 @@ def simulate(
             # time (a corner), the left-hand limit is the one that can leave the envelope
             _, u_l, tau_l, _, _ = stage(n_half + k, x)
             if np.any(np.abs(u_l - tau_l) > 1e-12):
-                i = int(np.argmax(np.abs(u_l - tau_l)))
-                lo, hi = motors.limits(x[m:])
-                lim = hi[i] if u_l[i] > hi[i] else lo[i]
-                violation = Violation(
-                    "torque", float(half[j + 2]), float(u_l[i]), float(lim), motors.names[i]
-                )
+                violation = _torque_violation(motors, u_l, tau_l, x[m:], float(half[j + 2]))
                 if stop_on_violation:
                     k_done = k + 1
                     break
@@ -314,6 +306,17 @@ def simulate(
         joint_names=tuple(robot.coordinate_names[i] for i in idx_nr),
         tolerance_m=float(tolerance),
     )
+
+
+def _torque_violation(
+    motors: MotorEnvelope, u: np.ndarray, tau: np.ndarray, qdot: np.ndarray, t: float
+) -> Violation:
+    """The strict-torque violation of a clipped command: the joint clipped most, its command and
+    the limit it crossed [N m] at time t [s]."""
+    i = int(np.argmax(np.abs(u - tau)))
+    lo, hi = motors.limits(qdot)
+    lim = hi[i] if u[i] > hi[i] else lo[i]
+    return Violation("torque", t, float(u[i]), float(lim), motors.names[i])
 
 
 def closed_loop_eigenvalues(
