@@ -18,7 +18,7 @@ The modules follow the data (paper section in brackets):
 """
 
 from .basis import CustomBasis, MonomialBasis, monomial_basis
-from .constraints import ConstraintSet, CoordinatePath, FrameTask, NoSlip
+from .constraints import ConstraintSet, CoordinatePath, FrameTask, JointCombination, NoSlip
 from .controllers import ComputedTorqueController, Controller, LqrController
 from .dlcc import DlccProblem, DlccResult, OpenLoopBound, find_dlcc, open_loop_bound
 from .errors import (
@@ -41,6 +41,7 @@ from .ghjb import GhjbSolution, solve_ghjb
 from .ghjb_controller import GhjbController
 from .motion import DesiredMotion, solve_desired_motion
 from .motor import MotorEnvelope
+from .orientation import ConstantOrientation, OrientationInterpolation
 from .reduced import ReducedModel
 from .robot import RobotModel, load_robot
 from .scenario import Scenario, Study, build_study, check_scenario, load_scenario
@@ -50,6 +51,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "ComputedTorqueController",
+    "ConstantOrientation",
     "ConstraintError",
     "ConstraintSet",
     "Controller",
@@ -65,6 +67,7 @@ __all__ = [
     "GalerkinError",
     "GhjbController",
     "GhjbSolution",
+    "JointCombination",
     "LqrController",
     "ModelError",
     "MonomialBasis",
@@ -73,6 +76,7 @@ __all__ = [
     "NoSlip",
     "NotStabilizingError",
     "OpenLoopBound",
+    "OrientationInterpolation",
     "ReducedModel",
     "RobotModel",
     "Scenario",

@@ -27,9 +27,8 @@ from typing import Protocol
 import numpy as np
 
 from .errors import ConstraintError, SingularJacobianError
+from .orientation import TASK_AXES, axes_rows, expand_axes, orientation_error
 from .robot import RobotModel
-
-_AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
 
 
 class TrajectoryLike(Protocol):
@@ -69,6 +68,10 @@ class Constraint(ABC):
         z = np.zeros(self.dim)
         return z, z, z
 
+    def residual(self, robot: RobotModel, q: np.ndarray, t: float) -> np.ndarray:
+        """Position-level error h_i(q) - h_i,d(t) of a holonomic constraint, shape (dim,)."""
+        return self.value(robot, q) - self.target(t)[0]
+
     @property
     def holonomic(self) -> bool:
         return self.kind != "nonholonomic"
@@ -104,55 +107,147 @@ def _check_trajectory(traj: TrajectoryLike, dim: int, owner: str) -> None:
 
 
 class FrameTask(Constraint):
-    """End-effector position task: rows ``axes`` of a frame's world position follow a path.
+    """End-effector task: chosen rows of a frame's world position and orientation follow a path.
+
+    Position rows (``x``, ``y``, ``z``) are rows of the frame origin's world position; their
+    Jacobian rows are the linear rows of the ``LOCAL_WORLD_ALIGNED`` frame Jacobian (paper
+    Eq. 2-3). Orientation rows (``rx``, ``ry``, ``rz``) are components of the world-frame
+    rotation error e = log3(R R_d') (:mod:`dlcc_pin.orientation`); their Jacobian rows are the
+    angular rows of the same Jacobian (world angular velocity), their velocity and acceleration
+    targets the world rates omega_d, omegadot_d of the orientation trajectory, and their
+    position-level target is e = 0. ``"pose"`` is shorthand for all six.
 
     Args:
-        trajectory: desired positions X_d(t) [m] with ``dim == len(axes)``.
-        axes: which world coordinates form the task, e.g. ``("x", "y")`` for a planar arm.
+        trajectory: desired positions X_d(t) [m] with ``dim`` = number of position axes
+            (``None`` when the task has orientation rows only).
+        axes: task rows in order, e.g. ``("x", "y")`` for a planar arm or ``("pose",)``.
         frame: frame name; ``None`` is the robot's end-effector frame.
+        orientation: an :class:`~dlcc_pin.orientation.OrientationTrajectory`, required when
+            the axes include orientation rows.
+
+    Attributes:
+        rows: world position components of the position axes (0, 1, 2), in axis order: what
+            the simulation's tracking error and the replay compare (tolerances are in [m]).
+        rot_rows: world rotation-vector components of the orientation axes (0, 1, 2).
+        spatial_rows: indices of all axes into the 6-vector [linear; angular].
     """
 
     kind = "task"
 
     def __init__(
         self,
-        trajectory: TrajectoryLike,
+        trajectory: TrajectoryLike | None,
         axes: Sequence[str] = ("x", "y", "z"),
         frame: str | None = None,
         name: str = "task",
+        orientation=None,
     ):
-        bad = [a for a in axes if a not in _AXIS_INDEX]
+        axes = expand_axes(tuple(axes))
+        bad = [a for a in axes if a not in TASK_AXES]
         if bad or not axes or len(set(axes)) != len(axes):
             raise ConstraintError(
-                f"{name}: task axes must be distinct names among x, y, z; got {list(axes)}"
+                f"{name}: task axes must be distinct names among {', '.join(TASK_AXES)} (or "
+                f"'pose'); got {list(axes)}"
             )
         self.axes = tuple(axes)
-        self.rows = [_AXIS_INDEX[a] for a in axes]
+        self.spatial_rows = axes_rows(self.axes)
+        self.rows = [r for r in self.spatial_rows if r < 3]
+        self.rot_rows = [r - 3 for r in self.spatial_rows if r >= 3]
+        self._pos_slots = [i for i, r in enumerate(self.spatial_rows) if r < 3]
+        self._rot_slots = [i for i, r in enumerate(self.spatial_rows) if r >= 3]
         self.frame = frame
         self.trajectory = trajectory
+        self.orientation = orientation
         self.name = name
-        _check_trajectory(trajectory, len(self.rows), name)
+        if self.rows:
+            if trajectory is None:
+                raise ConstraintError(f"{name}: position axes {self.rows} need a trajectory")
+            _check_trajectory(trajectory, len(self.rows), name)
+        elif trajectory is not None:
+            raise ConstraintError(f"{name}: a position trajectory but no position axes")
+        if self.rot_rows and orientation is None:
+            raise ConstraintError(
+                f"{name}: orientation axes {[a for a in self.axes if a[0] == 'r']} need an "
+                "orientation trajectory (a constant orientation or two to interpolate)"
+            )
+        self._position_only = not self.rot_rows
 
     @property
     def dim(self) -> int:
-        return len(self.rows)
+        return len(self.spatial_rows)
+
+    @property
+    def duration(self) -> float:
+        """Duration of the task's trajectory [s]."""
+        src = self.trajectory if self.trajectory is not None else self.orientation
+        return float(src.duration)
 
     def jacobian(self, robot, q):
-        return robot.frame_jacobian(q, self.frame)[self.rows]
+        if self._position_only:
+            return robot.frame_jacobian(q, self.frame)[self.rows]
+        return robot.frame_jacobian6(q, self.frame)[self.spatial_rows]
 
     def drift(self, robot, q, qdot):
-        return robot.frame_acceleration_bias(q, qdot, self.frame)[self.rows]
+        if self._position_only:
+            return robot.frame_acceleration_bias(q, qdot, self.frame)[self.rows]
+        return robot.frame_acceleration_bias6(q, qdot, self.frame)[self.spatial_rows]
 
     def value(self, robot, q):
+        """World positions of the position rows [m] (orientation rows: use :meth:`residual`)."""
         return robot.frame_position(q, self.frame)[self.rows]
 
-    def target(self, t):
+    def residual(self, robot, q, t):
+        """Position error [m] on the position rows, log3(R R_d') [rad] on the orientation rows."""
+        if self._position_only:
+            return self.value(robot, q) - self.target(t)[0]
+        out = np.empty(self.dim)
+        M = robot.frame_placement(q, self.frame)
+        if self.rows:
+            out[self._pos_slots] = M.translation[self.rows] - self.position_target(t)[0]
+        R_d = self._orientation_target(t)[0]
+        out[self._rot_slots] = orientation_error(M.rotation, R_d)[self.rot_rows]
+        return out
+
+    def position_target(self, t: float):
+        """(position [m], velocity, acceleration) targets of the position rows at t [s]."""
+        if not self.rows:
+            z = np.zeros(0)
+            return z, z, z
         return _memo_target(self, self.trajectory, t)
 
+    def _orientation_target(self, t):
+        t = float(t)
+        memo = self.__dict__.setdefault("_rot_memo", {})
+        hit = memo.get(t)
+        if hit is None:
+            hit = self.orientation.evaluate(t)
+            if len(memo) >= 8:
+                memo.clear()
+            memo[t] = hit
+        return hit
+
+    def target(self, t):
+        if self._position_only:
+            return _memo_target(self, self.trajectory, t)
+        p, v, a = np.zeros(self.dim), np.zeros(self.dim), np.zeros(self.dim)
+        if self.rows:
+            pp, pv, pa = self.position_target(t)
+            p[self._pos_slots], v[self._pos_slots], a[self._pos_slots] = pp, pv, pa
+        _, w, wd = self._orientation_target(t)
+        v[self._rot_slots], a[self._rot_slots] = w[self.rot_rows], wd[self.rot_rows]
+        return p, v, a
+
+    def desired_orientation(self, t: float) -> np.ndarray:
+        """R_d(t) (3 x 3), the rotation the orientation rows' error is measured from."""
+        return np.array(self._orientation_target(t)[0])
+
     def target_batch(self, times: np.ndarray):
-        """Targets at many times: three arrays of shape (len(times), dim)."""
+        """Position-row targets at many times: three arrays of shape (len(times), len(rows))."""
+        shape = (len(times), len(self.rows))
+        if not self.rows:
+            z = np.zeros(shape)
+            return z, z, z
         p, v, a = self.trajectory.evaluate(np.asarray(times, dtype=float))
-        shape = (len(times), self.dim)
         return np.reshape(p, shape), np.reshape(v, shape), np.reshape(a, shape)
 
 
@@ -220,6 +315,80 @@ class CoordinatePath(Constraint):
         if self.values is not None:
             z = np.zeros(self.dim)
             return self.values.copy(), z, z
+        return _memo_target(self, self.trajectory, t)
+
+
+class JointCombination(Constraint):
+    """An extra holonomic constraint (paper Eq. 5): a linear combination of coordinates follows
+    a prescribed function of time, ``sum_i w_i q_i = z_d(t)``, one row.
+
+    With a single weight 1 it makes one joint follow ``z_d(t)``: the joint is a redundant
+    coordinate (q_r), so it still moves and its motor still drives it, with the torque the
+    constrained motion needs (the redundant rows of Eq. 11). This is how a 7-joint arm with a
+    6-D pose task has its seventh degree of freedom fixed.
+
+    Args:
+        weights: coordinate name -> weight [-] (non-zero), e.g. ``{"panda_joint3": 1.0}`` or
+            ``{"panda_joint1": 1.0, "theta0": 1.0}`` (the arm's yaw in the world).
+        trajectory: z_d(t) [m or rad] of dimension 1 (e.g. a time law between two values), or
+        value: a constant z_d [m or rad].
+    """
+
+    kind = "holonomic"
+
+    def __init__(
+        self,
+        weights,
+        trajectory: TrajectoryLike | None = None,
+        value: float | None = None,
+        name: str = "joint_path",
+    ):
+        self.weights = {str(k): float(v) for k, v in dict(weights).items()}
+        if not self.weights:
+            raise ConstraintError(f"{name}: needs at least one coordinate with a weight")
+        zero = [k for k, v in self.weights.items() if not (math.isfinite(v) and v != 0.0)]
+        if zero:
+            raise ConstraintError(f"{name}: weights must be finite and non-zero: {zero}")
+        if (trajectory is None) == (value is None):
+            raise ConstraintError(f"{name}: give either a trajectory or a constant value")
+        if trajectory is not None:
+            _check_trajectory(trajectory, 1, name)
+        elif not math.isfinite(float(value)):
+            raise ConstraintError(f"{name}: value must be finite, got {value}")
+        self.trajectory = trajectory
+        self.value_ = None if value is None else float(value)
+        self.name = name
+        self._rows: dict[int, np.ndarray] = {}
+
+    @property
+    def dim(self) -> int:
+        return 1
+
+    def _row(self, robot: RobotModel) -> np.ndarray:
+        key = id(robot)
+        if key not in self._rows:
+            row = np.zeros((1, robot.n))
+            for k, w in self.weights.items():
+                row[0, robot.index(k)] = w
+            self._rows[key] = row
+        return self._rows[key]
+
+    def coordinates(self, robot):
+        return tuple(robot.index(k) for k in self.weights)
+
+    def jacobian(self, robot, q):
+        return self._row(robot).copy()
+
+    def drift(self, robot, q, qdot):
+        return np.zeros(1)
+
+    def value(self, robot, q):
+        return self._row(robot) @ np.asarray(q, dtype=float)
+
+    def target(self, t):
+        if self.value_ is not None:
+            z = np.zeros(1)
+            return np.array([self.value_]), z, z
         return _memo_target(self, self.trajectory, t)
 
 
@@ -330,7 +499,7 @@ class ConstraintSet:
         out = []
         for c in self.constraints:
             if c.holonomic:
-                out.append(c.value(self.robot, q) - c.target(t)[0])
+                out.append(c.residual(self.robot, q, t))
             else:
                 out.append(np.zeros(c.dim))
         return np.concatenate(out)
@@ -372,6 +541,7 @@ __all__ = [
     "ConstraintSet",
     "CoordinatePath",
     "FrameTask",
+    "JointCombination",
     "NoSlip",
     "TrajectoryLike",
 ]

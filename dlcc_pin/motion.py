@@ -199,12 +199,12 @@ def reach_diagnosis(cset: ConstraintSet, times, q: np.ndarray) -> str | None:
         pin.updateFramePlacements(robot.model, robot.data)
         pin.computeJointJacobians(robot.model, robot.data, q_pin)
         for c in cset.constraints:
-            if c.kind != "task":
+            if c.kind != "task" or not c.rows:
                 continue
             fid = robot.frame_id(getattr(c, "frame", None))
             frame_pos = robot.data.oMf[fid].translation.copy()
             target = frame_pos.copy()
-            target[c.rows] = c.target(float(t))[0]
+            target[c.rows] = c.position_target(float(t))[0]
             chain = [j for j in robot.model.supports[robot.model.frames[fid].parentJoint] if j > 0]
             origins = [robot.data.oMi[j].translation.copy() for j in chain] + [frame_pos]
             anchor = 0

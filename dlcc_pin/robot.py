@@ -471,6 +471,35 @@ class RobotModel:
         )
         return acc.linear.copy()
 
+    def frame_jacobian6(self, q: np.ndarray, frame: str | None = None) -> np.ndarray:
+        """Spatial Jacobian of a frame in ``LOCAL_WORLD_ALIGNED``, shape (6, n).
+
+        Rows 0-2: velocity of the frame's origin in the world [m/s per unit of qdot]; rows 3-5:
+        the frame's angular velocity in the world [rad/s per unit] (the ``WORLD`` angular rows).
+        """
+        fid = self.frame_id(frame)
+        q_pin, _ = self.to_pinocchio(q)
+        J = pin.computeFrameJacobian(
+            self.model, self.data, q_pin, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        )
+        if self._planar:
+            J = J @ self.velocity_map(q)
+        return J
+
+    def frame_acceleration_bias6(
+        self, q: np.ndarray, qdot: np.ndarray, frame: str | None = None
+    ) -> np.ndarray:
+        """``Jdot6(q, qdot) qdot`` for :meth:`frame_jacobian6`, shape (6,): the classical
+        acceleration of the frame's origin [m/s^2] and its angular acceleration [rad/s^2] in
+        the world, at zero qddot."""
+        fid = self.frame_id(frame)
+        q_pin, v_pin = self.to_pinocchio(q, qdot)
+        pin.forwardKinematics(self.model, self.data, q_pin, v_pin, self._acc_bias(q, qdot))
+        acc = pin.getFrameClassicalAcceleration(
+            self.model, self.data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        )
+        return acc.vector.copy()
+
     # -- limits ------------------------------------------------------------
 
     def effort_limits(self) -> np.ndarray:

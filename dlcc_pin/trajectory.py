@@ -762,9 +762,119 @@ class ArcLengthPath(Trajectory):
         return pos, vel, acc
 
 
+
+@dataclass(frozen=True)
+class Arc(Trajectory):
+    """Circular arc ``p = c + r (cos phi u + sin phi w)`` [m], ``phi = phi0 + s(t/T) sweep``.
+
+    The plane is given by ``normal`` (then ``u`` is world x projected onto the plane, or world y
+    when the normal is along x, and ``w = normal x u``) or by two in-plane ``axes`` (``u`` and
+    the part of the second one orthogonal to it, both normalised). In 2-D (a centre with two
+    entries) the plane is that of the two coordinates, ``u = (1, 0)``, ``w = (0, 1)``.
+    ``start_angle`` phi0 [rad] is measured from ``u`` towards ``w``; ``sweep`` [rad] may be
+    negative (clockwise about the normal); ``sweep = 2 pi`` is a whole circle.
+
+    ``v = r phi' t_hat``, ``a = r phi'' t_hat - r phi'^2 n_hat`` with ``phi' = sweep s'/T``,
+    ``phi'' = sweep s''/T^2``, ``t_hat = -sin phi u + cos phi w``, ``n_hat = cos phi u + sin phi
+    w`` (exact).
+    """
+
+    centre: tuple[float, ...]
+    radius: float
+    T: float
+    sweep: float = 2.0 * math.pi
+    start_angle: float = 0.0
+    normal: tuple[float, ...] | None = None
+    axes: tuple[tuple[float, ...], ...] | None = None
+    law: LawSpec = "quintic"
+
+    def __post_init__(self) -> None:
+        c = _as_point(self.centre, "centre")
+        if len(c) not in (2, 3):
+            raise ShapeError("centre", "(2,) or (3,)", (len(c),))
+        r = self.radius
+        if isinstance(r, bool) or not isinstance(r, (int, float)) or not (
+            math.isfinite(r) and r > 0
+        ):
+            raise ScenarioError(f"must be a number > 0 [m], found {r!r}", field="radius")
+        for key in ("sweep", "start_angle"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ScenarioError(f"must be a finite number [rad], found {v!r}", field=key)
+        if self.sweep == 0.0:
+            raise ScenarioError("must be non-zero [rad]", field="sweep")
+        if len(c) == 2:
+            if self.normal is not None or self.axes is not None:
+                raise ScenarioError(
+                    "a 2-D arc lies in the plane of its two coordinates: give no normal or axes",
+                    field="normal",
+                )
+            u, w = np.array([1.0, 0.0]), np.array([0.0, 1.0])
+        else:
+            u, w = _arc_plane(self.normal, self.axes)
+        object.__setattr__(self, "centre", c)
+        object.__setattr__(self, "radius", float(r))
+        object.__setattr__(self, "T", _as_duration(self.T, "duration"))
+        object.__setattr__(self, "law", time_law(self.law))
+        object.__setattr__(self, "_u", u)
+        object.__setattr__(self, "_w", w)
+
+    @property
+    def duration(self) -> float:
+        return float(self.T)
+
+    @property
+    def dim(self) -> int:
+        return len(self.centre)
+
+    @property
+    def length(self) -> float:
+        """Arc length [m]."""
+        return abs(self.sweep) * self.radius
+
+    def _evaluate(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        assert isinstance(self.law, TimeLaw)
+        T, r = float(self.T), float(self.radius)
+        s, ds, dds = self.law.evaluate(t / T)
+        phi = self.start_angle + self.sweep * s
+        dphi, ddphi = self.sweep * ds / T, self.sweep * dds / T**2
+        cos, sin = np.cos(phi)[:, None], np.sin(phi)[:, None]
+        radial = cos * self._u + sin * self._w
+        tangent = -sin * self._u + cos * self._w
+        pos = np.asarray(self.centre) + r * radial
+        vel = (r * dphi)[:, None] * tangent
+        acc = (r * ddphi)[:, None] * tangent - (r * dphi**2)[:, None] * radial
+        return pos, vel, acc
+
+
+def _arc_plane(normal, axes) -> tuple[FloatArray, FloatArray]:
+    """Orthonormal in-plane axes (u, w) of a 3-D arc from a normal or two in-plane axes."""
+    if (normal is None) == (axes is None):
+        raise ScenarioError("a 3-D arc needs its plane: give either normal or axes",
+                            field="normal")
+    if normal is not None:
+        n = np.asarray(_as_point(normal, "normal", 3))
+        if not np.linalg.norm(n) > 1e-12:
+            raise ScenarioError(f"must be a non-zero 3-vector, found {normal!r}", field="normal")
+        n = n / np.linalg.norm(n)
+        ref = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        u = ref - (ref @ n) * n
+        u /= np.linalg.norm(u)
+        return u, np.cross(n, u)
+    pts = np.asarray(axes, dtype=float)
+    if pts.shape != (2, 3) or not np.all(np.isfinite(pts)):
+        raise ShapeError("axes", (2, 3), pts.shape)
+    u = pts[0] / max(np.linalg.norm(pts[0]), 1e-300)
+    w = pts[1] - (pts[1] @ u) * u
+    if not (np.linalg.norm(pts[0]) > 1e-12 and np.linalg.norm(w) > 1e-9):
+        raise ScenarioError(f"the two axes must be non-zero and not parallel, found "
+                            f"{pts.tolist()}", field="axes")
+    return u, w / np.linalg.norm(w)
+
 __all__ = [
     "JUNCTION_ATOL",
     "TIME_LAW_NAMES",
+    "Arc",
     "ArcLengthPath",
     "Concatenate",
     "CubicLaw",
