@@ -31,6 +31,10 @@ def default_scenario() -> Path:
 
 
 def _parser() -> argparse.ArgumentParser:
+    from .controllers import CONTROLLERS
+    from .dlcc import SEARCH_METHODS
+    from .robot import BASE_TYPES
+
     p = argparse.ArgumentParser(
         prog="dlcc",
         description="Dynamic load carrying capacity of "
@@ -42,8 +46,8 @@ def _parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="find the DLCC of a scenario")
     run.add_argument("scenario", nargs="?", help="scenario TOML (default: the planar case)")
     run.add_argument("--out", default="out", help="output folder (default: out)")
-    run.add_argument("--controller", choices=("ghjb", "lqr", "computed_torque"))
-    run.add_argument("--method", choices=("bisection", "scan"))
+    run.add_argument("--controller", choices=CONTROLLERS.names())
+    run.add_argument("--method", choices=SEARCH_METHODS)
     run.add_argument("--precision", type=float, help="payload precision [kg]")
     run.add_argument("--tolerance", type=float, help="tracking tolerance alpha [m]")
     run.add_argument(
@@ -100,7 +104,7 @@ def _parser() -> argparse.ArgumentParser:
 
     info = sub.add_parser("info", help="print a robot model summary")
     info.add_argument("urdf")
-    info.add_argument("--base", default="planar", choices=("planar", "prismatic", "fixed"))
+    info.add_argument("--base", default="planar", choices=BASE_TYPES)
     info.add_argument("--ee-frame", default="ee")
     return p
 

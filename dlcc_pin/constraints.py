@@ -21,13 +21,14 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
-from typing import Protocol
+from collections.abc import Mapping, Sequence
+from typing import Any, Protocol
 
 import numpy as np
 
 from .errors import ConstraintError, SingularJacobianError
 from .orientation import TASK_AXES, axes_rows, expand_axes, orientation_error
+from .registry import Registry
 from .robot import RobotModel
 
 
@@ -45,6 +46,16 @@ class Constraint(ABC):
 
     name: str
     kind: str  # "task", "holonomic" or "nonholonomic"
+    #: the robot base kind this constraint needs (``None``: any)
+    requires_base: str | None = None
+
+    @classmethod
+    def from_spec(
+        cls, params: Mapping[str, Any], trajectory: TrajectoryLike | None = None
+    ) -> Constraint:
+        """The constraint a scenario describes: ``params`` are its validated keys (see each
+        kind), ``trajectory`` its target path when it has one. Registered kinds implement it."""
+        raise ConstraintError(f"{cls.__name__} cannot be built from a scenario (no from_spec)")
 
     @property
     @abstractmethod
@@ -133,6 +144,11 @@ class FrameTask(Constraint):
     """
 
     kind = "task"
+
+    @classmethod
+    def from_spec(cls, params, trajectory=None) -> FrameTask:
+        """``params``: ``axes`` and optionally ``frame``, ``name``; ``trajectory``: X_d(t)."""
+        return cls(trajectory, **params)
 
     def __init__(
         self,
@@ -261,6 +277,12 @@ class CoordinatePath(Constraint):
     """
 
     kind = "holonomic"
+
+    @classmethod
+    def from_spec(cls, params, trajectory=None) -> CoordinatePath:
+        """``params``: ``coordinates``, ``name`` and, for a lock, ``values`` (then no
+        ``trajectory``)."""
+        return cls(trajectory=trajectory, **params)
 
     def __init__(
         self,
@@ -402,6 +424,12 @@ class NoSlip(Constraint):
     """
 
     kind = "nonholonomic"
+    requires_base = "planar"
+
+    @classmethod
+    def from_spec(cls, params, trajectory=None) -> NoSlip:
+        """``params``: ``L0`` [m] (and optionally ``coordinates``, ``name``)."""
+        return cls(**params)
 
     def __init__(
         self,
@@ -536,7 +564,21 @@ class ConstraintSet:
         return np.linalg.solve(self.jacobian(q), self.targets(t)[2] - self.drift(q, qdot))
 
 
+#: constraint kinds a scenario can build, name -> class with ``from_spec(params, trajectory)``.
+#: Nonholonomic kinds are the valid values of ``[redundancy] nonholonomic`` (besides "none").
+CONSTRAINT_KINDS: Registry[type[Constraint]] = Registry("constraint kind")
+CONSTRAINT_KINDS.register("frame_task", FrameTask)
+CONSTRAINT_KINDS.register("coordinate_path", CoordinatePath)
+CONSTRAINT_KINDS.register("differential_drive", NoSlip)
+
+
+def nonholonomic_kinds() -> tuple[str, ...]:
+    """The registered nonholonomic constraint kinds (``[redundancy] nonholonomic`` values)."""
+    return CONSTRAINT_KINDS.names(lambda c: c.kind == "nonholonomic")
+
+
 __all__ = [
+    "CONSTRAINT_KINDS",
     "Constraint",
     "ConstraintSet",
     "CoordinatePath",
@@ -544,4 +586,5 @@ __all__ = [
     "JointCombination",
     "NoSlip",
     "TrajectoryLike",
+    "nonholonomic_kinds",
 ]

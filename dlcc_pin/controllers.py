@@ -27,6 +27,7 @@ import scipy.linalg
 
 from .errors import ControllerError, NotStabilizingError, ShapeError
 from .reduced import ReducedModel, ReducedTerms
+from .registry import Registry
 
 
 def _as_matrix(value, n: int, name: str) -> np.ndarray:
@@ -72,6 +73,15 @@ class Controller(ABC):
     """Tracking controller on a reduced model (see the module docstring)."""
 
     name: str = "controller"
+    #: whether ``[controller] feedforward = false`` (feedback only) means something for this type
+    optional_feedforward: bool = True
+
+    @classmethod
+    def from_spec(cls, spec, design: ReducedModel) -> Controller:
+        """The controller a scenario's ``[controller]`` table describes (``spec`` is a
+        :class:`~dlcc_pin.spec.ControllerSpec`: attributes named as the TOML keys), designed on
+        ``design``. Every registered controller type implements it."""
+        raise ControllerError(f"{cls.__name__} cannot be built from a scenario (no from_spec)")
 
     def __init__(self, design: ReducedModel, feedforward: bool = True):
         self.design = design
@@ -159,6 +169,10 @@ class LqrController(Controller):
         self.gains = np.array(gains)
         self._K = None
 
+    @classmethod
+    def from_spec(cls, spec, design: ReducedModel) -> LqrController:
+        return cls(design, spec.Q, spec.R, spec.design_times, feedforward=spec.feedforward)
+
     def prepare(self, times, plant=None):
         super().prepare(times, plant)
         self._K = _interpolate_schedule(self.design_times, self.gains, np.asarray(times))
@@ -183,6 +197,11 @@ class ComputedTorqueController(Controller):
     """
 
     name = "computed_torque"
+    optional_feedforward = False  # the inverse dynamics are the controller itself
+
+    @classmethod
+    def from_spec(cls, spec, design: ReducedModel) -> ComputedTorqueController:
+        return cls(design, spec.kp, spec.kd)
 
     def __init__(self, design: ReducedModel, kp=100.0, kd=None):
         super().__init__(design)
@@ -216,7 +235,16 @@ def _interpolate_schedule(design_times: np.ndarray, values: np.ndarray, times: n
     return out.reshape((len(times), *values.shape[1:]))
 
 
+#: ``[controller] type`` -> controller class (with ``from_spec(spec, design)``); the GHJB
+#: controller is registered lazily (its module is imported when a scenario uses it).
+CONTROLLERS: Registry[type[Controller]] = Registry("controller")
+CONTROLLERS.register("ghjb", lazy="dlcc_pin.ghjb_controller:GhjbController")
+CONTROLLERS.register("lqr", LqrController)
+CONTROLLERS.register("computed_torque", ComputedTorqueController)
+
+
 __all__ = [
+    "CONTROLLERS",
     "ComputedTorqueController",
     "Controller",
     "LqrController",

@@ -47,6 +47,9 @@ from .motor import MotorEnvelope
 from .reduced import ReducedModel
 from .simulate import SimulationResult, Violation, simulate
 
+#: the payload search methods of :func:`find_dlcc` (``[dlcc] method``, ``dlcc run --method``)
+SEARCH_METHODS = ("bisection", "scan")
+
 ControllerFactory = Callable[[ReducedModel], Controller]
 
 
@@ -281,8 +284,8 @@ def find_dlcc(
     Raises:
         NoFeasiblePayloadError: ``m_min`` itself is infeasible (the message says why).
     """
-    if method not in ("bisection", "scan"):
-        raise DlccError(f"unknown search method {method!r}; valid: bisection, scan")
+    if method not in SEARCH_METHODS:
+        raise DlccError(f"unknown search method {method!r}; valid: {', '.join(SEARCH_METHODS)}")
     if not precision > 0:
         raise DlccError(f"precision must be > 0 kg, got {precision}")
     start = time.perf_counter()
@@ -407,6 +410,7 @@ def _progress(enabled: bool, method: str):
 
 
 __all__ = [
+    "SEARCH_METHODS",
     "DlccProblem",
     "DlccResult",
     "OpenLoopBound",

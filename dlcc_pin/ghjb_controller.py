@@ -130,6 +130,23 @@ class GhjbController(Controller):
             self.P = np.array([s.quadratic_matrix() for s in self.solutions])
         self._sched = None
 
+    @classmethod
+    def from_spec(cls, spec, design: ReducedModel) -> GhjbController:
+        """The GHJB controller of a scenario's ``[controller]`` table."""
+        return cls(
+            design,
+            spec.Q,
+            spec.R,
+            degrees=spec.basis_degrees,
+            domain=spec.domain,
+            domain_frame=spec.domain_frame,
+            feedforward=spec.feedforward,
+            design_times=spec.design_times,
+            tol=spec.tol,
+            max_iter=spec.max_iter,
+            quadrature=spec.quadrature,
+        )
+
     def prepare(self, times, plant=None):
         super().prepare(times, plant)
         values = self.P if self._quadratic else self.coefficients

@@ -632,6 +632,36 @@ def puma_case_reachable(duration: float = PUMA_DURATION,
     return puma_case(PUMA_PAPER_E0, PUMA_REACHABLE_EF, duration, PUMA_BASE_TRAVEL, time_law)
 
 
+# =============================================================================================
+# The two cases as trajectory kinds (``type = "planar_square"`` / ``"puma_line"``)
+# =============================================================================================
+
+
+class PlanarSquareCase:
+    """Trajectory kind ``planar_square``: :func:`planar_square_case` from a trajectory table
+    (keys = its arguments); ``part`` picks the hand (``"ee"``) or the base path (``"base"``)."""
+
+    kind = "planar_square"
+
+    @classmethod
+    def from_spec(cls, params: dict[str, Any], part: str = "ee") -> Trajectory:
+        ee, base = planar_square_case(**params)
+        return ee if part == "ee" else base
+
+
+class PumaLineCase:
+    """Trajectory kind ``puma_line``: :func:`puma_case` from a trajectory table (keys = its
+    arguments); ``part`` picks the hand line (``"ee"``) or the carriage line (``"base"``)."""
+
+    kind = "puma_line"
+
+    @classmethod
+    def from_spec(cls, params: dict[str, Any], part: str = "ee") -> Trajectory:
+        kw = {k: tuple(v) if k in ("E0", "Ef") else v for k, v in params.items()}
+        ee, base = puma_case(**kw)
+        return ee if part == "ee" else base
+
+
 __all__ = [
     "PLANAR_BASE_GOAL",
     "PLANAR_DURATION",
@@ -653,6 +683,8 @@ __all__ = [
     "PUMA_REACHABLE_EF",
     "PlanarJointPath",
     "PlanarReachReport",
+    "PlanarSquareCase",
+    "PumaLineCase",
     "SphericalReachReport",
     "check_planar_reach",
     "check_spherical_reach",

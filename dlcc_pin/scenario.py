@@ -16,26 +16,25 @@ import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 
-from . import paper_paths, trajectory
-from .constraints import ConstraintSet, CoordinatePath, FrameTask, NoSlip
-from .controllers import ComputedTorqueController, Controller, LqrController
-from .dlcc import DlccProblem, DlccResult, find_dlcc
+from .constraints import CONSTRAINT_KINDS, ConstraintSet, FrameTask, nonholonomic_kinds
+from .controllers import CONTROLLERS, Controller
+from .dlcc import SEARCH_METHODS, DlccProblem, DlccResult, find_dlcc
 from .errors import DlccError, RobotFileNotFoundError, ScenarioError, ShapeError
 from .motion import DesiredMotion, solve_desired_motion
 from .motor import MotorEnvelope
 from .reduced import ReducedModel
-from .robot import RobotModel, load_robot
+from .robot import BASE_TYPES, RobotModel, load_robot
+from .trajectory import TRAJECTORY_KINDS
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
-
-CONTROLLERS = ("ghjb", "lqr", "computed_torque")
 
 
 # --- a small validating reader --------------------------------------------------------------
@@ -292,20 +291,18 @@ class Scenario:
             raise bad("dlcc.dt", f'must be a number > 0 [s] or "auto", found {self.dt!r}')
         if not self.m_min >= 0 or not self.m_max > self.m_min:
             raise bad("dlcc.m_min", f"need 0 <= m_min < m_max, found {self.m_min}, {self.m_max}")
-        if self.controller not in CONTROLLERS:
-            raise bad(
-                "controller.type",
-                f"must be one of {', '.join(CONTROLLERS)}; found {self.controller!r}",
-            )
-        if self.method not in ("bisection", "scan"):
-            raise bad("dlcc.method", f"must be bisection or scan; found {self.method!r}")
+        CONTROLLERS.get(self.controller, "controller.type", self.source)
+        if self.method not in SEARCH_METHODS:
+            valid = ", ".join(SEARCH_METHODS)
+            raise bad("dlcc.method", f"must be one of {valid}; found {self.method!r}")
         if not self.design_times:
             raise bad("controller.design_times", "must list at least one time [s]")
-        if not self.feedforward and self.controller == "computed_torque":
+        if not self.feedforward and not CONTROLLERS.get(self.controller).optional_feedforward:
             raise bad(
                 "controller.feedforward",
-                "computed torque always includes the "
-                "inverse dynamics; feedforward = false applies to ghjb and lqr",
+                f"{self.controller} always includes the inverse dynamics; feedforward = false "
+                "applies to "
+                + ", ".join(CONTROLLERS.names(lambda c: c.optional_feedforward)),
             )
         if self.domain_frame == "absolute" and self.domain is None:
             raise bad(
@@ -369,7 +366,7 @@ def parse_scenario(
         candidate = Path(base_dir) / robot_src
         if candidate.exists() or "/" in robot_src or robot_src.endswith((".urdf", ".xacro")):
             robot_src = str(candidate)
-    base = rob.string("base", "planar", choices=("planar", "prismatic", "fixed"))
+    base = rob.string("base", "planar", choices=BASE_TYPES)
     axis_raw = rob.raw("axis", "x")
     if isinstance(axis_raw, str):
         if axis_raw not in ("x", "y", "z"):
@@ -393,7 +390,7 @@ def parse_scenario(
     task.finish()
 
     red = top.table("redundancy")
-    nonhol = red.string("nonholonomic", "none", choices=("none", "differential_drive"))
+    nonhol = red.string("nonholonomic", "none", choices=("none", *nonholonomic_kinds()))
     L0 = red.number("L0", 0.0, unit="m")
     if nonhol == "differential_drive" and red.has("L0") and L0 == 0.0:
         raise red.error(
@@ -427,7 +424,7 @@ def parse_scenario(
         )
 
     ctl = top.table("controller")
-    controller = ctl.string("type", "ghjb", choices=CONTROLLERS)
+    controller = ctl.string("type", "ghjb", choices=CONTROLLERS.names())
     Q = _weight(ctl, "Q", 1.0)
     R = _weight(ctl, "R", 1e-4)
     raw_degrees = ctl.numbers("basis_degrees", [2.0])
@@ -461,7 +458,7 @@ def parse_scenario(
     dl = top.table("dlcc")
     tolerance = dl.number("tolerance", required=True, positive=True, unit="m")
     precision = dl.number("precision", 0.01, positive=True, unit="kg")
-    method = dl.string("method", "bisection", choices=("bisection", "scan"))
+    method = dl.string("method", "bisection", choices=SEARCH_METHODS)
     m_min = dl.number("m_min", 0.0, nonneg=True, unit="kg")
     m_max = dl.number("m_max", 200.0, positive=True, unit="kg")
     if m_max <= m_min:
@@ -562,21 +559,11 @@ def _weight(t: _Table, key: str, default: float):
     return arr.tolist()
 
 
-_TRAJECTORY_TYPES = ("polyline", "straight_line", "arc_length", "planar_square", "puma_line")
-
-
 def _trajectory_spec(t: _Table) -> TrajectorySpec:
-    kind = t.string("type", required=True, choices=_TRAJECTORY_TYPES)
+    kind = t.string("type", required=True, choices=TRAJECTORY_KINDS.names())
     params = {k: v for k, v in t.data.items() if k != "type"}
     return TrajectorySpec(kind, params, t.path)
 
-
-#: constructor argument of each trajectory type -> the scenario key that feeds it
-_TRAJECTORY_ARGS = {
-    "straight_line": {"p0": "start", "p1": "end", "T": "duration", "law": "time_law"},
-    "arc_length": {"T": "duration", "law": "time_law"},
-    "polyline": {"laws": "time_law"},
-}
 
 _NUMBER_PARAMS = {"duration", "side", "base_travel", "ee_corner_radius", "corner_radius"}
 _POINT_PARAMS = {"start", "end", "E0", "Ef", "base_goal"}
@@ -612,36 +599,13 @@ def _check_parameter_types(spec: TrajectorySpec, source: str | None) -> None:
 def build_trajectory(
     spec: TrajectorySpec, source: str | None, dim: int | None = None, part: str = "ee"
 ):
-    """Build a trajectory from its spec; wraps every parameter error with the field name."""
-    p = dict(spec.params)
+    """Build a trajectory from its spec (the registered kind's ``from_spec``); wraps every
+    parameter error with the field name (the scenario's key, not the class's argument)."""
+    kind = TRAJECTORY_KINDS.get(spec.type, f"{spec.field}.type", source)
+    keys = {arg: key for key, arg in getattr(kind, "scenario_keys", {}).items()}
     _check_parameter_types(spec, source)
     try:
-        if spec.type == "polyline":
-            traj = trajectory.Polyline(
-                p.pop("waypoints"), p.pop("durations"), p.pop("time_law", "quintic")
-            )
-        elif spec.type == "straight_line":
-            traj = trajectory.StraightLine(
-                p.pop("start"), p.pop("end"), p.pop("duration"), p.pop("time_law", "quintic")
-            )
-        elif spec.type == "arc_length":
-            traj = trajectory.ArcLengthPath(
-                p.pop("waypoints"),
-                p.pop("duration"),
-                p.pop("time_law", "quintic"),
-                p.pop("corner_radius", 0.0),
-            )
-        elif spec.type == "planar_square":
-            kw = {k: p.pop(k) for k in list(p)}
-            ee, base = paper_paths.planar_square_case(**kw)
-            traj = ee if part == "ee" else base
-        else:  # puma_line
-            kw = {k: p.pop(k) for k in list(p)}
-            for key in ("E0", "Ef"):
-                if key in kw:
-                    kw[key] = tuple(kw[key])
-            ee, base = paper_paths.puma_case(**kw)
-            traj = ee if part == "ee" else base
+        traj = kind.from_spec(dict(spec.params), part)
     except KeyError as exc:
         raise ScenarioError(
             f"missing parameter {exc.args[0]!r} for a {spec.type} trajectory", spec.field, source
@@ -651,12 +615,11 @@ def build_trajectory(
             f"bad parameters for a {spec.type} trajectory: {exc}", spec.field, source
         ) from exc
     except ScenarioError as exc:
-        # the trajectory classes name their own arguments: say the scenario's key instead
-        inner = _TRAJECTORY_ARGS.get(spec.type, {}).get(exc.field, exc.field)
+        inner = keys.get(exc.field, exc.field)
         where = f"{spec.field}.{inner}" if inner else spec.field
         raise ScenarioError(exc.message, where, source) from exc
     except ShapeError as exc:
-        inner = _TRAJECTORY_ARGS.get(spec.type, {}).get(exc.name, exc.name)
+        inner = keys.get(exc.name, exc.name)
         raise ScenarioError(
             f"expected shape {exc.expected}, found {exc.found}", f"{spec.field}.{inner}", source
         ) from exc
@@ -666,12 +629,6 @@ def build_trajectory(
         raise ScenarioError(
             f"bad parameters for a {spec.type} trajectory: {exc}", spec.field, source
         ) from exc
-    if p:
-        raise ScenarioError(
-            f"unknown parameter(s) {', '.join(sorted(p))} for a {spec.type} trajectory",
-            spec.field,
-            source,
-        )
     if dim is not None and traj.dim != dim:
         raise ScenarioError(
             f"trajectory has {traj.dim} coordinates, expected {dim}", spec.field, source
@@ -712,30 +669,24 @@ class Study:
 
 
 def _controller_factory(sc: Scenario) -> Callable[[ReducedModel], Controller]:
-    if sc.controller == "lqr":
-        return lambda design: LqrController(
-            design, sc.Q, sc.R, sc.design_times, feedforward=sc.feedforward
-        )
-    if sc.controller == "computed_torque":
-        return lambda design: ComputedTorqueController(design, sc.kp, sc.kd)
-    from .ghjb_controller import GhjbController
-
-    def make(design: ReducedModel) -> Controller:
-        return GhjbController(
-            design,
-            sc.Q,
-            sc.R,
-            degrees=sc.basis_degrees,
-            domain=sc.domain,
-            domain_frame=sc.domain_frame,
-            feedforward=sc.feedforward,
-            design_times=sc.design_times,
-            tol=sc.ghjb_tol,
-            max_iter=sc.ghjb_max_iter,
-            quadrature=sc.quadrature,
-        )
-
-    return make
+    cls = CONTROLLERS.get(sc.controller, "controller.type", sc.source)
+    spec = SimpleNamespace(
+        type=sc.controller,
+        Q=sc.Q,
+        R=sc.R,
+        basis_degrees=sc.basis_degrees,
+        domain=sc.domain,
+        domain_frame=sc.domain_frame,
+        tol=sc.ghjb_tol,
+        max_iter=sc.ghjb_max_iter,
+        quadrature=sc.quadrature,
+        design_times=sc.design_times,
+        payload_aware=sc.payload_aware,
+        feedforward=sc.feedforward,
+        kp=sc.kp,
+        kd=sc.kd,
+    )
+    return lambda design: cls.from_spec(spec, design)
 
 
 def build_study(sc: Scenario, *, motion: DesiredMotion | None = None) -> Study:
@@ -771,7 +722,7 @@ def build_study(sc: Scenario, *, motion: DesiredMotion | None = None) -> Study:
 def _build(sc: Scenario, robot: RobotModel, motion: DesiredMotion | None) -> Study:
     src = sc.source
     ee_traj = build_trajectory(sc.task_trajectory, src, len(sc.task_axes), "ee")
-    task = FrameTask(ee_traj, sc.task_axes)
+    task = CONSTRAINT_KINDS.get("frame_task").from_spec({"axes": sc.task_axes}, ee_traj)
     cons = [task]
     if sc.base_path is not None:
         base_traj = build_trajectory(sc.base_path, src, len(sc.base_path_coordinates), "base")
@@ -783,20 +734,26 @@ def _build(sc: Scenario, robot: RobotModel, motion: DesiredMotion | None) -> Stu
                 src,
             )
         _check_names(robot, sc.base_path_coordinates, "redundancy.base_coordinates", src)
-        cons.append(CoordinatePath(sc.base_path_coordinates, base_traj, name="base_path"))
+        params = {"coordinates": sc.base_path_coordinates, "name": "base_path"}
+        cons.append(CONSTRAINT_KINDS.get("coordinate_path").from_spec(params, base_traj))
     if sc.extra_locks:
         _check_names(robot, tuple(sc.extra_locks), "redundancy.lock", src)
-        cons.append(
-            CoordinatePath(
-                tuple(sc.extra_locks), values=tuple(sc.extra_locks.values()), name="locked"
-            )
-        )
-    if sc.nonholonomic == "differential_drive":
-        if robot.base.kind != "planar":
+        params = {
+            "coordinates": tuple(sc.extra_locks),
+            "values": tuple(sc.extra_locks.values()),
+            "name": "locked",
+        }
+        cons.append(CONSTRAINT_KINDS.get("coordinate_path").from_spec(params))
+    if sc.nonholonomic != "none":
+        kind = CONSTRAINT_KINDS.get(sc.nonholonomic, "redundancy.nonholonomic", src)
+        if kind.requires_base is not None and robot.base.kind != kind.requires_base:
             raise ScenarioError(
-                "a differential drive needs robot.base = 'planar'", "redundancy.nonholonomic", src
+                f"a {sc.nonholonomic.replace('_', ' ')} needs robot.base = "
+                f"{kind.requires_base!r}",
+                "redundancy.nonholonomic",
+                src,
             )
-        cons.append(NoSlip(sc.L0))
+        cons.append(kind.from_spec({"L0": sc.L0}))
     cset = ConstraintSet(robot, cons)
     q0 = robot.neutral()
     _check_names(robot, tuple(sc.q0), "robot.initial_configuration", src)

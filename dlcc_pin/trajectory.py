@@ -34,6 +34,7 @@ Smoothness, which matters because desired accelerations feed an inverse-dynamics
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
@@ -44,6 +45,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dlcc_pin.errors import ScenarioError, ShapeError
+from dlcc_pin.registry import Registry
 
 FloatArray = NDArray[np.float64]
 
@@ -324,7 +326,40 @@ class Trajectory(ABC):
     Subclasses provide :attr:`duration`, :attr:`dim` and :meth:`_evaluate` for times already
     clipped to ``[0, duration]``; :meth:`evaluate` handles scalars, arrays and holding at rest
     outside that interval.
+
+    A subclass that can be written in a scenario's trajectory table sets :attr:`kind` (its
+    ``type``) and :attr:`scenario_keys`, and is registered in :data:`TRAJECTORY_KINDS`.
     """
+
+    #: the ``type = ...`` of a trajectory table that builds this class
+    kind: ClassVar[str] = ""
+    #: trajectory-table key -> constructor argument (the table's keys are the valid parameters)
+    scenario_keys: ClassVar[Mapping[str, str]] = {}
+
+    @classmethod
+    def from_spec(cls, params: Mapping[str, Any], part: str = "ee") -> Trajectory:
+        """Build from a trajectory table's parameters (``type`` removed), keyed as in
+        :attr:`scenario_keys`; ``part`` (``"ee"`` or ``"base"``) is unused by kinds that describe
+        one path. Raises :class:`~dlcc_pin.errors.ScenarioError` for a missing or unknown
+        parameter."""
+        if not cls.scenario_keys:
+            raise ScenarioError(f"{cls.__name__} cannot be built from a trajectory table")
+        required = {
+            f.name
+            for f in dataclasses.fields(cls)  # type: ignore[arg-type]
+            if f.init
+            and f.default is dataclasses.MISSING
+            and f.default_factory is dataclasses.MISSING
+        }
+        for key, arg in cls.scenario_keys.items():
+            if arg in required and key not in params:
+                raise ScenarioError(f"missing parameter {key!r} for a {cls.kind} trajectory")
+        unknown = sorted(set(params) - set(cls.scenario_keys))
+        if unknown:
+            raise ScenarioError(
+                f"unknown parameter(s) {', '.join(unknown)} for a {cls.kind} trajectory"
+            )
+        return cls(**{cls.scenario_keys[k]: v for k, v in params.items()})
 
     @property
     @abstractmethod
@@ -410,6 +445,9 @@ class StraightLine(Trajectory):
     p1: tuple[float, ...]
     T: float
     law: LawSpec = "quintic"
+    kind: ClassVar[str] = "straight_line"
+    scenario_keys: ClassVar[Mapping[str, str]] = {
+        "start": "p0", "end": "p1", "duration": "T", "time_law": "law"}
 
     def __post_init__(self) -> None:
         p0 = _as_point(self.p0, "p0")
@@ -550,6 +588,9 @@ class Polyline(Trajectory):
     waypoints: tuple[tuple[float, ...], ...]
     durations: tuple[float, ...]
     laws: LawSpec | tuple[LawSpec, ...] = "quintic"
+    kind: ClassVar[str] = "polyline"
+    scenario_keys: ClassVar[Mapping[str, str]] = {
+        "waypoints": "waypoints", "durations": "durations", "time_law": "laws"}
     _pieces: tuple[Trajectory, ...] = field(init=False, repr=False, compare=False)
     _starts: FloatArray = field(init=False, repr=False, compare=False)
 
@@ -625,6 +666,10 @@ class ArcLengthPath(Trajectory):
     T: float
     law: LawSpec = "quintic"
     corner_radius: float = 0.0
+    kind: ClassVar[str] = "arc_length"
+    scenario_keys: ClassVar[Mapping[str, str]] = {
+        "waypoints": "waypoints", "duration": "T", "time_law": "law",
+        "corner_radius": "corner_radius"}
     _elements: tuple[tuple[float, float, tuple[FloatArray, ...]], ...] = field(
         init=False, repr=False, compare=False)
     _element_starts: FloatArray = field(init=False, repr=False, compare=False)
@@ -871,9 +916,22 @@ def _arc_plane(normal, axes) -> tuple[FloatArray, FloatArray]:
                             f"{pts.tolist()}", field="axes")
     return u, w / np.linalg.norm(w)
 
+
+#: ``type`` of a trajectory table -> class with ``from_spec(params, part)`` (the paper's two
+#: cases, which give the hand and the base path from one set of parameters, live in
+#: :mod:`dlcc_pin.paper_paths` and are imported on first use).
+TRAJECTORY_KINDS: Registry[type] = Registry("trajectory kind")
+TRAJECTORY_KINDS.register(Polyline.kind, Polyline)
+TRAJECTORY_KINDS.register(StraightLine.kind, StraightLine)
+TRAJECTORY_KINDS.register(ArcLengthPath.kind, ArcLengthPath)
+TRAJECTORY_KINDS.register("planar_square", lazy="dlcc_pin.paper_paths:PlanarSquareCase")
+TRAJECTORY_KINDS.register("puma_line", lazy="dlcc_pin.paper_paths:PumaLineCase")
+
+
 __all__ = [
     "JUNCTION_ATOL",
     "TIME_LAW_NAMES",
+    "TRAJECTORY_KINDS",
     "Arc",
     "ArcLengthPath",
     "Concatenate",
