@@ -270,3 +270,22 @@ def test_replay_from_dir_serves_for_seconds(run_dir):
     assert result.get("rc") == 0
     assert seen == {"127.0.0.1"}
     assert listening(port) == set()
+
+
+def test_recorded_run_reads_every_array_of_the_simulation_result(planar_result, tmp_path):
+    """The run reader's field list is SimulationResult's own: every array field round-trips."""
+    import dataclasses
+
+    from dlcc_pin.report import save_run
+    from dlcc_pin.simulate import SimulationResult
+
+    run = planar_result.full_load
+    names = replay.run_array_names()
+    arrays = [f.name for f in dataclasses.fields(SimulationResult) if f.type == "np.ndarray"]
+    assert names == tuple(arrays) and {"t", "q", "ee", "tau"} <= set(names)
+    back = replay.RecordedRun.from_npz(save_run(run, tmp_path / "run.npz"))
+    for name in names:
+        np.testing.assert_array_equal(getattr(back, name), getattr(run, name), err_msg=name)
+    assert back.payload_kg == run.payload_kg and back.joint_names == run.joint_names
+    with pytest.raises(AttributeError, match="no field"):
+        back.not_a_field  # noqa: B018
