@@ -105,6 +105,27 @@ class UnreachableTargetError(ConstraintError):
         super().__init__(message)
 
 
+class JointLimitError(ConstraintError):
+    """A desired motion leaves a joint's URDF position limits: ``joint``, ``limit`` [rad or m]
+    (``side`` is "lower" or "upper"), the ``value`` reached and the time ``t`` [s]."""
+
+    def __init__(
+        self,
+        message: str,
+        joint: str | None = None,
+        side: str | None = None,
+        limit: float | None = None,
+        value: float | None = None,
+        t: float | None = None,
+    ):
+        self.joint = joint
+        self.side = side
+        self.limit = limit
+        self.value = value
+        self.t = t
+        super().__init__(message)
+
+
 # --- controllers --------------------------------------------------------------------------------
 
 
@@ -190,6 +211,7 @@ __all__ = [
     "DivergenceError",
     "DlccError",
     "GalerkinError",
+    "JointLimitError",
     "MissingExtraError",
     "ModelError",
     "NoFeasiblePayloadError",

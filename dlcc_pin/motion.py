@@ -21,7 +21,12 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from .constraints import ConstraintSet
-from .errors import ConstraintError, SingularJacobianError, UnreachableTargetError
+from .errors import (
+    ConstraintError,
+    JointLimitError,
+    SingularJacobianError,
+    UnreachableTargetError,
+)
 
 
 @dataclass(frozen=True)
@@ -254,6 +259,42 @@ def diagnose_failure(cset: ConstraintSet, t: float, q: np.ndarray, t_end: float,
     cset.check_condition(cset.jacobian(q), q, t)
 
 
+def check_position_limits(robot, times: np.ndarray, q: np.ndarray, *, tol: float = 1e-9) -> None:
+    """Refuse a motion that leaves a joint's URDF position limits.
+
+    Args:
+        robot: the :class:`~dlcc_pin.robot.RobotModel` (its ``position_limits``).
+        times: sample times [s], shape (N,); q: paper coordinates, shape (N, n_s).
+        tol: allowance beyond a limit [rad or m] (rounding).
+
+    Raises:
+        JointLimitError: naming the joint, the limit, the value and the first time it is left.
+    """
+    lo, hi = robot.position_limits()
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    below = q < lo - tol
+    above = q > hi + tol
+    bad = below | above
+    if not bad.any():
+        return
+    k = int(np.argmax(bad.any(axis=1)))
+    i = int(np.argmax(bad[k]))
+    name = robot.coordinate_names[i]
+    side, limit = ("lower", lo[i]) if below[k, i] else ("upper", hi[i])
+    worst = float(np.max(np.where(below[:, i], lo[i] - q[:, i], np.where(above[:, i],
+                                                                        q[:, i] - hi[i], 0.0))))
+    raise JointLimitError(
+        f"the motion leaves the URDF position limits of joint {name!r}: q = {q[k, i]:.6g} at "
+        f"t = {float(times[k]):.4f} s is beyond its {side} limit {limit:.6g} (range "
+        f"[{lo[i]:.6g}, {hi[i]:.6g}] rad or m; at most {worst:.3g} beyond it)",
+        joint=name,
+        side=side,
+        limit=float(limit),
+        value=float(q[k, i]),
+        t=float(times[k]),
+    )
+
+
 def solve_desired_motion(
     cset: ConstraintSet,
     q0: np.ndarray,
@@ -264,6 +305,7 @@ def solve_desired_motion(
     atol: float = 1e-12,
     tol: float = 1e-12,
     reach_check=None,
+    check_limits: bool = True,
 ) -> DesiredMotion:
     """Integrate paper Eq. 7 from ``q0`` and project every sample (see the module docstring).
 
@@ -277,9 +319,12 @@ def solve_desired_motion(
         tol: Newton tolerance on the holonomic residuals [m or rad].
         reach_check: optional callable ``(t, q) -> None`` raising UnreachableTargetError early
             with a domain-specific message (e.g. the distance to the shoulder).
+        check_limits: refuse a motion that leaves a joint's URDF position limits
+            (:func:`check_position_limits`).
 
     Raises:
         UnreachableTargetError, SingularJacobianError: with the time and configuration.
+        JointLimitError: the motion leaves a URDF position limit (joint, limit, value, time).
     """
     if not (duration > 0.0 and dt > 0.0):
         raise ConstraintError(f"duration and dt must be > 0 s, got {duration}, {dt}")
@@ -368,6 +413,8 @@ def solve_desired_motion(
         raise SingularJacobianError(
             f"non-finite desired motion at t = {times[bad]:.4f} s", t=float(times[bad])
         )
+    if check_limits:
+        check_position_limits(robot, times, q)
     return DesiredMotion(
         t=times,
         q=q,
@@ -383,4 +430,4 @@ def solve_desired_motion(
     )
 
 
-__all__ = ["DesiredMotion", "project", "solve_desired_motion"]
+__all__ = ["DesiredMotion", "check_position_limits", "project", "solve_desired_motion"]

@@ -8,6 +8,14 @@ For a joint with stall torque tau_s [N m] and no-load speed omega_nl [rad/s], bo
 
 With an optional gear ratio N and motor-side data (``motor_side=True``): tau_s,joint = N tau_s,motor
 and omega_nl,joint = omega_nl,motor / N (an ideal, lossless gear; efficiency is a parameter).
+
+From a URDF (:meth:`MotorEnvelope.from_urdf`): a joint's ``<limit effort>`` is read as its stall
+torque tau_s (the torque available at rest) and its ``<limit velocity>`` as its no-load speed
+omega_nl, so the available torque falls linearly with the joint rate and reaches zero at the URDF
+velocity limit: tau_max(qdot) = effort (1 - qdot / velocity). A URDF velocity limit is usually a
+rated speed rather than a no-load speed, so this reading is conservative near that speed; give
+``[motors]`` data when the motors are known. :func:`placeholder_limits` flags URDFs whose
+limits are obviously placeholders (the same effort and velocity on every joint).
 """
 
 from __future__ import annotations
@@ -71,6 +79,25 @@ class MotorEnvelope:
             tuple(names),
         )
 
+    @classmethod
+    def from_urdf(cls, robot, names: Sequence[str], gear_ratio: float = 1.0) -> MotorEnvelope:
+        """Envelope of joints ``names`` from the URDF limits of ``robot`` (module docstring):
+        stall torque = effort x gear_ratio [N m], no-load speed = velocity / gear_ratio [rad/s].
+
+        Raises:
+            ModelError: a joint without a usable (finite, > 0) effort or velocity limit.
+        """
+        idx = [robot.index(n) for n in names]
+        eff = robot.effort_limits()[idx]
+        vel = robot.velocity_limits()[idx]
+        for n, e, v in zip(names, eff, vel, strict=True):
+            if not (np.isfinite(e) and e > 0 and np.isfinite(v) and v > 0):
+                raise ModelError(
+                    f"joint {n!r} has no usable URDF limits (effort {e}, velocity {v}); give "
+                    "[motors] stall_torque and no_load_speed"
+                )
+        return cls(eff * gear_ratio, vel / gear_ratio, tuple(names))
+
     @property
     def size(self) -> int:
         return int(self.stall_torque.size)
@@ -98,4 +125,21 @@ class MotorEnvelope:
         }
 
 
-__all__ = ["MotorEnvelope"]
+def placeholder_limits(
+    names: Sequence[str], effort: Sequence[float], velocity: Sequence[float]
+) -> str | None:
+    """A warning when URDF limits look like placeholders: three or more joints that all have
+    the same effort [N m] and the same velocity [rad/s] (real arms have smaller wrist motors).
+    Returns None when the values look real."""
+    e = np.asarray(effort, dtype=float)
+    v = np.asarray(velocity, dtype=float)
+    if len(names) < 3 or not (np.all(e == e[0]) and np.all(v == v[0])):
+        return None
+    return (
+        f"the URDF gives every joint ({', '.join(names)}) the same effort {e[0]:g} N m and "
+        f"velocity {v[0]:g} rad/s: these look like placeholders, not motor data; give "
+        "[motors] stall_torque and no_load_speed for a meaningful DLCC"
+    )
+
+
+__all__ = ["MotorEnvelope", "placeholder_limits"]

@@ -510,6 +510,20 @@ class RobotModel:
         """URDF velocity limits per paper coordinate [m/s, rad/s] (inf for a base joint)."""
         return self._per_coordinate(self.model.velocityLimit)
 
+    def position_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """URDF position limits per paper coordinate [rad or m]: ``(lower, upper)``, each
+        (n,); -inf/+inf for the base, continuous joints and joints without limits."""
+        lo, hi = np.full(self.n, -np.inf), np.full(self.n, np.inf)
+        for kind, iq, iv, nv in self._segments:
+            if kind == "same":
+                lo[iv : iv + nv] = self.model.lowerPositionLimit[iq : iq + nv]
+                hi[iv : iv + nv] = self.model.upperPositionLimit[iq : iq + nv]
+        lo[lo <= -1e300] = -np.inf
+        hi[hi >= 1e300] = np.inf
+        unset = (lo == 0.0) & (hi == 0.0)  # a URDF joint without a <limit> lower/upper
+        lo[unset], hi[unset] = -np.inf, np.inf
+        return lo, hi
+
     def _per_coordinate(self, values: np.ndarray) -> np.ndarray:
         out = np.full(self.n, np.inf)
         for kind, _, iv, nv in self._segments:
@@ -588,6 +602,10 @@ def load_robot(
     package_dirs: Sequence[str | Path] | None = None,
     visuals: bool = True,
     locked_joints: dict[str, float] | None = None,
+    mount: pin.SE3 | None = None,
+    base_inertia: pin.Inertia | None = None,
+    free_joints: Sequence[str] | None = None,
+    initial: dict[str, float] | None = None,
 ) -> RobotModel:
     """Load a URDF (or xacro, or an example-robot-data name) as a :class:`RobotModel`.
 
@@ -600,6 +618,15 @@ def load_robot(
         package_dirs: folders to resolve ``package://`` mesh URIs (defaults found automatically).
         visuals: also build the visual geometry (for replays).
         locked_joints: joints to lock at a value [rad or m] (Pinocchio's reduced model).
+        mount: placement of the URDF's root link on the base joint (or in the world for a fixed
+            base) [m, rotation]; default identity (the root link at the base frame F).
+        base_inertia: a rigid body carried by the base joint (the base's own mass [kg] and
+            inertia [kg m^2], :class:`pinocchio.Inertia` about the base frame F); default none
+            (a massless base). Only with a planar or prismatic base.
+        free_joints: keep only these URDF joints free and lock every other one (except the
+            base) at its value in ``locked_joints``, else in ``initial``, else 0 (clipped into
+            the joint's position limits).
+        initial: initial values [rad or m] by joint name, for ``free_joints``.
     """
     path, default_dirs = resolve_robot_source(source)
     if isinstance(axis, str):
@@ -613,10 +640,13 @@ def load_robot(
     _check_urdf_xml(urdf)
     dirs = [str(d) for d in (package_dirs or [])] + default_dirs
     root = spec.root_joint()
+    mounted = mount is not None or base_inertia is not None
+    if base_inertia is not None and root is None:
+        raise ModelError("a base mass/inertia needs a planar or prismatic base, not 'fixed'")
     try:
         model = (
             pin.buildModelFromUrdf(str(urdf), root)
-            if root is not None
+            if root is not None and not mounted
             else pin.buildModelFromUrdf(str(urdf))
         )
     except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with its own text
@@ -629,12 +659,84 @@ def load_robot(
             )
         except Exception as exc:
             raise ModelError(f"cannot load the visual geometry of {path}: {exc}") from exc
+    if mounted:
+        model, visual_model = _mount(model, visual_model, root, mount, base_inertia)
+    if free_joints is not None:
+        locked_joints = _locks_for_free_joints(model, free_joints, locked_joints, initial)
     if locked_joints:
         model, visual_model = _lock_joints(model, visual_model, locked_joints)
     for inertia, name in zip(model.inertias, model.names, strict=True):
         if not inertia.mass >= 0.0:
             raise ModelError(f"joint {name!r} carries a negative mass {inertia.mass} kg")
     return RobotModel(model, ee_frame, spec, visual_model=visual_model, source=path)
+
+
+def _mount(model, visual_model, root, mount, base_inertia):
+    """The URDF model placed on a base: ``root`` joint (or the world when None), an optional
+    base body, the URDF's root link at ``mount`` (``pin.appendModel``)."""
+    base = pin.Model()
+    frame = 0  # the universe
+    if root is not None:
+        jid = base.addJoint(0, root, pin.SE3.Identity(), "root_joint")
+        base.addJointFrame(jid)
+        if base_inertia is not None:
+            if not (base_inertia.mass >= 0.0 and np.all(np.isfinite(base_inertia.inertia))):
+                raise ModelError(f"base inertia must have mass >= 0 kg, got {base_inertia}")
+            base.appendBodyToJoint(jid, base_inertia, pin.SE3.Identity())
+        frame = base.addFrame(
+            pin.Frame("base_mount", jid, 0, pin.SE3.Identity(), pin.FrameType.BODY)
+        )
+    placement = pin.SE3.Identity() if mount is None else mount
+    if visual_model is None:
+        return pin.appendModel(base, model, frame, placement), None
+    return pin.appendModel(base, model, pin.GeometryModel(), visual_model, frame, placement)
+
+
+def mount_placement(xyz: Sequence[float] = (0.0, 0.0, 0.0),
+                    rpy: Sequence[float] = (0.0, 0.0, 0.0)) -> pin.SE3:
+    """``pin.SE3`` from a translation [m] and roll-pitch-yaw angles [rad] (R = Rz Ry Rx)."""
+    return pin.SE3(pin.rpy.rpyToMatrix(*map(float, rpy)), np.asarray(xyz, dtype=float))
+
+
+def base_body_inertia(mass: float, com: Sequence[float] = (0.0, 0.0, 0.0),
+                      inertia: Sequence[float] | None = None) -> pin.Inertia:
+    """``pin.Inertia`` of a base body: ``mass`` [kg], centre of mass ``com`` [m] in the base
+    frame F, rotational inertia about the centre of mass [kg m^2] as the diagonal
+    ``(ixx, iyy, izz)`` or a 3x3 matrix (default zero: a point mass)."""
+    if not (math.isfinite(mass) and mass >= 0.0):
+        raise ModelError(f"base mass must be a finite value >= 0 kg, got {mass}")
+    I = np.zeros((3, 3)) if inertia is None else np.asarray(inertia, dtype=float)
+    if I.shape == (3,):
+        I = np.diag(I)
+    if I.shape != (3, 3) or not np.all(np.isfinite(I)) or np.any(np.linalg.eigvalsh(
+            0.5 * (I + I.T)) < -1e-12):
+        raise ModelError(
+            f"base inertia must be (ixx, iyy, izz) or a symmetric positive semi-definite 3x3 "
+            f"matrix [kg m^2], got {np.asarray(inertia).tolist()}"
+        )
+    return pin.Inertia(float(mass), np.asarray(com, dtype=float), 0.5 * (I + I.T))
+
+
+def _locks_for_free_joints(model, free, locked, initial) -> dict[str, float]:
+    """Every URDF joint but the base and ``free`` locked (at locked, else initial, else 0)."""
+    names = [n for n in model.names[1:] if n != "root_joint"]
+    unknown = [n for n in free if n not in names]
+    if unknown:
+        raise UnknownNameError("joint", unknown[0], names)
+    locked = dict(locked or {})
+    clash = sorted(set(free) & set(locked))
+    if clash:
+        raise ModelError(f"joints {clash} are both free and locked; choose one")
+    initial = initial or {}
+    for n in names:
+        if n not in free and n not in locked:
+            jm = model.joints[model.getJointId(n)]
+            value = float(initial.get(n, 0.0))
+            if n not in initial and jm.nq == 1:  # 0 clipped into the joint's range
+                lo, hi = model.lowerPositionLimit[jm.idx_q], model.upperPositionLimit[jm.idx_q]
+                value = float(min(max(value, lo), hi)) if lo <= hi else value
+            locked[n] = value
+    return locked
 
 
 def _lock_joints(model, visual_model, locked: dict[str, float]):
@@ -666,8 +768,10 @@ __all__ = [
     "BASE_TYPES",
     "BaseSpec",
     "RobotModel",
+    "base_body_inertia",
     "example_robot_data_share",
     "example_robot_names",
     "load_robot",
+    "mount_placement",
     "resolve_robot_source",
 ]

@@ -1,0 +1,50 @@
+"""Small hand-written URDFs for the tests: a three-link arm in the vertical x-z plane.
+
+Joints j1, j2, j3 turn about the world y axis; links of length 0.5, 0.4, 0.3 m along x (rods,
+mass at mid-length); the tool frame ``ee`` sits at the end of link 3. Effort, velocity and
+position limits are parameters, so a test can make one joint weak or one range narrow.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+LENGTHS = (0.5, 0.4, 0.3)
+MASSES = (2.0, 1.5, 1.0)
+
+
+def arm_urdf(
+    folder: Path,
+    *,
+    efforts=(200.0, 120.0, 60.0),
+    velocities=(3.0, 3.0, 3.0),
+    lower=(-3.0, -3.0, -3.0),
+    upper=(3.0, 3.0, 3.0),
+    name: str = "arm3",
+) -> Path:
+    """Write ``folder/name.urdf`` and return its path."""
+    parts = [f'<robot name="{name}">', '  <link name="base"/>']
+    parent, offset = "base", 0.0
+    for k, (L, m) in enumerate(zip(LENGTHS, MASSES, strict=True), start=1):
+        izz = m * L * L / 12.0
+        parts += [
+            f'  <link name="l{k}">',
+            f'    <inertial><origin xyz="{L / 2} 0 0"/><mass value="{m}"/>',
+            f'      <inertia ixx="1e-4" iyy="{izz}" izz="{izz}" ixy="0" ixz="0" iyz="0"/>',
+            "    </inertial>",
+            "  </link>",
+            f'  <joint name="j{k}" type="revolute"><parent link="{parent}"/>'
+            f'<child link="l{k}"/><origin xyz="{offset} 0 0"/><axis xyz="0 1 0"/>'
+            f'<limit effort="{efforts[k - 1]}" velocity="{velocities[k - 1]}" '
+            f'lower="{lower[k - 1]}" upper="{upper[k - 1]}"/></joint>',
+        ]
+        parent, offset = f"l{k}", L
+    parts += [
+        '  <link name="ee"/>',
+        f'  <joint name="tool" type="fixed"><parent link="l3"/><child link="ee"/>'
+        f'<origin xyz="{LENGTHS[2]} 0 0"/></joint>',
+        "</robot>",
+    ]
+    path = Path(folder) / f"{name}.urdf"
+    path.write_text("\n".join(parts) + "\n")
+    return path
