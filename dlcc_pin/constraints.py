@@ -358,6 +358,15 @@ class JointCombination(Constraint):
 
     kind = "holonomic"
 
+    @classmethod
+    def from_spec(cls, params, trajectory=None) -> JointCombination:
+        """``params``: ``weights`` (or ``joint`` for one joint with weight 1), ``name``, and
+        ``value`` for a constant (then no ``trajectory``)."""
+        params = dict(params)
+        if "joint" in params:
+            params["weights"] = {params.pop("joint"): 1.0}
+        return cls(trajectory=trajectory, **params)
+
     def __init__(
         self,
         weights,
@@ -569,6 +578,7 @@ class ConstraintSet:
 CONSTRAINT_KINDS: Registry[type[Constraint]] = Registry("constraint kind")
 CONSTRAINT_KINDS.register("frame_task", FrameTask)
 CONSTRAINT_KINDS.register("coordinate_path", CoordinatePath)
+CONSTRAINT_KINDS.register("joint_path", JointCombination)
 CONSTRAINT_KINDS.register("differential_drive", NoSlip)
 
 

@@ -832,6 +832,10 @@ class Arc(Trajectory):
     normal: tuple[float, ...] | None = None
     axes: tuple[tuple[float, ...], ...] | None = None
     law: LawSpec = "quintic"
+    kind: ClassVar[str] = "arc"
+    scenario_keys: ClassVar[Mapping[str, str]] = {
+        "centre": "centre", "radius": "radius", "duration": "T", "sweep": "sweep",
+        "start_angle": "start_angle", "normal": "normal", "axes": "axes", "time_law": "law"}
 
     def __post_init__(self) -> None:
         c = _as_point(self.centre, "centre")
@@ -892,6 +896,26 @@ class Arc(Trajectory):
         return pos, vel, acc
 
 
+@dataclass(frozen=True)
+class Circle(Arc):
+    """A whole circle: an :class:`Arc` with ``sweep = 2 pi`` (or ``turns`` times that)."""
+
+    turns: float = 1.0
+    kind: ClassVar[str] = "circle"
+    scenario_keys: ClassVar[Mapping[str, str]] = {
+        "centre": "centre", "radius": "radius", "duration": "T", "turns": "turns",
+        "start_angle": "start_angle", "normal": "normal", "axes": "axes", "time_law": "law"}
+
+    def __post_init__(self) -> None:
+        t = self.turns
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or not (
+            math.isfinite(t) and t != 0
+        ):
+            raise ScenarioError(f"must be a non-zero number, found {t!r}", field="turns")
+        object.__setattr__(self, "sweep", 2.0 * math.pi * float(t))
+        super().__post_init__()
+
+
 def _arc_plane(normal, axes) -> tuple[FloatArray, FloatArray]:
     """Orthonormal in-plane axes (u, w) of a 3-D arc from a normal or two in-plane axes."""
     if (normal is None) == (axes is None):
@@ -924,6 +948,8 @@ TRAJECTORY_KINDS: Registry[type] = Registry("trajectory kind")
 TRAJECTORY_KINDS.register(Polyline.kind, Polyline)
 TRAJECTORY_KINDS.register(StraightLine.kind, StraightLine)
 TRAJECTORY_KINDS.register(ArcLengthPath.kind, ArcLengthPath)
+TRAJECTORY_KINDS.register(Arc.kind, Arc)
+TRAJECTORY_KINDS.register(Circle.kind, Circle)
 TRAJECTORY_KINDS.register("planar_square", lazy="dlcc_pin.paper_paths:PlanarSquareCase")
 TRAJECTORY_KINDS.register("puma_line", lazy="dlcc_pin.paper_paths:PumaLineCase")
 
@@ -933,6 +959,7 @@ __all__ = [
     "TIME_LAW_NAMES",
     "TRAJECTORY_KINDS",
     "Arc",
+    "Circle",
     "ArcLengthPath",
     "Concatenate",
     "CubicLaw",

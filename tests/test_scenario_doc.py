@@ -104,6 +104,8 @@ TRAJ_BASE: dict[str, dict] = {
     "arc_length": {"waypoints": [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]], "duration": 3.0},
     "planar_square": {},
     "puma_line": {},
+    "arc": {"centre": [0.0, 0.0], "radius": 0.1, "duration": 1.0},
+    "circle": {"centre": [0.0, 0.0], "radius": 0.1, "duration": 1.0},
 }
 TRAJ_VALUES: dict[str, dict[str, dict]] = {
     "straight_line": {
@@ -141,6 +143,26 @@ TRAJ_VALUES: dict[str, dict[str, dict]] = {
         "duration": {"duration": 2.0},
         "base_travel": {"base_travel": 0.3},
         "time_law": {"time_law": "cubic"},
+    },
+    "arc": {
+        "centre": {"centre": [1.0, 2.0]},
+        "radius": {"radius": 0.3},
+        "duration": {"duration": 2.0},
+        "sweep": {"sweep": -1.0},
+        "start_angle": {"start_angle": 0.5},
+        "normal": {"centre": [0.0, 0.0, 0.5], "normal": [0.0, 1.0, 0.0]},
+        "axes": {"centre": [0.0, 0.0, 0.5], "axes": [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]},
+        "time_law": {"time_law": "septic"},
+    },
+    "circle": {
+        "centre": {"centre": [1.0, 2.0]},
+        "radius": {"radius": 0.3},
+        "duration": {"duration": 2.0},
+        "turns": {"turns": 2},
+        "start_angle": {"start_angle": 0.5},
+        "normal": {"centre": [0.0, 0.0, 0.5], "normal": [0.0, 1.0, 0.0]},
+        "axes": {"centre": [0.0, 0.0, 0.5], "axes": [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]},
+        "time_law": {"time_law": "septic"},
     },
 }
 
