@@ -29,23 +29,22 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from dlcc_pin.basis import monomial_basis
-from dlcc_pin.ghjb import GhjbSolution, solve_ghjb
-from dlcc_pin.reference_problems import pendulum_chain
+from dlcc_pin.ghjb import GhjbOptions, GhjbProblem, GhjbSolution, solve_ghjb
+from dlcc_pin.quadrature import QuadratureSpec
+from tests.reference.pendulum_chain import pendulum_chain
 
 
-def design(n: int, *, batched: bool = True, **kw) -> GhjbSolution:
+def design(n: int, *, batched: bool = True, assembly: str = "nodes", **quadrature) -> GhjbSolution:
+    """The pendulum-chain design with n states; ``quadrature`` holds QuadratureSpec fields."""
     f, g, fb, gb, box = pendulum_chain(n // 2)
     extra = {"f_batch": fb, "g_batch": gb} if batched else {}
+    problem = GhjbProblem(
+        f, g, np.eye(n), 0.01 * np.eye(n // 2), monomial_basis(n, (2,)), box, **extra
+    )
     return solve_ghjb(
-        f,
-        g,
-        np.eye(n),
-        0.01 * np.eye(n // 2),
-        monomial_basis(n, (2,)),
-        box,
-        tol=1e-6,
-        **extra,
-        **kw,
+        problem,
+        quadrature=QuadratureSpec(**quadrature),
+        options=GhjbOptions(tol=1e-6, assembly=assembly),  # type: ignore[arg-type]
     )
 
 
@@ -79,7 +78,7 @@ def main() -> None:
         f"{platform.processor() or platform.machine()}"
     )
     design(4)  # warm up imports (scipy.linalg, scipy.stats) outside the timings
-    design(4, quadrature="sobol", n_points=2**10)
+    design(4, kind="sobol", n_points=2**10)
 
     print("\n## design time, batched f and g, default quadrature (auto)\n")
     print(
@@ -97,24 +96,24 @@ def main() -> None:
             print(row("per-node loop over f(x), g(x)", best_of(rep, n, batched=False)))
         for n in (4, 6, 14):
             print(row("assembly='tensor' (paper Eq. 29)", best_of(rep, n, assembly="tensor")))
-        print(row("sobol 2^14", best_of(rep, 14, quadrature="sobol", n_points=2**14)))
-        print(row("sparse level 3", best_of(rep, 14, quadrature="sparse", sparse_level=3)))
-        print(row("sparse level 4", best_of(rep, 14, quadrature="sparse", sparse_level=4)))
+        print(row("sobol 2^14", best_of(rep, 14, kind="sobol", n_points=2**14)))
+        print(row("sparse level 3", best_of(rep, 14, kind="sparse", level=3)))
+        print(row("sparse level 4", best_of(rep, 14, kind="sparse", level=4)))
 
     print("\n## agreement between quadrature rules (max |c - c_ref| / max |c_ref|)\n")
-    ref4 = design(4, quadrature="gauss", nodes_per_dim=12)
+    ref4 = design(4, kind="gauss", nodes_per_dim=12)
     for label, kw in [
         ("gauss default (5^4)", {}),
         ("gauss 8^4", {"nodes_per_dim": 8}),
-        ("sobol 2^13", {"quadrature": "sobol"}),
-        ("sobol 2^14", {"quadrature": "sobol", "n_points": 2**14}),
+        ("sobol 2^13", {"kind": "sobol"}),
+        ("sobol 2^14", {"kind": "sobol", "n_points": 2**14}),
     ]:
         c = design(4, **kw).coefficients
         d = np.abs(c - ref4.coefficients).max() / np.abs(ref4.coefficients).max()
         print(f"- n = 4, {label} vs gauss 12^4: {d:.2e}")
     if not args.quick:
         c13 = sols[14].coefficients
-        c14 = design(14, quadrature="sobol", n_points=2**14, seed=1).coefficients
+        c14 = design(14, kind="sobol", n_points=2**14, seed=1).coefficients
         d = np.abs(c13 - c14).max() / np.abs(c14).max()
         print(f"- n = 14, sobol 2^13 (seed 0) vs sobol 2^14 (seed 1): {d:.2e}")
 
@@ -122,22 +121,22 @@ def main() -> None:
         for n, ref_kw, cands in [
             (
                 6,
-                {"quadrature": "gauss", "nodes_per_dim": 8},
+                {"kind": "gauss", "nodes_per_dim": 8},
                 [
                     {},
-                    {"quadrature": "sparse", "sparse_level": 4},
-                    {"quadrature": "sobol"},
-                    {"quadrature": "sobol", "n_points": 2**15},
+                    {"kind": "sparse", "level": 4},
+                    {"kind": "sobol"},
+                    {"kind": "sobol", "n_points": 2**15},
                 ],
             ),
             (
                 14,
-                {"quadrature": "sparse", "sparse_level": 5},
+                {"kind": "sparse", "level": 5},
                 [
                     {},
-                    {"quadrature": "sparse", "sparse_level": 3},
-                    {"quadrature": "sparse", "sparse_level": 4},
-                    {"quadrature": "sobol", "n_points": 2**15, "seed": 2},
+                    {"kind": "sparse", "level": 3},
+                    {"kind": "sparse", "level": 4},
+                    {"kind": "sobol", "n_points": 2**15, "seed": 2},
                 ],
             ),
         ]:

@@ -27,21 +27,29 @@ from .errors import (
     DivergenceError,
     DlccError,
     GalerkinError,
+    MissingExtraError,
     ModelError,
     NoFeasiblePayloadError,
     NotStabilizingError,
+    ProblemDefinitionError,
+    ReplayInputError,
+    ReplayServerError,
+    RobotFileNotFoundError,
     ScenarioError,
+    ShapeError,
     SimulationError,
     SingularGalerkinError,
     SingularJacobianError,
     UnknownNameError,
     UnreachableTargetError,
 )
-from .ghjb import GhjbSolution, solve_ghjb
-from .ghjb_controller import GhjbController
+from .ghjb import GhjbOptions, GhjbProblem, GhjbSolution, solve_ghjb
+from .ghjb_controller import GhjbController, GhjbDesignOptions
+from .lqr import lqr_gain
 from .motion import DesiredMotion, solve_desired_motion
 from .motor import MotorEnvelope
 from .orientation import ConstantOrientation, OrientationInterpolation
+from .quadrature import QuadratureSpec
 from .reduced import ReducedModel
 from .robot import RobotModel, load_robot
 from .scenario import Scenario, Study, build_study, check_scenario, load_scenario
@@ -66,9 +74,13 @@ __all__ = [
     "FrameTask",
     "GalerkinError",
     "GhjbController",
+    "GhjbDesignOptions",
+    "GhjbOptions",
+    "GhjbProblem",
     "GhjbSolution",
     "JointCombination",
     "LqrController",
+    "MissingExtraError",
     "ModelError",
     "MonomialBasis",
     "MotorEnvelope",
@@ -77,10 +89,16 @@ __all__ = [
     "NotStabilizingError",
     "OpenLoopBound",
     "OrientationInterpolation",
+    "ProblemDefinitionError",
+    "QuadratureSpec",
     "ReducedModel",
+    "ReplayInputError",
+    "ReplayServerError",
+    "RobotFileNotFoundError",
     "RobotModel",
     "Scenario",
     "ScenarioError",
+    "ShapeError",
     "SimulationError",
     "SimulationResult",
     "SingularGalerkinError",
@@ -94,6 +112,7 @@ __all__ = [
     "find_dlcc",
     "load_robot",
     "load_scenario",
+    "lqr_gain",
     "monomial_basis",
     "open_loop_bound",
     "simulate",

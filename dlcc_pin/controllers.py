@@ -23,9 +23,9 @@ from abc import ABC, abstractmethod
 from collections.abc import Sequence
 
 import numpy as np
-import scipy.linalg
 
-from .errors import ControllerError, NotStabilizingError, ShapeError
+from .errors import ControllerError, ShapeError
+from .lqr import central_jacobian, lqr_gain
 from .reduced import ReducedModel, ReducedTerms
 from .registry import Registry
 
@@ -42,31 +42,15 @@ def _as_matrix(value, n: int, name: str) -> np.ndarray:
     raise ShapeError(name, f"(), ({n},) or ({n}, {n})", arr.shape)
 
 
-def linearize_error_dynamics(model: ReducedModel, t_star: float, eps: float = 1e-6):
-    """A = d f_e / d e at e = 0 (central differences) and B = g_e(0) at time t* [s]."""
-    f_e, g_e, _, _ = model.error_dynamics(t_star)
+def linearize_error_dynamics(model: ReducedModel, t_star: float) -> tuple[np.ndarray, np.ndarray]:
+    """A = d f_e / d e at e = 0 and B = g_e(0) of the error dynamics at time t* [s].
+
+    Central differences on the batched f_e (:func:`~dlcc_pin.lqr.central_jacobian`, step
+    ``FD_RELATIVE_STEP`` = 6e-6 rad, m, rad/s or m/s per error state).
+    """
+    _f_e, g_e, f_batch, _g_batch = model.error_dynamics(t_star)
     n = model.n_x
-    A = np.empty((n, n))
-    for i in range(n):
-        d = np.zeros(n)
-        d[i] = eps
-        A[:, i] = (f_e(d) - f_e(-d)) / (2 * eps)
-    return A, g_e(np.zeros(n))
-
-
-def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray):
-    """Continuous LQR: K = R^-1 B' P with P from the algebraic Riccati equation."""
-    try:
-        P = scipy.linalg.solve_continuous_are(A, B, Q, R)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise ControllerError(f"no stabilising LQR solution for this linearisation: {exc}") from exc
-    K = np.linalg.solve(R, B.T @ P)
-    eig = np.linalg.eigvals(A - B @ K)
-    if not np.all(eig.real < 0):
-        raise NotStabilizingError(
-            f"LQR closed loop is not Hurwitz: eigenvalues {np.round(eig, 4)}", eigenvalues=eig
-        )
-    return K, P
+    return central_jacobian(f_batch, np.zeros(n)), g_e(np.zeros(n))
 
 
 class Controller(ABC):
@@ -108,12 +92,6 @@ class Controller(ABC):
         nr = self.design.idx_nr
         self._x_d = np.concatenate([q_d[:, nr], qd_d[:, nr]], axis=1)
         self._qdd_d = qdd_d[:, nr]
-
-    def feedforward_at(self, k: int) -> np.ndarray:
-        return self._u_ff[k]
-
-    def desired_at(self, k: int) -> np.ndarray:
-        return self._x_d[k]
 
     def _design_terms(self, k: int, x: np.ndarray, plant: ReducedTerms | None) -> ReducedTerms:
         """Terms of the design model at the actual state (shared with the plant if the same)."""

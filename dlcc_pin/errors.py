@@ -22,6 +22,10 @@ class DlccError(Exception):
 class ScenarioError(DlccError, ValueError):
     """A scenario file or dictionary is malformed; ``field`` names the offending entry."""
 
+    field: str | None
+    source: str | None
+    message: str
+
     def __init__(self, message: str, field: str | None = None, source: str | None = None):
         self.field = field
         self.source = source
@@ -36,6 +40,10 @@ class ScenarioError(DlccError, ValueError):
 
 class ShapeError(DlccError, ValueError):
     """An array has the wrong shape: the message says expected versus found."""
+
+    name: str
+    expected: Any
+    found: Any
 
     def __init__(self, name: str, expected: Any, found: Any):
         self.name = name
@@ -58,6 +66,10 @@ class RobotFileNotFoundError(ModelError, FileNotFoundError):
 class UnknownNameError(ModelError, KeyError):
     """A frame or joint name is not in the model; ``valid`` lists the names that are."""
 
+    kind: str
+    name: str
+    valid: list[str]
+
     def __init__(self, kind: str, name: str, valid: Iterable[str]):
         self.kind = kind
         self.name = name
@@ -78,6 +90,10 @@ class ConstraintError(DlccError, ValueError):
 class SingularJacobianError(ConstraintError):
     """The augmented Jacobian J_a is singular or badly conditioned at time ``t`` [s]."""
 
+    t: float | None
+    q: Any
+    condition: float | None
+
     def __init__(
         self, message: str, t: float | None = None, q: Any = None, condition: float | None = None
     ):
@@ -89,6 +105,11 @@ class SingularJacobianError(ConstraintError):
 
 class UnreachableTargetError(ConstraintError):
     """The task target cannot be reached at time ``t`` [s] (``distance`` vs ``reach`` [m])."""
+
+    t: float | None
+    distance: float | None
+    reach: float | None
+    q: Any
 
     def __init__(
         self,
@@ -136,25 +157,62 @@ class ControllerError(DlccError, RuntimeError):
 class NotStabilizingError(ControllerError, ValueError):
     """The initial controller does not stabilise the linearisation (``eigenvalues`` attached)."""
 
+    eigenvalues: Any
+
     def __init__(self, message: str, eigenvalues: Any = None):
         self.eigenvalues = eigenvalues
         super().__init__(message)
 
 
+
+class ProblemDefinitionError(ControllerError, ValueError):
+    """A controller design problem is ill-posed: a weight matrix that is not symmetric or not
+    (semi)definite, an empty state box, a negative running cost, an origin that is no equilibrium.
+    ``field`` names the input, ``value`` keeps what was found."""
+
+    field: str | None
+    value: Any
+
+    def __init__(self, message: str, field: str | None = None, value: Any = None):
+        self.field = field
+        self.value = value
+        super().__init__(f"[{field}] {message}" if field else message)
+
+
 class GalerkinError(ControllerError):
-    """The successive Galerkin iteration failed; ``problem`` keeps what it failed on."""
+    """The successive Galerkin iteration failed; ``problem`` keeps what it failed on, ``history``
+    the coefficients so far (one row per iteration), ``state`` the state at which the model
+    returned a non-finite value (when that was the cause)."""
+
+    problem: Any
+    iteration: int | None
+    history: Any
+    state: Any
 
     def __init__(
-        self, message: str, problem: Any = None, iteration: int | None = None, history: Any = None
+        self,
+        message: str,
+        problem: Any = None,
+        iteration: int | None = None,
+        history: Any = None,
+        state: Any = None,
     ):
         self.problem = problem
         self.iteration = iteration
         self.history = history
+        self.state = state
         super().__init__(message)
 
 
 class SingularGalerkinError(GalerkinError):
-    """The Galerkin matrix A is singular or numerically rank deficient."""
+    """The Galerkin matrix A is singular or numerically rank deficient; ``condition`` is its
+    2-norm condition number (None when a basis function vanishes on every node)."""
+
+    condition: float | None
+
+    def __init__(self, message: str, *, condition: float | None = None, **context: Any):
+        self.condition = condition
+        super().__init__(message, **context)
 
 
 class DivergenceError(GalerkinError):
@@ -167,6 +225,9 @@ class DivergenceError(GalerkinError):
 class SimulationError(DlccError, RuntimeError):
     """A simulation produced a non-finite value at time ``t`` [s]."""
 
+    t: float | None
+    state: Any
+
     def __init__(self, message: str, t: float | None = None, state: Any = None):
         self.t = t
         self.state = state
@@ -175,6 +236,8 @@ class SimulationError(DlccError, RuntimeError):
 
 class NoFeasiblePayloadError(DlccError, RuntimeError):
     """Even the smallest payload tried is infeasible: ``reason`` says which constraint fails."""
+
+    reason: Any
 
     def __init__(self, message: str, reason: Any = None):
         self.reason = reason
@@ -188,6 +251,8 @@ class ReplayInputError(DlccError, ValueError):
     """A replay cannot be built from its input (a folder without ``result.json``, a run file that
     does not match the robot...); ``path`` names the file or folder at fault."""
 
+    path: Path | None
+
     def __init__(self, message: str, path: Any = None):
         self.path = None if path is None else Path(path)
         super().__init__(message)
@@ -195,6 +260,8 @@ class ReplayInputError(DlccError, ValueError):
 
 class ReplayServerError(DlccError, RuntimeError):
     """The live meshcat server did not start or stopped answering; ``log`` holds its output."""
+
+    log: str
 
     def __init__(self, message: str, log: str = ""):
         self.log = log
@@ -216,6 +283,7 @@ __all__ = [
     "ModelError",
     "NoFeasiblePayloadError",
     "NotStabilizingError",
+    "ProblemDefinitionError",
     "ReplayInputError",
     "ReplayServerError",
     "RobotFileNotFoundError",
@@ -227,17 +295,3 @@ __all__ = [
     "UnknownNameError",
     "UnreachableTargetError",
 ]
-
-
-class ProblemDefinitionError(ControllerError, ValueError):
-    """A controller design problem is ill-posed: a weight matrix that is not symmetric or not
-    (semi)definite, an empty state box, a negative running cost, an origin that is no equilibrium.
-    ``field`` names the input, ``value`` keeps what was found."""
-
-    def __init__(self, message: str, field: str | None = None, value: Any = None):
-        self.field = field
-        self.value = value
-        super().__init__(f"[{field}] {message}" if field else message)
-
-
-__all__ += ["ProblemDefinitionError"]

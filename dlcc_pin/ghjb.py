@@ -26,8 +26,12 @@ directly from Eq. 20-22. Inserting Eq. 28 with the previous coefficients ``cbar`
     b_l[j]       = - integral l phi_j,                                       (Eq. 26, sign fixed)
     G_l[j, k]    = integral phi_j grad phi_k' M grad phi_l.                   (Eq. 29)
 
-Everything that does not depend on ``c`` (f, g, M, basis values and gradients at the quadrature
-nodes, A_f, b_l) is computed once. Each iteration is then a few dense products over the nodes
+The flow is problem -> solve -> solution: a :class:`GhjbProblem` validates itself,
+:func:`solve_ghjb` takes it with a :class:`~dlcc_pin.quadrature.QuadratureSpec` and
+:class:`GhjbOptions`, builds the :class:`GalerkinSystem` (everything that does not depend on c:
+f, g, M, basis values and gradients at the quadrature nodes, A_f, b_l; computed once), iterates,
+and returns a :class:`GhjbSolution` that can check itself (:meth:`GhjbSolution.residual`,
+:meth:`GhjbSolution.is_converged`). Each iteration is a few dense products over the nodes
 (``assembly="nodes"``, O(N_q N (N + n)) flops) or, with ``assembly="tensor"``, two contractions of
 the precomputed tensor G (O(N^3) flops per iteration, O(N_q N^2 (N + n)) once). See docs/ghjb.md.
 """
@@ -37,12 +41,11 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
-import scipy.linalg
 
 from .basis import Basis, CustomBasis, MonomialBasis, monomial_basis
 from .errors import (
@@ -54,22 +57,24 @@ from .errors import (
     ShapeError,
     SingularGalerkinError,
 )
-from .quadrature import QuadratureRule, box_from_domain, make_rule
+from .lqr import central_jacobian, check_stabilizable, lqr_gain
+from .quadrature import QuadratureRule, QuadratureSpec, box_from_domain
 
 __all__ = [
     "Basis",
     "CustomBasis",
+    "GalerkinSystem",
+    "GhjbOptions",
     "GhjbProblem",
     "GhjbSolution",
     "MonomialBasis",
-    "lqr_at_origin",
+    "QuadratureSpec",
+    "galerkin_system",
     "monomial_basis",
     "solve_ghjb",
 ]
 
 ArrayFn = Callable[[np.ndarray], np.ndarray]
-
-_FD_STEP = 6.0e-6  # central differences: ~ eps^(1/3), times the half-width of the box
 
 
 # --- the problem -----------------------------------------------------------------------------
@@ -108,12 +113,23 @@ def _frozen(a: Any, dtype: Any = float) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class GhjbProblem:
-    """The optimal control problem of paper Eq. 16-17 on the box ``[low, high]``.
+    """The optimal control problem of paper Eq. 16-17 on the box Omega (Eq. 44); validates itself.
 
-    ``f(x) -> (n,)`` and ``g(x) -> (n, m)`` take one state; the optional ``f_batch(X) -> (P, n)``
-    and ``g_batch(X) -> (P, n, m)`` take many at once and are preferred when given.
-    ``running_cost(X) -> (P,)`` (batched) replaces ``l(x) = x' Q x`` when given; Q is then used
-    only for the LQR initial controller. Every callable receives a private copy of the points.
+    Attributes:
+        f, g: ``f(x) -> (n,)``, ``g(x) -> (n, m)`` for one state x (n,) (paper Eq. 16).
+        Q, R: state weight (n, n) symmetric PSD, input weight (m, m) symmetric PD (Eq. 17); a
+            scalar R is accepted when m = 1. Stored as read-only symmetric copies.
+        basis: ``monomial_basis(n, degrees)`` or any :class:`~dlcc_pin.basis.Basis` (Eq. 21).
+        domain: the box Omega as n pairs ``(low, high)``; the Galerkin integrals run over it. It
+            need not be centred on the origin, but the origin is the equilibrium regulated to
+            (a box without it is warned about). ``low``/``high`` are its columns.
+        running_cost: batched ``l(X) -> (P,)`` replacing ``x' Q x`` (Q then only shapes the LQR
+            u0); must be >= 0 on the box and 0 at the origin (checked on the nodes).
+        f_batch, g_batch: batched ``f(X) -> (P, n)``, ``g(X) -> (P, n, m)``, preferred when given.
+
+    Every callable receives a private copy of the points. Raises
+    :class:`~dlcc_pin.errors.ShapeError` or :class:`~dlcc_pin.errors.ProblemDefinitionError`
+    (shape, symmetry, definiteness, an empty box, a basis that is not one).
     """
 
     f: ArrayFn
@@ -121,11 +137,42 @@ class GhjbProblem:
     Q: np.ndarray
     R: np.ndarray
     basis: Basis
-    low: np.ndarray
-    high: np.ndarray
+    domain: np.ndarray
     running_cost: ArrayFn | None = None
     f_batch: ArrayFn | None = None
     g_batch: ArrayFn | None = None
+    low: np.ndarray = field(init=False, repr=False)
+    high: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        basis = self.basis
+        if isinstance(basis, (list, tuple)) or not (
+            hasattr(basis, "values") and hasattr(basis, "gradients")
+        ):
+            raise ProblemDefinitionError(
+                "must be a Basis (values(X), gradients(X), n_states, size, names), e.g. "
+                "monomial_basis(n, (2,))",
+                "basis",
+                type(basis).__name__,
+            )
+        n = int(basis.n_states)
+        R = np.array(self.R, dtype=float)
+        if R.ndim == 0:
+            R = R.reshape(1, 1)
+        if R.ndim != 2 or R.shape[0] != R.shape[1]:
+            raise ShapeError("R", "(m, m)", R.shape)
+        object.__setattr__(self, "Q", _check_matrix("Q", self.Q, n, definite=False))
+        object.__setattr__(self, "R", _check_matrix("R", R, R.shape[0], definite=True))
+        low, high = box_from_domain(self.domain, n)
+        object.__setattr__(self, "domain", _frozen(np.column_stack([low, high])))
+        object.__setattr__(self, "low", _frozen(low))
+        object.__setattr__(self, "high", _frozen(high))
+        if np.any(low > 0.0) or np.any(high < 0.0):
+            warnings.warn(
+                f"the box {self.domain.tolist()} does not contain the origin, the equilibrium "
+                "the controller regulates to",
+                stacklevel=3,
+            )
 
     @property
     def n(self) -> int:
@@ -136,6 +183,11 @@ class GhjbProblem:
     def m(self) -> int:
         """Number of inputs."""
         return int(self.R.shape[0])
+
+    @property
+    def half_widths(self) -> np.ndarray:
+        """``(high - low) / 2`` per state: the scale of the finite-difference steps."""
+        return 0.5 * (self.high - self.low)
 
     def _evaluate(
         self,
@@ -161,13 +213,12 @@ class GhjbProblem:
         bad = ~np.isfinite(out.reshape(P, -1)).all(axis=1)
         if bad.any():
             p = int(np.argmax(bad))
-            exc = GalerkinError(
+            raise GalerkinError(
                 f"{name} returned a non-finite value at x = {X[p].tolist()} "
                 f"(point {p} of {P}, {int(bad.sum())} such points): {out[p].tolist()}",
                 problem=self,
+                state=X[p].copy(),
             )
-            exc.state = X[p].copy()  # type: ignore[attr-defined]
-            raise exc
         return out
 
     def drift(self, X: np.ndarray) -> np.ndarray:
@@ -186,58 +237,61 @@ class GhjbProblem:
         return self._evaluate("running_cost", None, self.running_cost, X, ())
 
     def linearization(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(A, B)``: Jacobian of f at the origin (central differences) and ``g(0)``.
+        """``(A, B)``: Jacobian of f at the origin and ``g(0)``.
 
-        The step in state a is ``6e-6 * (high_a - low_a) / 2``.
+        Central differences (:func:`~dlcc_pin.lqr.central_jacobian`) with the step
+        ``FD_RELATIVE_STEP * (high_a - low_a) / 2`` in state a.
         """
-        n = self.n
-        h = _FD_STEP * 0.5 * (self.high - self.low)
-        X = np.vstack([np.diag(h), -np.diag(h), np.zeros((1, n))])
-        F = self.drift(X)
-        A = (F[:n] - F[n : 2 * n]).T / (2.0 * h[None, :])
-        B = self.input_matrix(np.zeros((1, n)))[0]
+        A = central_jacobian(self.drift, np.zeros(self.n), self.half_widths)
+        B = self.input_matrix(np.zeros((1, self.n)))[0]
         return A, B
 
 
-# --- LQR and admissibility of u0 ---------------------------------------------------------------
+@dataclass(frozen=True)
+class GhjbOptions:
+    """How the successive approximation iterates and when it gives up (validated).
 
+    Attributes:
+        tol: stop when ``||c^(i) - c^(i-1)||_inf <= tol * ||c^(i)||_inf`` (relative, max-norm;
+            the paper's delta, Fig. 2).
+        max_iter: most improvement steps (Galerkin solves after the one for u0).
+        assembly: ``"nodes"`` rebuilds A, b from node arrays each iteration; ``"tensor"``
+            precomputes the G tensor of Eq. 29 and contracts it (same result, paper's form).
+        cond_max: largest accepted 2-norm condition number of the L2-normalised Galerkin matrix.
+        divergence_factor, cost_rtol, cost_patience: divergence guards: ``||c^(i)||_inf`` beyond
+            ``divergence_factor * ||c^(0)||_inf``, or, in ``cost_patience`` consecutive
+            iterations, the mean of V over the box rising by more than ``cost_rtol`` (relative)
+            while the step ``||c^(i) - c^(i-1)||`` does not shrink.
+        raise_on_failure: if False, divergence, ``max_iter`` and an unstable final
+            linearisation return a solution with ``converged=False`` and a ``message`` instead of
+            raising.
+    """
 
-def _check_stabilizable(A: np.ndarray, B: np.ndarray) -> None:
-    """PBH test: every eigenvalue with Re >= 0 must be controllable."""
-    n = A.shape[0]
-    eig = np.linalg.eigvals(A)
-    scale = max(1.0, float(np.abs(np.hstack([A, B])).max()))
-    for lam in eig[eig.real >= 0.0]:
-        sv = np.linalg.svd(np.hstack([A - lam * np.eye(n), B.astype(complex)]), compute_uv=False)
-        if sv[-1] <= 1e-9 * scale:
-            raise NotStabilizingError(
-                f"(A, B) of the linearisation at the origin is not stabilisable: the eigenvalue "
-                f"{lam:.6g} of A is uncontrollable (PBH rank test), so no controller, and no "
-                f"LQR initial controller, stabilises the origin; open-loop eigenvalues {eig}",
-                eigenvalues=eig,
+    tol: float = 1e-6
+    max_iter: int = 50
+    assembly: Literal["nodes", "tensor"] = "nodes"
+    cond_max: float = 1e12
+    divergence_factor: float = 1e6
+    cost_rtol: float = 1e-6
+    cost_patience: int = 3
+    raise_on_failure: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("tol", "cond_max", "divergence_factor", "cost_rtol"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and v > 0 and math.isfinite(v)):
+                raise ProblemDefinitionError(f"must be a finite number > 0, found {v!r}", name, v)
+        for name in ("max_iter", "cost_patience"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+                raise ProblemDefinitionError(f"must be an integer >= 1, found {v!r}", name, v)
+        if self.assembly not in ("nodes", "tensor"):
+            raise ProblemDefinitionError(
+                f"must be 'nodes' or 'tensor', found {self.assembly!r}", "assembly", self.assembly
             )
 
 
-def lqr_at_origin(
-    A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """LQR gain ``K = R^-1 B' P`` and Riccati solution P for ``(A, B, Q, R)``.
-
-    Raises :class:`~dlcc_pin.errors.NotStabilizingError` if (A, B) is not stabilisable or the
-    Riccati equation has no stabilising solution (e.g. (Q, A) not detectable).
-    """
-    A = np.asarray(A, float)
-    B = np.asarray(B, float)
-    _check_stabilizable(A, B)
-    try:
-        P = scipy.linalg.solve_continuous_are(A, B, Q, R)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise NotStabilizingError(
-            f"the LQR design at the origin failed ({exc}); is (Q, A) detectable?",
-            eigenvalues=np.linalg.eigvals(A),
-        ) from exc
-    K = np.linalg.solve(R, B.T @ P)
-    return K, 0.5 * (P + P.T)
+# --- admissibility of u0 ----------------------------------------------------------------------
 
 
 def _check_hurwitz(A: np.ndarray, B: np.ndarray, K: np.ndarray, what: str) -> np.ndarray:
@@ -252,11 +306,9 @@ def _check_hurwitz(A: np.ndarray, B: np.ndarray, K: np.ndarray, what: str) -> np
     return eig
 
 
-def _fd_gain(ufun: ArrayFn, n: int, h: np.ndarray) -> np.ndarray:
+def _gain_of(ufun: ArrayFn, problem: GhjbProblem) -> np.ndarray:
     """``K = -du/dx(0)`` by central differences from a batched controller ``ufun(X) -> (P, m)``."""
-    X = np.vstack([np.diag(h), -np.diag(h)])
-    U = np.asarray(ufun(X), float)
-    return -((U[:n] - U[n:]).T / (2.0 * h[None, :]))
+    return -central_jacobian(ufun, np.zeros(problem.n), problem.half_widths)
 
 
 def _controls_at(problem: GhjbProblem, c: np.ndarray, X: np.ndarray) -> np.ndarray:
@@ -267,6 +319,243 @@ def _controls_at(problem: GhjbProblem, c: np.ndarray, X: np.ndarray) -> np.ndarr
     dV = np.einsum("pka,k->pa", problem.basis.gradients(X), c)
     z = np.einsum("pam,pa->pm", problem.input_matrix(X), dV)
     return -0.5 * np.linalg.solve(problem.R, z.T).T
+
+
+def _initial_controller(
+    problem: GhjbProblem,
+    u0: Any,
+    u0_batch: ArrayFn | None,
+    A: np.ndarray,
+    B: np.ndarray,
+) -> tuple[np.ndarray | None, ArrayFn | None]:
+    """``(K0, None)`` for a linear u0 = -K0 x (LQR or given gain), ``(None, u0(X))`` otherwise.
+
+    Every form is checked on the linearisation ``(A, B)``: ``A - B K`` must be Hurwitz, with K
+    the gain or, for a callable, ``-du0/dx(0)`` by central differences.
+    """
+    n, m = problem.n, problem.m
+    check_stabilizable(A, B)  # says so before any gain is tried
+    if isinstance(u0, GhjbSolution):
+        u0_fun: ArrayFn = u0.controls
+        _check_hurwitz(A, B, _gain_of(u0_fun, problem), "the warm-start solution's controller u0")
+        return None, u0_fun
+    if u0 is None and u0_batch is None:
+        K0, _ = lqr_gain(A, B, problem.Q, problem.R)
+        _check_hurwitz(A, B, K0, "the LQR initial controller")
+        return K0, None
+    if callable(u0) or u0_batch is not None:
+        single = u0 if callable(u0) else None
+
+        def u0_fun(X: np.ndarray) -> np.ndarray:
+            return problem._evaluate("u0", single, u0_batch, X, (m,))
+
+        _check_hurwitz(A, B, _gain_of(u0_fun, problem), "the initial controller u0")
+        return None, u0_fun
+    K0 = np.array(u0, dtype=float)
+    if K0.shape != (m, n):
+        raise ShapeError("u0 (gain K of u = -K x)", (m, n), K0.shape)
+    _check_hurwitz(A, B, K0, "the initial controller u0 = -K x")
+    return K0, None
+
+
+# --- the Galerkin system: everything that does not depend on the coefficients ---------------
+
+
+@dataclass(frozen=True, eq=False)
+class GalerkinSystem:
+    """The Galerkin integrals of paper Eq. 22-29 on a quadrature rule, built by
+    :func:`galerkin_system` (arrays shared, not copied; treat them as read-only).
+
+    The basis is L2(Omega)-normalised, ``psi_j = phi_j / s_j`` (the Galerkin matrix of the psi
+    is ``S^-1 A S^-1``: same solution, ``c = y / s``, far better conditioned on wide boxes), so
+    every method takes and returns coefficients ``y`` of the psi.
+
+    Attributes:
+        X, w: nodes (q, n) and weights (q,) of ``rule``; ``w_abs`` the normalised |w| (for norms
+            and statistics: a Smolyak rule has some negative weights).
+        F, Gx, L, M: f (q, n), g (q, n, m), l (q,) and ``M = g R^-1 g'`` (q, n, n) at the nodes.
+        s, Psi, dPsiT: scales (N,), psi (q, N), ``dPsiT[q, a, k] = d psi_k / d x_a`` (q, n, N).
+        PsiW: weighted test functions (q, N); ``psi_mean`` their sums (the mean of V is
+            ``psi_mean @ y``).
+        A_f, b_l: paper Eq. 24 and 26 (N, N), (N,).
+        G3: the tensor of paper Eq. 29 (N, N, N) when built for ``assembly="tensor"``, else None.
+    """
+
+    problem: GhjbProblem
+    rule: QuadratureRule
+    X: np.ndarray
+    w: np.ndarray
+    w_abs: np.ndarray
+    F: np.ndarray
+    Gx: np.ndarray
+    L: np.ndarray
+    M: np.ndarray
+    s: np.ndarray
+    Psi: np.ndarray
+    dPsiT: np.ndarray
+    PsiW: np.ndarray
+    psi_mean: np.ndarray
+    A_f: np.ndarray
+    b_l: np.ndarray
+    G3: np.ndarray | None
+
+    def gradients(self, y: np.ndarray) -> np.ndarray:
+        """``grad V`` at the nodes (q, n) for coefficients y of the psi."""
+        q, n, N = self.dPsiT.shape
+        return (self.dPsiT.reshape(q * n, N) @ y).reshape(q, n)
+
+    def for_control(self, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(A, b)`` of the GHJB (paper Eq. 20, 22) for a controller with values U (q, m) at the
+        nodes: ``A_jk = int psi_j grad psi_k . (f + g u)``, ``b_j = -int (l + u'Ru) psi_j``."""
+        closed = self.F + np.einsum("qam,qm->qa", self.Gx, U)
+        A = self.PsiW.T @ np.einsum("qak,qa->qk", self.dPsiT, closed)
+        b = self.b_l - self.PsiW.T @ np.einsum("qm,mr,qr->q", U, self.problem.R, U)
+        return A, b
+
+    def improved(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(A, b)`` for the improved controller ``u = -1/2 R^-1 g' grad V`` of the previous
+        coefficients y (paper Eq. 23-29: ``A = A_f - 1/2 G y``, ``b = b_l - 1/4 (G y) y``)."""
+        if self.G3 is not None:
+            Gy = self.G3 @ y  # sum_l y_l G_l  (paper Eq. 29)
+            return self.A_f - 0.5 * Gy, self.b_l - 0.25 * (Gy @ y)  # A_f + A_u, B_Q + B_u
+        dV = self.gradients(y)  # grad V^(i-1) at the nodes
+        MdV = np.einsum("qab,qb->qa", self.M, dV)  # -2 g u^(i)
+        A = self.A_f - 0.5 * (self.PsiW.T @ np.einsum("qak,qa->qk", self.dPsiT, MdV))
+        b = self.b_l - 0.25 * (self.PsiW.T @ np.einsum("qa,qa->q", dV, MdV))
+        return A, b
+
+    def mean_value(self, y: np.ndarray) -> float:
+        """Mean of V over the box (the cost the iteration should not increase)."""
+        return float(self.psi_mean @ y)
+
+    def admissibility(self, y: np.ndarray, iteration: int) -> tuple[float, str]:
+        """``(min V at the nodes, failure message or "")``.
+
+        The cost of an admissible controller is positive: a value approximation with a negative
+        mean over the box means ``u^(i)`` does not stabilise the whole box.
+        """
+        V = self.Psi @ y
+        mean = float(self.w @ V)
+        if mean < -1e-12 * max(1.0, float(self.w_abs @ np.abs(V))):
+            who = "u0" if iteration == 0 else f"u^({iteration})"
+            return float(V.min()), (
+                f"the value approximation V^({iteration}) is negative on average over the box "
+                f"(mean {mean:.4g}, min {V.min():.4g}): {who} is not admissible on the "
+                f"whole box (its closed loop leaves or is unstable somewhere in it); shrink "
+                f"the box, change u0 or enlarge the basis"
+            )
+        return float(V.min()), ""
+
+    def hjb_residual(self, y: np.ndarray) -> tuple[np.ndarray, float]:
+        """HJB residual at the nodes (q,) (paper Eq. 18 with Eq. 19) and the weighted rms of
+        ``l + u'Ru`` it is compared with."""
+        dV = self.gradients(y)
+        quad = np.einsum("qa,qab,qb->q", dV, self.M, dV)
+        res = np.einsum("qa,qa->q", dV, self.F) - 0.25 * quad + self.L
+        return res, math.sqrt(float(self.w_abs @ (self.L + 0.25 * quad) ** 2))
+
+
+def _model_at_nodes(
+    problem: GhjbProblem, X: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """f, g and l at the nodes, with the checks that need them: f(0) = 0 (the infinite-horizon
+    cost is unbounded otherwise) and a running cost >= 0 on the box and 0 at the origin."""
+    n = problem.n
+    F = problem.drift(X)  # (q, n)
+    Gx = problem.input_matrix(X)  # (q, n, m)
+    L = problem.cost(X)  # (q,)
+    F0 = problem.drift(np.zeros((1, n)))[0]
+    if np.abs(F0).max() > 1e-8 * max(1.0, float(np.abs(F).max())):
+        raise ProblemDefinitionError(
+            f"the origin is not an equilibrium: f(0) = {F0.tolist()}; the infinite-horizon "
+            "cost would be unbounded. Write the dynamics in error coordinates (with the "
+            "feed-forward in f)",
+            "f",
+            F0,
+        )
+    if problem.running_cost is not None:
+        L0 = problem.cost(np.zeros((1, n)))[0]
+        scale = max(1.0, float(np.abs(L).max()))
+        if L.min() < -1e-10 * scale or abs(L0) > 1e-8 * scale:
+            raise ProblemDefinitionError(
+                f"must be >= 0 on the box and 0 at the origin: min over the nodes {L.min():.3g}, "
+                f"l(0) = {L0:.3g}",
+                "running_cost",
+                L.min(),
+            )
+    return F, Gx, L
+
+
+def _tensor_g(PsiW: np.ndarray, dPsiT: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """Paper Eq. 29: ``G3[j, k, l] = int psi_j dpsi_k' M dpsi_l``, summed in node chunks."""
+    q, n, N = dPsiT.shape
+    G3 = np.zeros((N, N * N))
+    chunk = max(1, int(4e6 // max(1, N * N * max(n, 1))))
+    for a in range(0, q, chunk):
+        sl = slice(a, a + chunk)
+        H = M[sl] @ dPsiT[sl]  # (c, n, N)
+        W3 = np.swapaxes(dPsiT[sl], 1, 2) @ H  # (c, N, N)
+        G3 += PsiW[sl].T @ W3.reshape(W3.shape[0], N * N)
+    return G3.reshape(N, N, N)
+
+
+def galerkin_system(
+    problem: GhjbProblem, rule: QuadratureRule, *, tensor: bool = False
+) -> GalerkinSystem:
+    """Evaluate the model and the (L2-normalised) basis at the nodes of ``rule`` and precompute
+    A_f, b_l (paper Eq. 24, 26) and, with ``tensor=True``, G (Eq. 29).
+
+    Raises ProblemDefinitionError (f(0) != 0, a negative running cost), GalerkinError (a
+    non-finite model value, ``.state``), ShapeError (basis output) and SingularGalerkinError
+    (a basis function that vanishes on every node).
+    """
+    basis = problem.basis
+    n, N, q = problem.n, int(basis.size), rule.size
+    X = np.array(rule.nodes)  # private writable copy
+    w = np.asarray(rule.weights)
+    w_abs = np.abs(w) / np.abs(w).sum()
+    F, Gx, L = _model_at_nodes(problem, X)
+    Phi = np.asarray(basis.values(X), dtype=float)
+    dPhi = np.asarray(basis.gradients(X), dtype=float)
+    if Phi.shape != (q, N):
+        raise ShapeError("basis.values(X)", (q, N), Phi.shape)
+    if dPhi.shape != (q, N, n):
+        raise ShapeError("basis.gradients(X)", (q, N, n), dPhi.shape)
+    s = np.sqrt(w_abs @ Phi**2)
+    dead = np.nonzero(~(s > 1e-300))[0]
+    if dead.size:
+        names = tuple(basis.names)
+        raise SingularGalerkinError(
+            f"basis function(s) {[names[k] for k in dead]} vanish on every quadrature node",
+            problem=problem,
+            iteration=0,
+            history=np.empty((0, N)),
+        )
+    Psi = Phi / s
+    dPsiT = np.empty((q, n, N))  # contiguous for BLAS
+    np.divide(np.swapaxes(dPhi, 1, 2), s, out=dPsiT)
+    del dPhi
+    PsiW = w[:, None] * Psi
+    M = (Gx @ np.linalg.inv(problem.R)) @ np.swapaxes(Gx, 1, 2)  # g R^-1 g', (q, n, n)
+    return GalerkinSystem(
+        problem=problem,
+        rule=rule,
+        X=X,
+        w=w,
+        w_abs=w_abs,
+        F=F,
+        Gx=Gx,
+        L=L,
+        M=M,
+        s=s,
+        Psi=Psi,
+        dPsiT=dPsiT,
+        PsiW=PsiW,
+        psi_mean=PsiW.sum(axis=0),
+        A_f=PsiW.T @ np.einsum("qak,qa->qk", dPsiT, F),  # paper Eq. 24
+        b_l=-(PsiW.T @ L),  # paper Eq. 26 (with the sign of Eq. 22)
+        G3=_tensor_g(PsiW, dPsiT, M) if tensor else None,
+    )
 
 
 # --- the solution --------------------------------------------------------------------------------
@@ -282,12 +571,19 @@ class GhjbSolution:
     history : (iterations + 1, N); row 0 is the cost of ``u0``, row i that of ``u^(i)``.
     step_norms : (iterations,) ``||c^(i) - c^(i-1)||_inf / ||c^(i)||_inf``, the stopping test.
     costs : (iterations + 1,) mean of ``V^(i)`` over the box (should not increase).
+    value_min : (iterations + 1,) least ``V^(i)`` at the quadrature nodes (admissibility: the
+        cost of a controller that stabilises the box is >= 0 there; a negative *mean* stops).
     conditions : (iterations + 1,) 2-norm condition number of the (L2-normalised) Galerkin matrix.
     residual_rms, residual_max : HJB residual (:meth:`hjb_residual`) on the quadrature nodes,
         weighted rms and max |.|; ``residual_relative`` is the rms divided by the rms of
         ``l + u'Ru`` on the nodes.
     closed_loop_eigenvalues : eigenvalues of ``A - B K`` for the final controller's linearisation.
     initial_gain : the gain K of ``u0 = -K x`` (LQR or given), None for a callable u0.
+    options : the :class:`GhjbOptions` it was solved with.
+
+    Self-checks: :meth:`residual` recomputes the relative HJB residual from the solution alone,
+    at the nodes or at any points; :meth:`is_converged` says whether the iteration stopped on its
+    step test with a stabilising linearisation (and, if asked, a small enough residual).
     """
 
     coefficients: np.ndarray
@@ -299,13 +595,14 @@ class GhjbSolution:
     converged: bool
     step_norms: np.ndarray
     costs: np.ndarray
+    value_min: np.ndarray
     conditions: np.ndarray
     residual_rms: float
     residual_max: float
     residual_relative: float
     closed_loop_eigenvalues: np.ndarray
     initial_gain: np.ndarray | None
-    assembly: str
+    options: GhjbOptions
     message: str
     precompute_time: float
     iteration_times: np.ndarray
@@ -318,6 +615,7 @@ class GhjbSolution:
             "history",
             "step_norms",
             "costs",
+            "value_min",
             "conditions",
             "iteration_times",
         ):
@@ -344,6 +642,39 @@ class GhjbSolution:
     def names(self) -> tuple[str, ...]:
         """Names of the basis functions, in coefficient order."""
         return tuple(self.basis.names)
+
+    @property
+    def assembly(self) -> str:
+        """How the Galerkin matrix was assembled: ``"nodes"`` or ``"tensor"``."""
+        return self.options.assembly
+
+    # --- self-checks ---
+    def residual(self, X: np.ndarray | None = None) -> float:
+        """Relative HJB residual ``rms(r) / rms(l + u'Ru)`` of this solution (paper Eq. 18-19).
+
+        ``r`` is :meth:`hjb_residual`, evaluated from the coefficients, the basis and the problem
+        only (not from the Galerkin arrays of the solve). At the quadrature nodes by default
+        (|weights|-weighted, equal to ``residual_relative`` to round-off), or equally weighted at
+        points X (P, n).
+        """
+        if X is None:
+            X, w = self.rule.nodes, np.abs(self.rule.weights)
+        else:
+            X = np.atleast_2d(np.asarray(X, dtype=float))
+            w = np.ones(X.shape[0])
+        w = w / w.sum()
+        r = self.hjb_residual(X)
+        u = self.controls(X)
+        running = self.problem.cost(X) + np.einsum("pm,mr,pr->p", u, self.problem.R, u)
+        scale = math.sqrt(float(w @ running**2))
+        return math.sqrt(float(w @ r**2)) / scale if scale > 0 else math.inf
+
+    def is_converged(self, residual_rtol: float | None = None) -> bool:
+        """True if the iteration met its step test (``options.tol``), the final controller's
+        linearisation at the origin is Hurwitz and, when ``residual_rtol`` is given,
+        ``residual() <= residual_rtol``."""
+        ok = bool(self.converged) and bool(np.all(self.closed_loop_eigenvalues.real < 0.0))
+        return ok and (residual_rtol is None or self.residual() <= residual_rtol)
 
     # --- fast single-state evaluation ---
     def _build_fast(self) -> dict[str, Any]:
@@ -393,8 +724,7 @@ class GhjbSolution:
 
     def linear_gain(self) -> np.ndarray:
         """Gain K (m, n) of the controller's linearisation at the origin, ``u ~ -K x``."""
-        h = _FD_STEP * 0.5 * (self.problem.high - self.problem.low)
-        return _fd_gain(self.controls, self.problem.n, h)
+        return _gain_of(self.controls, self.problem)
 
     def value(self, x: np.ndarray) -> float:
         """``V(x) = sum_j c_j phi_j(x)`` (paper Eq. 21) for one state x (n,)."""
@@ -490,58 +820,6 @@ class GhjbSolution:
 # --- the solver ----------------------------------------------------------------------------------
 
 
-def _initial_controller(
-    problem: GhjbProblem,
-    u0: Any,
-    u0_batch: ArrayFn | None,
-    A: np.ndarray,
-    B: np.ndarray,
-    h: np.ndarray,
-) -> tuple[np.ndarray | None, ArrayFn | None]:
-    """``(K0, None)`` for a linear u0 = -K0 x (LQR or given gain), ``(None, u0(X))`` otherwise.
-
-    Every form is checked on the linearisation ``(A, B)``: ``A - B K`` must be Hurwitz, with K
-    the gain or, for a callable, ``-du0/dx(0)`` by central differences.
-    """
-    n, m = problem.n, problem.m
-    _check_stabilizable(A, B)  # says so before any gain is tried
-    if isinstance(u0, GhjbSolution):
-        u0_fun: ArrayFn = u0.controls
-        _check_hurwitz(A, B, _fd_gain(u0_fun, n, h), "the warm-start solution's controller u0")
-        return None, u0_fun
-    if u0 is None and u0_batch is None:
-        K0, _ = lqr_at_origin(A, B, problem.Q, problem.R)
-        _check_hurwitz(A, B, K0, "the LQR initial controller")
-        return K0, None
-    if callable(u0) or u0_batch is not None:
-        single = u0 if callable(u0) else None
-
-        def u0_fun(X: np.ndarray) -> np.ndarray:
-            return problem._evaluate("u0", single, u0_batch, X, (m,))
-
-        _check_hurwitz(A, B, _fd_gain(u0_fun, n, h), "the initial controller u0")
-        return None, u0_fun
-    K0 = np.array(u0, dtype=float)
-    if K0.shape != (m, n):
-        raise ShapeError("u0 (gain K of u = -K x)", (m, n), K0.shape)
-    _check_hurwitz(A, B, K0, "the initial controller u0 = -K x")
-    return K0, None
-
-
-def _integrand_degree(d: int | None, model_degree: int) -> int | None:
-    """Total degree of the Galerkin integrands for a basis of total degree d (None: unknown).
-
-    With r = model_degree >= max(deg f - 1, deg M, deg l - 2) (r = 0: linear f, constant g,
-    quadratic l): phi_j dphi_k . f has degree 2d + r, phi_j dphi_k' M dphi_l 3d - 2 + r and
-    phi_j l d + 2 + r. The total degree bounds the degree in each variable, so it serves the
-    tensor Gauss rule (per variable) and the Smolyak grid (total) alike.
-    """
-    if d is None:
-        return None
-    r = int(model_degree)
-    return max(2 * d + r, 3 * d - 2 + r, d + 2 + r)
-
-
 def _solve_scaled(
     A: np.ndarray,
     b: np.ndarray,
@@ -549,8 +827,6 @@ def _solve_scaled(
     iteration: int,
     problem: GhjbProblem,
     history: list[np.ndarray],
-    names: Sequence[str],
-    rule: QuadratureRule,
 ) -> tuple[np.ndarray, float]:
     """Solve ``A y = b`` by SVD; raise SingularGalerkinError if cond(A) > cond_max."""
     try:
@@ -565,9 +841,9 @@ def _solve_scaled(
     cond = float(S[0] / S[-1]) if S[-1] > 0 else math.inf
     if not cond <= cond_max:
         v = Vt[-1]
-        top = np.argsort(-np.abs(v))[:3]
-        hint = ", ".join(f"{v[k]:+.2f}*{names[k]}" for k in top)
-        exc = SingularGalerkinError(
+        names = problem.basis.names
+        hint = ", ".join(f"{v[k]:+.2f}*{names[k]}" for k in np.argsort(-np.abs(v))[:3])
+        raise SingularGalerkinError(
             f"the Galerkin matrix A is singular or ill-conditioned at iteration {iteration}: "
             f"cond(A) = {cond:.3g} > cond_max = {cond_max:.3g}. Near-null combination of basis "
             f"functions: {hint}. Check the basis for duplicate or dependent functions, or "
@@ -575,81 +851,143 @@ def _solve_scaled(
             problem=problem,
             iteration=iteration,
             history=np.array(history),
+            condition=cond,
         )
-        exc.condition = cond  # type: ignore[attr-defined]
-        raise exc
     return Vt.T @ ((U.T @ b) / S), cond
 
 
+@dataclass
+class _Iterates:
+    """What the iteration records (coefficients c = y / s of the phi)."""
+
+    history: list[np.ndarray] = field(default_factory=list)
+    conditions: list[float] = field(default_factory=list)
+    costs: list[float] = field(default_factory=list)
+    value_min: list[float] = field(default_factory=list)
+    steps: list[float] = field(default_factory=list)
+    times: list[float] = field(default_factory=list)
+    y: np.ndarray | None = None
+    converged: bool = False
+    failure: str = ""
+
+    def record(self, system: GalerkinSystem, y: np.ndarray, cond: float, it: int) -> None:
+        self.history.append(y / system.s)
+        self.conditions.append(cond)
+        self.costs.append(system.mean_value(y))
+        vmin, self.failure = system.admissibility(y, it)
+        self.value_min.append(vmin)
+        self.y = y
+
+
+def _divergence(it: _Iterates, options: GhjbOptions, rises: int, i: int) -> str:
+    """Why the iteration stops at iteration i without converging, or "" to go on."""
+    c = it.history[-1]
+    c0_norm = max(float(np.abs(it.history[0]).max()), 1e-300)
+    if float(np.abs(c).max()) > options.divergence_factor * c0_norm:
+        return (
+            f"coefficients growing: ||c^({i})||_inf = {np.abs(c).max():.3g} > "
+            f"{options.divergence_factor:.3g} * ||c^(0)||_inf"
+        )
+    if rises >= options.cost_patience:
+        return (
+            f"cost rising: the mean of V over the box rose, with non-contracting "
+            f"steps, in {rises} consecutive iterations, to {it.costs[-1]:.6g} at iteration {i}"
+        )
+    return ""
+
+
+def _iterate(
+    system: GalerkinSystem, A0: np.ndarray, b0: np.ndarray, options: GhjbOptions
+) -> _Iterates:
+    """Solve for the cost of u0, then improve until the step test, a divergence guard or
+    ``max_iter`` (paper Fig. 1-2)."""
+    problem = system.problem
+    it = _Iterates()
+    t0 = time.perf_counter()
+    y, cond = _solve_scaled(A0, b0, options.cond_max, 0, problem, it.history)
+    it.times.append(time.perf_counter() - t0)
+    it.record(system, y, cond, 0)
+    rises = 0
+    for i in range(1, 0 if it.failure else options.max_iter + 1):
+        t0 = time.perf_counter()
+        A, b = system.improved(it.y)
+        y_new, cond = _solve_scaled(A, b, options.cond_max, i, problem, it.history)
+        it.times.append(time.perf_counter() - t0)
+        c_new = y_new / system.s
+        if not np.all(np.isfinite(c_new)):
+            it.failure = f"non-finite coefficients at iteration {i}"
+            break
+        step = float(np.abs(c_new - it.history[-1]).max()) / max(float(np.abs(c_new).max()), 1e-300)
+        # a "bad" iteration: the cost rose AND the step did not contract (a Galerkin sequence
+        # converging from below has rising costs but shrinking steps, which is fine)
+        cost = system.mean_value(y_new)
+        rose = cost > it.costs[-1] + options.cost_rtol * abs(it.costs[-1])
+        rises = rises + 1 if (rose and bool(it.steps) and step >= it.steps[-1]) else 0
+        it.steps.append(step)
+        it.record(system, y_new, cond, i)
+        if it.failure:
+            break
+        if step <= options.tol:
+            it.converged = True
+            break
+        it.failure = _divergence(it, options, rises, i)
+        if it.failure:
+            break
+    if not it.converged and not it.failure:
+        last = it.steps[-3:]
+        trend = (
+            "oscillating or stalled"
+            if len(last) >= 2 and last[-1] >= 0.5 * last[0]
+            else "still converging"
+        )
+        it.failure = (
+            f"max_iter = {options.max_iter} reached without convergence ({trend}): last "
+            f"relative steps {[f'{v:.3g}' for v in last]} > tol = {options.tol:.3g}"
+        )
+    return it
+
+
+def _check_arguments(problem: Any, quadrature: Any, options: Any) -> None:
+    for name, value, kind in (
+        ("problem", problem, GhjbProblem),
+        ("quadrature", quadrature, QuadratureSpec),
+        ("options", options, GhjbOptions),
+    ):
+        if not isinstance(value, kind):
+            raise ProblemDefinitionError(
+                f"must be a {kind.__name__}, found {type(value).__name__}", name, value
+            )
+
+
+_DEFAULT_QUADRATURE = QuadratureSpec()
+_DEFAULT_OPTIONS = GhjbOptions()
+
+
 def solve_ghjb(
-    f: ArrayFn,
-    g: ArrayFn,
-    Q: np.ndarray,
-    R: np.ndarray,
-    basis: Basis,
-    domain: Sequence[Sequence[float]] | np.ndarray,
+    problem: GhjbProblem,
     u0: np.ndarray | ArrayFn | GhjbSolution | None = None,
     *,
-    tol: float = 1e-6,
-    max_iter: int = 50,
-    quadrature: Literal["auto", "gauss", "sparse", "sobol"] = "auto",
-    nodes_per_dim: int | None = None,
-    n_points: int | None = None,
-    seed: int | None = 0,
-    sparse_level: int | None = None,
-    model_degree: int = 4,
-    f_batch: ArrayFn | None = None,
-    g_batch: ArrayFn | None = None,
     u0_batch: ArrayFn | None = None,
-    running_cost: ArrayFn | None = None,
-    assembly: Literal["nodes", "tensor"] = "nodes",
-    cond_max: float = 1e12,
-    divergence_factor: float = 1e6,
-    cost_rtol: float = 1e-6,
-    cost_patience: int = 3,
-    check_equilibrium: bool = True,
-    raise_on_failure: bool = True,
+    quadrature: QuadratureSpec = _DEFAULT_QUADRATURE,
+    options: GhjbOptions = _DEFAULT_OPTIONS,
 ) -> GhjbSolution:
     """Successive Galerkin approximation of the HJB equation (paper Eq. 16-30, Fig. 1-2).
 
     Parameters
     ----------
-    f, g : ``f(x) -> (n,)``, ``g(x) -> (n, m)`` for one state x (n,) (paper Eq. 16).
-    Q, R : state weight (n, n) symmetric PSD, input weight (m, m) symmetric PD (Eq. 17); a scalar
-        R is accepted when m = 1.
-    basis : ``monomial_basis(n, degrees)`` or any :class:`~dlcc_pin.basis.Basis` (Eq. 21).
-    domain : box Omega as n pairs ``(low, high)`` (Eq. 44); the Galerkin integrals run over it.
-        It need not be centred on the origin, but the origin is the equilibrium regulated to.
-    u0 : initial admissible controller: None for the LQR of the linearisation at the origin,
-        a gain K (m, n) for ``u = -K x``, a callable ``u0(x) -> (m,)`` (with ``u0_batch(X) ->
-        (P, m)`` for speed), or a previous :class:`GhjbSolution` (warm start).
-    tol : stop when ``||c^(i) - c^(i-1)||_inf <= tol * ||c^(i)||_inf`` (relative, max-norm).
-    max_iter : most improvement steps (Galerkin solves after the one for u0).
-    quadrature : ``"gauss"`` (tensor Gauss-Legendre), ``"sobol"`` (scrambled, ``n_points`` a
-        power of two, default 2^13, ``seed``), ``"sparse"`` (Smolyak grid of Gauss rules, exact
-        for total degree ``2 sparse_level + 1``) or ``"auto"`` (Gauss while it has <= 20 000
-        nodes, Sobol otherwise).
-    nodes_per_dim, sparse_level : Gauss nodes per state, Smolyak level; by default exact for
-        polynomial integrands when f, g R^-1 g' and l exceed the linear-quadratic degrees by at
-        most ``model_degree`` (docs/ghjb.md): degree D = max(2d, 3d - 2, d + 2) + model_degree
-        for a basis of degree d, p = ceil((D + 1) / 2) nodes, level ceil((D - 1) / 2).
-    f_batch, g_batch : batched ``f(X) -> (P, n)``, ``g(X) -> (P, n, m)``, used when given.
-    running_cost : batched ``l(X) -> (P,)`` replacing ``x' Q x`` (Q then only shapes the LQR u0);
-        must be >= 0 on the box and 0 at the origin.
-    assembly : ``"nodes"`` (default) rebuilds A, b from node arrays each iteration; ``"tensor"``
-        precomputes the G tensor of Eq. 29 and contracts it (same result, paper's form).
-    cond_max : largest accepted 2-norm condition number of the L2-normalised Galerkin matrix.
-    divergence_factor, cost_rtol, cost_patience : divergence tests: ``||c^(i)||_inf`` beyond
-        ``divergence_factor * ||c^(0)||_inf``, or, in ``cost_patience`` consecutive iterations,
-        the mean of V over the box rising by more than ``cost_rtol`` (relative) while the step
-        ``||c^(i) - c^(i-1)||`` does not shrink.
-    check_equilibrium : require ``f(0) = 0`` (the cost is infinite otherwise).
-    raise_on_failure : if False, divergence and ``max_iter`` return a solution with
-        ``converged=False`` and a ``message`` instead of raising DivergenceError.
+    problem : the system, cost, basis and box (:class:`GhjbProblem`, validated when built).
+    u0 : initial admissible controller: None for the LQR of the linearisation at the origin
+        (:func:`~dlcc_pin.lqr.lqr_gain`), a gain K (m, n) for ``u = -K x``, a callable
+        ``u0(x) -> (m,)``, or a previous :class:`GhjbSolution` (warm start).
+    u0_batch : batched ``u0(X) -> (P, m)``, used instead of a callable u0 when given.
+    quadrature : the rule for the Galerkin integrals (:class:`~dlcc_pin.quadrature.
+        QuadratureSpec`); by default exact for polynomial integrands when f, g R^-1 g' and l
+        exceed the linear-quadratic degrees by at most ``model_degree`` (docs/ghjb.md).
+    options : tolerance, iteration limit, assembly and divergence guards (:class:`GhjbOptions`).
 
     Raises
     ------
-    ShapeError, ProblemDefinitionError : bad inputs (shape, symmetry, definiteness, box).
+    ProblemDefinitionError : arguments of the wrong type; f(0) != 0; a negative running cost.
     NotStabilizingError : u0 (or the LQR) does not make ``A - B K`` Hurwitz, (A, B) not
         stabilisable.
     GalerkinError : non-finite f, g or cost at a node (``.state`` holds it); a final controller
@@ -657,283 +995,64 @@ def solve_ghjb(
     SingularGalerkinError : cond(A) > cond_max (``.condition``, ``.iteration``, ``.history``).
     DivergenceError : growing coefficients, rising cost, a value approximation that is negative
         on average over the box (u^(i) not admissible there), or max_iter reached
-        (``.history``).
+        (``.history``). With ``options.raise_on_failure=False`` these (and the unstable final
+        linearisation) return a solution with ``converged=False`` and a ``message`` instead.
     """
     t_start = time.perf_counter()
-    if isinstance(basis, (list, tuple)) or not (
-        hasattr(basis, "values") and hasattr(basis, "gradients")
-    ):
-        raise ProblemDefinitionError(
-            "must be a Basis (values(X), gradients(X), n_states, size, names), e.g. "
-            "monomial_basis(n, (2,))",
-            "basis",
-            type(basis).__name__,
-        )
-    n = int(basis.n_states)
-    N = int(basis.size)
-    names = tuple(basis.names)
-    R_arr = np.array(R, dtype=float)
-    if R_arr.ndim == 0:
-        R_arr = R_arr.reshape(1, 1)
-    if R_arr.ndim != 2 or R_arr.shape[0] != R_arr.shape[1]:
-        raise ShapeError("R", "(m, m)", R_arr.shape)
-    m = R_arr.shape[0]
-    Qm = _check_matrix("Q", Q, n, definite=False)
-    Rm = _check_matrix("R", R_arr, m, definite=True)
-    low, high = box_from_domain(domain, n)
-    if not (tol > 0 and math.isfinite(tol)):
-        raise ProblemDefinitionError(f"must be > 0, found {tol}", "tol", tol)
-    if int(max_iter) < 1:
-        raise ProblemDefinitionError(f"must be >= 1, found {max_iter}", "max_iter", max_iter)
-    if assembly not in ("nodes", "tensor"):
-        raise ProblemDefinitionError(
-            f"must be 'nodes' or 'tensor', found {assembly!r}", "assembly", assembly
-        )
-    if np.any(low > 0.0) or np.any(high < 0.0):
-        warnings.warn(
-            f"the box {np.column_stack([low, high]).tolist()} does not contain the "
-            "origin, the equilibrium the controller regulates to",
-            stacklevel=2,
-        )
-    problem = GhjbProblem(
-        f, g, Qm, Rm, basis, _frozen(low), _frozen(high), running_cost, f_batch, g_batch
-    )
-
-    # --- linearisation and the initial controller (paper Fig. 3: LQ design for u^(0)) ---
+    _check_arguments(problem, quadrature, options)
+    # linearisation and the initial controller (paper Fig. 3: LQ design for u^(0))
     A_lin, B_lin = problem.linearization()
-    h = _FD_STEP * 0.5 * (high - low)
-    K0, u0_fun = _initial_controller(problem, u0, u0_batch, A_lin, B_lin, h)
-
-    # --- quadrature and everything that does not depend on c ---
-    degree = _integrand_degree(getattr(basis, "max_degree", None), model_degree)
-    rule = make_rule(
-        quadrature,
-        low,
-        high,
-        degree=degree,
-        nodes_per_dim=nodes_per_dim,
-        n_points=n_points,
-        seed=seed,
-        level=sparse_level,
-    )
-    X = np.array(rule.nodes)  # private writable copy
-    w = np.asarray(rule.weights)
-    # positive weights for norms and statistics (a Smolyak rule has some negative weights)
-    w_abs = np.abs(w) / np.abs(w).sum()
-    F = problem.drift(X)  # (q, n)
-    Gx = problem.input_matrix(X)  # (q, n, m)
-    L = problem.cost(X)  # (q,)
-    if check_equilibrium:
-        F0 = problem.drift(np.zeros((1, n)))[0]
-        if np.abs(F0).max() > 1e-8 * max(1.0, float(np.abs(F).max())):
-            raise ProblemDefinitionError(
-                f"the origin is not an equilibrium: f(0) = {F0.tolist()}; the infinite-horizon "
-                "cost would be unbounded. Write the dynamics in error coordinates (with the "
-                "feed-forward in f) or pass check_equilibrium=False",
-                "f",
-                F0,
-            )
-    if running_cost is not None:
-        L0 = problem.cost(np.zeros((1, n)))[0]
-        scale = max(1.0, float(np.abs(L).max()))
-        if L.min() < -1e-10 * scale or abs(L0) > 1e-8 * scale:
-            raise ProblemDefinitionError(
-                f"must be >= 0 on the box and 0 at the origin: min over the nodes {L.min():.3g}, "
-                f"l(0) = {L0:.3g}",
-                "running_cost",
-                L.min(),
-            )
-    Phi = np.asarray(basis.values(X), dtype=float)
-    dPhi = np.asarray(basis.gradients(X), dtype=float)
-    if Phi.shape != (rule.size, N):
-        raise ShapeError("basis.values(X)", (rule.size, N), Phi.shape)
-    if dPhi.shape != (rule.size, N, n):
-        raise ShapeError("basis.gradients(X)", (rule.size, N, n), dPhi.shape)
-    # L2(Omega)-normalise the basis, psi_j = phi_j / s_j: the Galerkin matrix of the psi is
-    # S^-1 A S^-1 (same solution, c = y / s) and far better conditioned on wide boxes.
-    s = np.sqrt(w_abs @ Phi**2)
-    dead = np.nonzero(~(s > 1e-300))[0]
-    if dead.size:
-        raise SingularGalerkinError(
-            f"basis function(s) {[names[k] for k in dead]} vanish on every quadrature node",
-            problem=problem,
-            iteration=0,
-            history=np.empty((0, N)),
-        )
-    Psi = Phi / s
-    q = rule.size
-    dPsiT = np.empty((q, n, N))  # dPsiT[q, a, k] = d psi_k / d x_a, contiguous for BLAS
-    np.divide(np.swapaxes(dPhi, 1, 2), s, out=dPsiT)
-    del dPhi
-
-    def grad_at_nodes(yv: np.ndarray) -> np.ndarray:  # grad V at the nodes, (q, n)
-        return (dPsiT.reshape(q * n, N) @ yv).reshape(q, n)
-
-    PsiW = w[:, None] * Psi  # (q, N) weighted test functions
-    psi_mean = PsiW.sum(axis=0)  # mean of psi_j over the box: cost J = psi_mean @ y
-    Rinv = np.linalg.inv(Rm)
-    GR = Gx @ Rinv  # (q, n, m)
-    M = GR @ np.swapaxes(Gx, 1, 2)  # g R^-1 g', (q, n, n)
-    A_f = PsiW.T @ np.einsum("qak,qa->qk", dPsiT, F)  # paper Eq. 24
-    b_l = -(PsiW.T @ L)  # paper Eq. 26 (with the sign of Eq. 22)
-    G3 = None
-    if assembly == "tensor":  # paper Eq. 29: G3[j, k, l] = int psi_j dpsi_k' M dpsi_l
-        G3 = np.zeros((N, N * N))
-        chunk = max(1, int(4e6 // max(1, N * N * max(n, 1))))
-        for a in range(0, rule.size, chunk):
-            sl = slice(a, a + chunk)
-            H = M[sl] @ dPsiT[sl]  # (c, n, N)
-            W3 = np.swapaxes(dPsiT[sl], 1, 2) @ H  # (c, N, N)
-            G3 += PsiW[sl].T @ W3.reshape(W3.shape[0], N * N)
-        G3 = G3.reshape(N, N, N)
-
-    # --- iteration 0: the cost of u0 ---
-    if u0_fun is not None:
-        U0 = u0_fun(X)
-    else:
-        assert K0 is not None
-        U0 = -X @ K0.T
-    closed = F + np.einsum("qam,qm->qa", Gx, U0)
-    A0 = PsiW.T @ np.einsum("qak,qa->qk", dPsiT, closed)
-    b0 = b_l - PsiW.T @ np.einsum("qm,mr,qr->q", U0, Rm, U0)
+    K0, u0_fun = _initial_controller(problem, u0, u0_batch, A_lin, B_lin)
+    rule = quadrature.rule(problem.low, problem.high, getattr(problem.basis, "max_degree", None))
+    system = galerkin_system(problem, rule, tensor=options.assembly == "tensor")
+    U0 = u0_fun(system.X) if u0_fun is not None else -system.X @ K0.T  # type: ignore[union-attr]
+    A0, b0 = system.for_control(U0)
     precompute_time = time.perf_counter() - t_start
-
-    history: list[np.ndarray] = []
-    conditions: list[float] = []
-    costs: list[float] = []
-    steps: list[float] = []
-    iter_times: list[float] = []
-    t0 = time.perf_counter()
-    y, cond = _solve_scaled(A0, b0, cond_max, 0, problem, history, names, rule)
-    iter_times.append(time.perf_counter() - t0)
-    history.append(y / s)
-    conditions.append(cond)
-    costs.append(float(psi_mean @ y))
-    c0_norm = max(float(np.abs(history[0]).max()), 1e-300)
-
-    def negative_value(yv: np.ndarray, it: int) -> str:
-        # the cost of an admissible controller is positive: a value approximation with a
-        # negative mean over the box means u^(i) does not stabilise the whole box
-        V = Psi @ yv
-        mean = float(w @ V)
-        if mean < -1e-12 * max(1.0, float(w_abs @ np.abs(V))):
-            who = "u0" if it == 0 else f"u^({it})"
-            return (
-                f"the value approximation V^({it}) is negative on average over the box "
-                f"(mean {mean:.4g}, min {V.min():.4g}): {who} is not admissible on the "
-                f"whole box (its closed loop leaves or is unstable somewhere in it); shrink "
-                f"the box, change u0 or enlarge the basis"
-            )
-        return ""
-
-    converged = False
-    failure = negative_value(y, 0)
-    rises = 0
-    for it in range(1, 0 if failure else int(max_iter) + 1):
-        t0 = time.perf_counter()
-        if G3 is not None:
-            Gy = G3 @ y  # sum_l y_l G_l  (paper Eq. 29)
-            A = A_f - 0.5 * Gy  # A_f + A_u
-            b = b_l - 0.25 * (Gy @ y)  # B_Q + B_u
-        else:
-            dV = grad_at_nodes(y)  # grad V^(i-1) at the nodes
-            MdV = np.einsum("qab,qb->qa", M, dV)  # -2 g u^(i)
-            A = A_f - 0.5 * (PsiW.T @ np.einsum("qak,qa->qk", dPsiT, MdV))
-            b = b_l - 0.25 * (PsiW.T @ np.einsum("qa,qa->q", dV, MdV))
-        y_new, cond = _solve_scaled(A, b, cond_max, it, problem, history, names, rule)
-        iter_times.append(time.perf_counter() - t0)
-        c_new = y_new / s
-        if not np.all(np.isfinite(c_new)):
-            failure = f"non-finite coefficients at iteration {it}"
-            break
-        step = float(np.abs(c_new - history[-1]).max()) / max(float(np.abs(c_new).max()), 1e-300)
-        cost = float(psi_mean @ y_new)
-        # a "bad" iteration: the cost rose AND the step did not contract (a Galerkin sequence
-        # converging from below has rising costs but shrinking steps, which is fine)
-        rose = cost > costs[-1] + cost_rtol * abs(costs[-1])
-        bad = rose and bool(steps) and step >= steps[-1]
-        rises = rises + 1 if bad else 0
-        history.append(c_new)
-        conditions.append(cond)
-        costs.append(cost)
-        steps.append(step)
-        y = y_new
-        failure = negative_value(y, it)
-        if failure:
-            break
-        if step <= tol:
-            converged = True
-            break
-        if float(np.abs(c_new).max()) > divergence_factor * c0_norm:
-            failure = (
-                f"coefficients growing: ||c^({it})||_inf = {np.abs(c_new).max():.3g} > "
-                f"{divergence_factor:.3g} * ||c^(0)||_inf"
-            )
-            break
-        if rises >= cost_patience:
-            failure = (
-                f"cost rising: the mean of V over the box rose, with non-contracting "
-                f"steps, in {rises} consecutive iterations, to {cost:.6g} at iteration "
-                f"{it}"
-            )
-            break
-    hist = np.array(history)
-    if not converged and not failure:
-        last = steps[-3:]
-        trend = (
-            "oscillating or stalled"
-            if len(last) >= 2 and last[-1] >= 0.5 * last[0]
-            else "still converging"
-        )
-        failure = (
-            f"max_iter = {max_iter} reached without convergence ({trend}): last relative "
-            f"steps {[f'{v:.3g}' for v in last]} > tol = {tol:.3g}"
-        )
-    if failure and raise_on_failure:
+    it = _iterate(system, A0, b0, options)
+    hist = np.array(it.history)
+    if it.failure and options.raise_on_failure:
         raise DivergenceError(
-            f"successive Galerkin approximation failed: {failure}; costs (mean V over the box) "
-            f"{[f'{v:.6g}' for v in costs[-5:]]}",
+            f"successive Galerkin approximation failed: {it.failure}; costs (mean V over the "
+            f"box) {[f'{v:.6g}' for v in it.costs[-5:]]}",
             problem=problem,
-            iteration=len(history) - 1,
+            iteration=len(it.history) - 1,
             history=hist,
         )
-
-    # --- diagnostics on the nodes ---
-    c = history[-1]
-    dV = grad_at_nodes(y)
-    quad = np.einsum("qa,qab,qb->q", dV, M, dV)
-    res = np.einsum("qa,qa->q", dV, F) - 0.25 * quad + L
-    scale_l = math.sqrt(float(w_abs @ (L + 0.25 * quad) ** 2))
-    res_rms = math.sqrt(float(w_abs @ res**2))
-    K_fin = _fd_gain(lambda Z: _controls_at(problem, c, Z), n, h)
-    eig = np.linalg.eigvals(A_lin - B_lin @ K_fin)
-    if raise_on_failure and not np.all(eig.real < 0.0):
+    # diagnostics on the nodes
+    res, scale_l = system.hjb_residual(it.y)
+    res_rms = math.sqrt(float(system.w_abs @ res**2))
+    c = it.history[-1]
+    eig = np.linalg.eigvals(
+        A_lin - B_lin @ _gain_of(lambda Z: _controls_at(problem, c, Z), problem)
+    )
+    if options.raise_on_failure and not np.all(eig.real < 0.0):
         raise GalerkinError(
             f"the final controller does not stabilise the linearisation at the origin: "
             f"eigenvalues of A - B K {eig}; enlarge the basis or shrink the box",
             problem=problem,
-            iteration=len(history) - 1,
+            iteration=len(it.history) - 1,
             history=hist,
         )
     return GhjbSolution(
         coefficients=c,
-        basis=basis,
+        basis=problem.basis,
         problem=problem,
         rule=rule,
-        iterations=len(history) - 1,
+        iterations=len(it.history) - 1,
         history=hist,
-        converged=converged,
-        step_norms=np.array(steps),
-        costs=np.array(costs),
-        conditions=np.array(conditions),
+        converged=it.converged,
+        step_norms=np.array(it.steps),
+        costs=np.array(it.costs),
+        value_min=np.array(it.value_min),
+        conditions=np.array(it.conditions),
         residual_rms=res_rms,
         residual_max=float(np.abs(res).max()),
         residual_relative=res_rms / scale_l if scale_l > 0 else math.inf,
         closed_loop_eigenvalues=eig,
         initial_gain=K0,
-        assembly=assembly,
-        message=failure or f"converged in {len(history) - 1} iterations",
+        options=options,
+        message=it.failure or f"converged in {len(it.history) - 1} iterations",
         precompute_time=precompute_time,
-        iteration_times=np.array(iter_times),
+        iteration_times=np.array(it.times),
         total_time=time.perf_counter() - t_start,
     )

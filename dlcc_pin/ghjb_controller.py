@@ -23,14 +23,16 @@ paper's Eq. 44 literally) turned into errors around the desired state at each de
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
 from .basis import monomial_basis
 from .controllers import Controller, _as_matrix, _interpolate_schedule
-from .errors import ControllerError, NotStabilizingError
-from .ghjb import GhjbSolution, solve_ghjb
+from .errors import ControllerError, NotStabilizingError, ProblemDefinitionError
+from .ghjb import GhjbOptions, GhjbProblem, GhjbSolution, solve_ghjb
+from .quadrature import QuadratureSpec
 from .reduced import ReducedModel, small_solve
 
 #: Default half widths of the Galerkin error box: position errors [rad or m], velocity errors
@@ -41,19 +43,63 @@ from .reduced import ReducedModel, small_solve
 DEFAULT_ERROR_HALF_WIDTHS = (0.05, 0.5)
 
 
+@dataclass(frozen=True)
+class GhjbDesignOptions:
+    """How a :class:`GhjbController` is designed (validated; the solver's own options nested).
+
+    Attributes:
+        degrees: total degrees of the monomial basis (paper: ``(2,)``, Eq. 43).
+        domain: Galerkin box, one (low, high) per error state; None for the default
+            (:data:`DEFAULT_ERROR_HALF_WIDTHS`, in the error frame).
+        domain_frame: ``"error"`` or ``"absolute"`` (see the module docstring).
+        design_times: times [s] of the designs (several give a schedule).
+        feedforward: add the inverse-dynamics feed-forward (False: feedback only, Eq. 19).
+        warm_start: start each scheduled design from the previous one (module docstring).
+        quadrature: the rule for the Galerkin integrals (:class:`~dlcc_pin.quadrature.
+            QuadratureSpec`).
+        solver: tolerance (the paper's delta), iteration limit and divergence guards of
+            :func:`~dlcc_pin.ghjb.solve_ghjb` (:class:`~dlcc_pin.ghjb.GhjbOptions`; the
+            controller's default tolerance is 1e-2, the paper's).
+    """
+
+    degrees: tuple[int, ...] = (2,)
+    domain: tuple[tuple[float, float], ...] | None = None
+    domain_frame: Literal["error", "absolute"] = "error"
+    design_times: tuple[float, ...] = (0.0,)
+    feedforward: bool = True
+    warm_start: bool = False
+    quadrature: QuadratureSpec = field(default_factory=QuadratureSpec)
+    solver: GhjbOptions = field(default_factory=lambda: GhjbOptions(tol=1e-2))
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "degrees", tuple(int(d) for d in self.degrees))
+        object.__setattr__(self, "design_times", tuple(float(t) for t in self.design_times))
+        if self.domain is not None:
+            box = tuple(tuple(float(v) for v in pair) for pair in self.domain)
+            object.__setattr__(self, "domain", box)
+        if self.domain_frame not in ("error", "absolute"):
+            raise ControllerError(
+                f"domain_frame must be 'error' or 'absolute', found {self.domain_frame!r}"
+            )
+        if not self.design_times:
+            raise ProblemDefinitionError("needs at least one time [s]", "design_times", ())
+        for name, kind in (("quadrature", QuadratureSpec), ("solver", GhjbOptions)):
+            value = getattr(self, name)
+            if not isinstance(value, kind):
+                raise ProblemDefinitionError(
+                    f"must be a {kind.__name__}, found {type(value).__name__}", name, value
+                )
+
+
 class GhjbController(Controller):
     """Successive-Galerkin HJB feedback on the tracking error (see the module docstring).
 
     Args:
         design: design model (empty robot, or with the payload when payload-aware).
-        Q, R: weights on e (2m x 2m) and du (m x m) (paper Eq. 17).
-        degrees: total degrees of the monomial basis (paper: ``(2,)``).
-        domain: Galerkin box, one (low, high) per error state; None for the default.
-        domain_frame: ``"error"`` or ``"absolute"`` (see the module docstring).
-        design_times: times [s] of the designs.
-        tol, max_iter, quadrature: passed to :func:`solve_ghjb` (paper's delta = ``tol``).
-        feedforward: add the inverse-dynamics feed-forward (False: feedback only).
-        warm_start: start each scheduled design from the previous one (module docstring).
+        Q, R: weights on e (2m x 2m) and du (m x m) (paper Eq. 17): a scalar, a diagonal or a
+            full matrix.
+        options: basis, box, design times, feed-forward, quadrature and solver options
+            (:class:`GhjbDesignOptions`).
     """
 
     name = "ghjb"
@@ -63,31 +109,26 @@ class GhjbController(Controller):
         design: ReducedModel,
         Q,
         R,
-        *,
-        degrees: Sequence[int] = (2,),
-        domain: Sequence[Sequence[float]] | None = None,
-        domain_frame: str = "error",
-        design_times: Sequence[float] = (0.0,),
-        tol: float = 1e-2,
-        max_iter: int = 50,
-        quadrature: str = "auto",
-        feedforward: bool = True,
-        warm_start: bool = False,
+        options: GhjbDesignOptions | None = None,
     ):
-        super().__init__(design, feedforward)
+        opts = GhjbDesignOptions() if options is None else options
+        if not isinstance(opts, GhjbDesignOptions):
+            raise ProblemDefinitionError(
+                f"must be a GhjbDesignOptions, found {type(opts).__name__}", "options", opts
+            )
+        super().__init__(design, opts.feedforward)
+        self.options = opts
         n, m = design.n_x, design.m
         self.Q = _as_matrix(Q, n, "Q")
         self.R = _as_matrix(R, m, "R")
         self.Rinv = np.linalg.inv(self.R)
-        if domain_frame not in ("error", "absolute"):
-            raise ControllerError(
-                f"domain_frame must be 'error' or 'absolute', found {domain_frame!r}"
-            )
-        if domain is None:
+        domain_frame = opts.domain_frame
+        if opts.domain is None:
             hp, hv = DEFAULT_ERROR_HALF_WIDTHS
-            domain = [(-hp, hp)] * m + [(-hv, hv)] * m
+            domain = np.array([(-hp, hp)] * m + [(-hv, hv)] * m, dtype=float)
             domain_frame = "error"
-        domain = np.asarray(domain, dtype=float)
+        else:
+            domain = np.asarray(opts.domain, dtype=float)
         if domain.shape != (n, 2):
             raise ControllerError(
                 f"Galerkin domain: expected {n} (low, high) pairs for the "
@@ -95,33 +136,12 @@ class GhjbController(Controller):
             )
         self.domain = domain
         self.domain_frame = domain_frame
-        self.basis = monomial_basis(n, tuple(degrees))
-        self.design_times = np.array(sorted(design_times), dtype=float)
+        self.basis = monomial_basis(n, opts.degrees)
+        self.design_times = np.array(sorted(opts.design_times), dtype=float)
         self.solutions: list[GhjbSolution] = []
         previous = None
         for ts in self.design_times:
-            f_e, g_e, f_b, g_b = design.error_dynamics(float(ts))
-            box = domain
-            if domain_frame == "absolute":
-                x_d = design.desired_state(float(ts))[0]
-                box = domain - x_d[:, None]
-                if np.any(box[:, 0] >= 0) or np.any(box[:, 1] <= 0):
-                    raise ControllerError(
-                        f"the absolute Galerkin box does not contain the desired state "
-                        f"{np.round(x_d, 4)} at t = {ts:g} s"
-                    )
-            kwargs = dict(
-                tol=tol, max_iter=max_iter, quadrature=quadrature, f_batch=f_b, g_batch=g_b
-            )
-            try:
-                u0 = previous if warm_start else None
-                sol = solve_ghjb(f_e, g_e, self.Q, self.R, self.basis, box, u0=u0, **kwargs)
-            except NotStabilizingError:
-                if previous is None or not warm_start:
-                    raise
-                # the previous design does not stabilise this time's linearisation: restart
-                # from the LQR of the new linearisation (the paper's initial controller)
-                sol = solve_ghjb(f_e, g_e, self.Q, self.R, self.basis, box, u0=None, **kwargs)
+            sol = self._design_at(float(ts), previous)
             self.solutions.append(sol)
             previous = sol
         self.coefficients = np.array([s.coefficients for s in self.solutions])
@@ -133,19 +153,46 @@ class GhjbController(Controller):
     @classmethod
     def from_spec(cls, spec, design: ReducedModel) -> GhjbController:
         """The GHJB controller of a scenario's ``[controller]`` table."""
-        return cls(
-            design,
-            spec.Q,
-            spec.R,
-            degrees=spec.basis_degrees,
-            domain=spec.domain,
+        options = GhjbDesignOptions(
+            degrees=tuple(spec.basis_degrees),
+            domain=None if spec.domain is None else tuple(map(tuple, spec.domain)),
             domain_frame=spec.domain_frame,
+            design_times=tuple(spec.design_times),
             feedforward=spec.feedforward,
-            design_times=spec.design_times,
-            tol=spec.tol,
-            max_iter=spec.max_iter,
-            quadrature=spec.quadrature,
+            quadrature=QuadratureSpec(kind=spec.quadrature),
+            solver=GhjbOptions(tol=spec.tol, max_iter=spec.max_iter),
         )
+        return cls(design, spec.Q, spec.R, options)
+
+    def _box_at(self, ts: float) -> np.ndarray:
+        """The Galerkin box of errors at design time ts [s]."""
+        if self.domain_frame != "absolute":
+            return self.domain
+        x_d = self.design.desired_state(ts)[0]
+        box = self.domain - x_d[:, None]
+        if np.any(box[:, 0] >= 0) or np.any(box[:, 1] <= 0):
+            raise ControllerError(
+                f"the absolute Galerkin box does not contain the desired state "
+                f"{np.round(x_d, 4)} at t = {ts:g} s"
+            )
+        return box
+
+    def _design_at(self, ts: float, previous: GhjbSolution | None) -> GhjbSolution:
+        """One design at time ts [s] (paper Fig. 3), from the LQR or the previous design."""
+        f_e, g_e, f_b, g_b = self.design.error_dynamics(ts)
+        problem = GhjbProblem(
+            f_e, g_e, self.Q, self.R, self.basis, self._box_at(ts), f_batch=f_b, g_batch=g_b
+        )
+        opts = self.options
+        kwargs = {"quadrature": opts.quadrature, "options": opts.solver}
+        try:
+            return solve_ghjb(problem, previous if opts.warm_start else None, **kwargs)
+        except NotStabilizingError:
+            if previous is None or not opts.warm_start:
+                raise
+            # the previous design does not stabilise this time's linearisation: restart
+            # from the LQR of the new linearisation (the paper's initial controller)
+            return solve_ghjb(problem, None, **kwargs)
 
     def prepare(self, times, plant=None):
         super().prepare(times, plant)
@@ -186,4 +233,4 @@ class GhjbController(Controller):
         }
 
 
-__all__ = ["DEFAULT_ERROR_HALF_WIDTHS", "GhjbController"]
+__all__ = ["DEFAULT_ERROR_HALF_WIDTHS", "GhjbController", "GhjbDesignOptions"]

@@ -37,8 +37,11 @@ from .errors import ProblemDefinitionError, ShapeError
 
 __all__ = [
     "MAX_GAUSS_NODES",
+    "QUADRATURE_KINDS",
     "QuadratureRule",
+    "QuadratureSpec",
     "box_from_domain",
+    "galerkin_integrand_degree",
     "gauss_legendre_rule",
     "gauss_nodes_for_degree",
     "make_rule",
@@ -51,6 +54,9 @@ MAX_GAUSS_NODES = 20_000
 """``quadrature="auto"`` uses the tensor Gauss rule while it has at most this many nodes."""
 
 _HARD_MAX_NODES = 4_000_000
+
+QUADRATURE_KINDS = ("auto", "gauss", "sparse", "sobol")
+"""Valid ``kind`` of a :class:`QuadratureSpec` (and of :func:`make_rule`)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -289,3 +295,77 @@ def make_rule(
     raise ProblemDefinitionError(
         f"must be 'auto', 'gauss', 'sparse' or 'sobol', found {kind!r}", "quadrature", kind
     )
+
+
+def galerkin_integrand_degree(d: int | None, model_degree: int) -> int | None:
+    """Total degree of the Galerkin integrands for a basis of total degree d (None: unknown).
+
+    With r = model_degree >= max(deg f - 1, deg M, deg l - 2) (r = 0: linear f, constant g,
+    quadratic l): phi_j dphi_k . f has degree 2d + r, phi_j dphi_k' M dphi_l 3d - 2 + r and
+    phi_j l d + 2 + r (paper Eq. 24-29). The total degree bounds the degree in each variable, so
+    it serves the tensor Gauss rule (per variable) and the Smolyak grid (total) alike.
+    """
+    if d is None:
+        return None
+    r = int(model_degree)
+    return max(2 * d + r, 3 * d - 2 + r, d + 2 + r)
+
+
+def _check_count(name: str, value: int | None, least: int) -> None:
+    if value is not None and (
+        isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least
+    ):
+        raise ProblemDefinitionError(
+            f"must be an integer >= {least} or None, found {value!r}", name, value
+        )
+
+
+@dataclass(frozen=True)
+class QuadratureSpec:
+    """Which quadrature rule the Galerkin integrals (paper Eq. 24-29) use on the box.
+
+    Attributes:
+        kind: ``"gauss"`` (tensor Gauss-Legendre), ``"sobol"`` (scrambled, ``n_points`` a power
+            of two, default 2^13, ``seed``), ``"sparse"`` (Smolyak grid of Gauss rules, exact for
+            total degree ``2 level + 1``) or ``"auto"`` (Gauss while it has at most
+            :data:`MAX_GAUSS_NODES` nodes, Sobol otherwise).
+        nodes_per_dim: Gauss nodes per state; None: exact for the integrand degree below.
+        n_points: Sobol points (a power of two); None: 2^13.
+        seed: Sobol scrambling seed (None: random, not reproducible).
+        level: Smolyak level; None: exact for the integrand degree below.
+        model_degree: by how much f, g R^-1 g' and l may exceed the linear-quadratic degrees
+            for the default rule to stay exact on them (:func:`galerkin_integrand_degree`).
+    """
+
+    kind: Literal["auto", "gauss", "sparse", "sobol"] = "auto"
+    nodes_per_dim: int | None = None
+    n_points: int | None = None
+    seed: int | None = 0
+    level: int | None = None
+    model_degree: int = 4
+
+    def __post_init__(self) -> None:
+        if self.kind not in QUADRATURE_KINDS:
+            raise ProblemDefinitionError(
+                f"must be one of {', '.join(QUADRATURE_KINDS)}, found {self.kind!r}",
+                "quadrature",
+                self.kind,
+            )
+        _check_count("nodes_per_dim", self.nodes_per_dim, 1)
+        _check_count("n_points", self.n_points, 1)
+        _check_count("level", self.level, 0)
+        _check_count("model_degree", self.model_degree, 0)
+
+    def rule(self, low: np.ndarray, high: np.ndarray, basis_degree: int | None) -> QuadratureRule:
+        """The rule on the box ``[low, high]`` for a basis of total degree ``basis_degree``
+        (None for a non-polynomial basis)."""
+        return make_rule(
+            self.kind,
+            low,
+            high,
+            degree=galerkin_integrand_degree(basis_degree, self.model_degree),
+            nodes_per_dim=self.nodes_per_dim,
+            n_points=self.n_points,
+            seed=self.seed,
+            level=self.level,
+        )

@@ -21,10 +21,37 @@ from dlcc_pin.errors import (
     ShapeError,
     SingularGalerkinError,
 )
-from dlcc_pin.ghjb import GhjbSolution, lqr_at_origin, solve_ghjb
-from dlcc_pin.reference_problems import pendulum_chain
+from dlcc_pin.ghjb import GhjbOptions, GhjbProblem, GhjbSolution, solve_ghjb
+from dlcc_pin.lqr import lqr_gain
+from dlcc_pin.quadrature import QuadratureSpec
+
+try:
+    from tests.reference.pendulum_chain import pendulum_chain
+except ImportError:  # pragma: no cover - run from inside tests/
+    from reference.pendulum_chain import pendulum_chain
 
 RNG = np.random.default_rng(20240611)
+
+_QUADRATURE_KEYS = {
+    "quadrature": "kind",
+    "nodes_per_dim": "nodes_per_dim",
+    "n_points": "n_points",
+    "seed": "seed",
+    "sparse_level": "level",
+}
+_PROBLEM_KEYS = ("running_cost", "f_batch", "g_batch")
+
+
+def solve(f, g, Q, R, basis, domain, u0=None, *, u0_batch=None, **kw) -> GhjbSolution:
+    """problem -> solve -> solution, with the keywords sorted into the problem, the quadrature
+    spec and the options."""
+    problem = GhjbProblem(
+        f, g, Q, R, basis, domain, **{k: kw.pop(k) for k in _PROBLEM_KEYS if k in kw}
+    )
+    quad = QuadratureSpec(
+        **{_QUADRATURE_KEYS[k]: kw.pop(k) for k in list(kw) if k in _QUADRATURE_KEYS}
+    )
+    return solve_ghjb(problem, u0, u0_batch=u0_batch, quadrature=quad, options=GhjbOptions(**kw))
 
 
 # --- reference problems ---------------------------------------------------------------------
@@ -64,7 +91,7 @@ NP_BOX = [(-1.0, 1.0), (-1.0, 1.0)]
 
 def np_solve(**kw) -> GhjbSolution:
     kw.setdefault("tol", 1e-10)
-    return solve_ghjb(
+    return solve(
         np_f,
         np_g,
         np.eye(2),
@@ -154,7 +181,7 @@ def test_nevistic_primbs_linearisation_and_lqr() -> None:
     A, B = sol.problem.linearization()
     eig = np.sort(np.linalg.eigvals(A).real)
     np.testing.assert_allclose(eig, [(3 - np.sqrt(23)) / 2, (3 + np.sqrt(23)) / 2], atol=1e-8)
-    K, P = lqr_at_origin(A, B, np.eye(2), np.eye(1))
+    K, P = lqr_gain(A, B, np.eye(2), np.eye(1))
     np.testing.assert_allclose(P, np.diag([0.5, 1.0]), atol=1e-8)  # exact Riccati solution
     np.testing.assert_allclose(sol.initial_gain, K, atol=1e-12)
     np.testing.assert_allclose(K, [[0.0, 3.0]], atol=1e-8)
@@ -201,7 +228,7 @@ def test_default_gauss_rule_is_exact_for_polynomial_models() -> None:
         return np.array([[0.0], [1.0 + x[0] ** 2]])
 
     def run(**kw) -> np.ndarray:
-        return solve_ghjb(
+        return solve(
             f, g, np.eye(2), 1.0, monomial_basis(2, (2,)), [(-1.0, 1.0)] * 2, tol=1e-13, **kw
         ).history
 
@@ -218,7 +245,7 @@ def test_default_gauss_rule_is_exact_for_polynomial_models() -> None:
 
 
 def _lq(A, B, Q, R, domain, **kw) -> GhjbSolution:
-    return solve_ghjb(
+    return solve(
         lambda x: A @ x,
         lambda x: B,
         Q,
@@ -312,7 +339,7 @@ def test_manufactured_problem_recovers_value_function() -> None:
     M0 = np.array([[0.0, 0.0], [0.0, 1.5**2 / RW]])
     Q_lin = 4 * ALPHA * P @ P + P @ M0 @ P  # l(x) = x' Q_lin x + O(|x|^4), for the LQR u0
     box = [(-1.5, 1.5), (-1.0, 2.0)]
-    sol = solve_ghjb(
+    sol = solve(
         _man_f, _man_g, Q_lin, RW, monomial_basis(2, (2, 4)), box, running_cost=_man_cost, tol=1e-10
     )
     assert sol.converged
@@ -333,7 +360,7 @@ def test_negative_running_cost_is_refused() -> None:
 
 def test_cost_non_increasing_and_history_recorded() -> None:
     f, g, fb, gb, box = pendulum_chain(2)
-    sol = solve_ghjb(
+    sol = solve(
         f,
         g,
         np.eye(4),
@@ -352,7 +379,7 @@ def test_cost_non_increasing_and_history_recorded() -> None:
     assert np.all(np.diff(sol.costs) <= 1e-9 * np.abs(sol.costs[:-1]))
     # from a poor (but stabilising) start the pointwise value decreases too
     K = np.array([[20.0, 8.0, 0.0, 0.0], [0.0, 0.0, 20.0, 8.0]])
-    poor = solve_ghjb(
+    poor = solve(
         f,
         g,
         np.eye(4),
@@ -393,7 +420,7 @@ def test_batched_model_is_used_instead_of_single_calls() -> None:
     def no_single(x: np.ndarray) -> np.ndarray:
         raise AssertionError("single-state call although a batch function was given")
 
-    sol = solve_ghjb(
+    sol = solve(
         no_single,
         no_single,
         np.eye(2),
@@ -410,7 +437,7 @@ def test_batched_model_is_used_instead_of_single_calls() -> None:
 def test_solution_evaluation_paths_agree() -> None:
     f, g, fb, gb, box = pendulum_chain(2)
     for degrees, p in [((2,), 4), ((2, 4), 6)]:
-        sol = solve_ghjb(
+        sol = solve(
             f,
             g,
             np.eye(4),
@@ -445,7 +472,7 @@ def test_solution_evaluation_paths_agree() -> None:
 def test_no_aliasing_of_caller_arrays() -> None:
     Q = np.eye(2)
     box = np.array(NP_BOX)
-    sol = solve_ghjb(np_f, np_g, Q, 1.0, monomial_basis(2, (2,)), box, tol=1e-10)
+    sol = solve(np_f, np_g, Q, 1.0, monomial_basis(2, (2,)), box, tol=1e-10)
     Q[0, 0] = 100.0
     box[0, 0] = -50.0
     assert sol.problem.Q[0, 0] == 1.0 and sol.problem.low[0] == -1.0
@@ -468,7 +495,7 @@ def test_non_stabilising_u0() -> None:
 
 def test_not_stabilisable_pair() -> None:
     with pytest.raises(NotStabilizingError, match="not stabilisable"):
-        solve_ghjb(
+        solve(
             lambda x: np.array([x[0], -x[1]]),
             lambda x: np.array([[0.0], [1.0]]),
             np.eye(2),
@@ -483,7 +510,7 @@ def test_nan_in_f_names_the_state() -> None:
         return np.array([np.nan, 0.0]) if x[0] > 0.5 else np_f(x)
 
     with pytest.raises(GalerkinError, match=r"f returned a non-finite value at x = \[") as info:
-        solve_ghjb(f, np_g, np.eye(2), 1.0, monomial_basis(2, (2,)), NP_BOX)
+        solve(f, np_g, np.eye(2), 1.0, monomial_basis(2, (2,)), NP_BOX)
     assert info.value.state[0] > 0.5
     assert info.value.problem is not None
 
@@ -491,11 +518,11 @@ def test_nan_in_f_names_the_state() -> None:
 def test_shape_errors_say_expected_and_found() -> None:
     basis = monomial_basis(2, (2,))
     with pytest.raises(ShapeError, match=r"Q: expected shape \(2, 2\), found \(3, 3\)"):
-        solve_ghjb(np_f, np_g, np.eye(3), 1.0, basis, NP_BOX)
+        solve(np_f, np_g, np.eye(3), 1.0, basis, NP_BOX)
     with pytest.raises(ShapeError, match=r"expected shape \(2, 1\), found \(2,\)"):
-        solve_ghjb(np_f, lambda x: np.array([0.0, 1.0]), np.eye(2), 1.0, basis, NP_BOX)
+        solve(np_f, lambda x: np.array([0.0, 1.0]), np.eye(2), 1.0, basis, NP_BOX)
     with pytest.raises(ShapeError, match=r"domain: expected shape \(2, 2\), found \(3, 2\)"):
-        solve_ghjb(np_f, np_g, np.eye(2), 1.0, basis, [*NP_BOX, (-1.0, 1.0)])
+        solve(np_f, np_g, np.eye(2), 1.0, basis, [*NP_BOX, (-1.0, 1.0)])
     with pytest.raises(ShapeError, match=r"u0 \(gain K of u = -K x\): expected shape \(1, 2\)"):
         np_solve(u0=np.array([0.0, 3.0]))
     with pytest.raises(ShapeError, match=r"f_batch"):
@@ -505,13 +532,13 @@ def test_shape_errors_say_expected_and_found() -> None:
 def test_weight_matrix_checks() -> None:
     basis = monomial_basis(2, (2,))
     with pytest.raises(ProblemDefinitionError, match="symmetric"):
-        solve_ghjb(np_f, np_g, np.array([[1.0, 0.5], [0.0, 1.0]]), 1.0, basis, NP_BOX)
+        solve(np_f, np_g, np.array([[1.0, 0.5], [0.0, 1.0]]), 1.0, basis, NP_BOX)
     with pytest.raises(ProblemDefinitionError, match="positive semi-definite"):
-        solve_ghjb(np_f, np_g, np.diag([1.0, -1.0]), 1.0, basis, NP_BOX)
+        solve(np_f, np_g, np.diag([1.0, -1.0]), 1.0, basis, NP_BOX)
     with pytest.raises(ProblemDefinitionError, match="positive definite"):
-        solve_ghjb(np_f, np_g, np.eye(2), 0.0, basis, NP_BOX)
+        solve(np_f, np_g, np.eye(2), 0.0, basis, NP_BOX)
     with pytest.raises(ProblemDefinitionError, match="equilibrium"):
-        solve_ghjb(lambda x: np_f(x) + 1.0, np_g, np.eye(2), 1.0, basis, NP_BOX)
+        solve(lambda x: np_f(x) + 1.0, np_g, np.eye(2), 1.0, basis, NP_BOX)
 
 
 def test_duplicate_basis_functions_are_singular() -> None:
@@ -526,7 +553,7 @@ def test_duplicate_basis_functions_are_singular() -> None:
 
     basis = CustomBasis(2, values, gradients, names=("x1^2", "x1^2 again", "x2^2"))
     with pytest.raises(SingularGalerkinError, match="cond") as info:
-        solve_ghjb(np_f, np_g, np.eye(2), 1.0, basis, NP_BOX)
+        solve(np_f, np_g, np.eye(2), 1.0, basis, NP_BOX)
     assert info.value.condition > 1e12 and info.value.iteration == 0
     assert "x1^2" in str(info.value)
 
@@ -534,7 +561,7 @@ def test_duplicate_basis_functions_are_singular() -> None:
 def test_inadmissible_box_diverges() -> None:
     """x' = x + 2 x^3: the LQR (k = 1 + sqrt 2) stabilises only |x| < 0.84, the box is [-1, 1]."""
     with pytest.raises(DivergenceError, match="not admissible") as info:
-        solve_ghjb(
+        solve(
             lambda x: x + 2 * x**3,
             lambda x: np.array([[1.0]]),
             np.eye(1),
@@ -543,7 +570,7 @@ def test_inadmissible_box_diverges() -> None:
             [(-1.0, 1.0)],
         )
     assert info.value.history.shape == (1, 1) and info.value.history[0, 0] < 0
-    ok = solve_ghjb(
+    ok = solve(
         lambda x: x + 2 * x**3,
         lambda x: np.array([[1.0]]),
         np.eye(1),
@@ -569,8 +596,8 @@ def test_gauss_and_sobol_agree_on_four_state_problem() -> None:
     f, g, fb, gb, box = pendulum_chain(2)
     common = dict(f_batch=fb, g_batch=gb, tol=1e-10)
     args = (f, g, np.eye(4), 0.01 * np.eye(2), monomial_basis(4, (2,)), box)
-    gauss = solve_ghjb(*args, quadrature="gauss", nodes_per_dim=8, **common)
-    sobol = solve_ghjb(*args, quadrature="sobol", n_points=2**14, seed=1, **common)
+    gauss = solve(*args, quadrature="gauss", nodes_per_dim=8, **common)
+    sobol = solve(*args, quadrature="sobol", n_points=2**14, seed=1, **common)
     assert (gauss.quadrature, gauss.n_nodes, sobol.quadrature, sobol.n_nodes) == (
         "gauss",
         8**4,
@@ -583,8 +610,8 @@ def test_gauss_and_sobol_agree_on_four_state_problem() -> None:
     X = RNG.uniform([-1, -2, -1, -2], [1, 2, 1, 2], size=(200, 4))
     np.testing.assert_allclose(sobol.values(X), gauss.values(X), rtol=2e-3, atol=1e-3)
     # default rules (gauss 5^4 nodes, sobol 2^13): 1e-2 relative (observed ~2e-3)
-    d_gauss = solve_ghjb(*args, quadrature="gauss", **common)
-    d_sobol = solve_ghjb(*args, quadrature="sobol", **common)
+    d_gauss = solve(*args, quadrature="gauss", **common)
+    d_sobol = solve(*args, quadrature="sobol", **common)
     assert d_gauss.n_nodes == 625 and d_sobol.n_nodes == 2**13
     assert np.abs(d_gauss.coefficients - gauss.coefficients).max() <= 1e-2 * scale
     assert np.abs(d_sobol.coefficients - gauss.coefficients).max() <= 1e-2 * scale

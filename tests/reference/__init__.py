@@ -5,6 +5,8 @@
 - :mod:`tests.reference.puma_dh`: the standard DH product formula of the three-joint Puma on a
   linear track (paper Table 2), its mass matrix from geometric Jacobians, and a hand-derived
   gravity torque formula.
+- :mod:`tests.reference.pendulum_chain`: a chain of coupled inverted pendulums of any even state
+  dimension, the nonlinear reference system of the GHJB tests and of ``bench/ghjb.py``.
 
 They share the numbers of the URDFs in ``robots/`` but none of their code; see
 ``robots/README.md`` for the modelling choices both sides follow.

@@ -1,4 +1,4 @@
-"""Reference control-affine systems for the GHJB solver's tests and benchmark.
+"""A reference control-affine system for the GHJB solver's tests and benchmark (not shipped).
 
 :func:`pendulum_chain` is a nonlinear benchmark of any even state dimension: ``k`` coupled
 inverted pendulums with damping and a state-dependent input matrix (states ``q_i, v_i``
