@@ -133,7 +133,8 @@ def test_registries_list_the_built_in_parts():
     assert CONTROLLERS.names() == ("ghjb", "lqr", "computed_torque")
     assert CONTROLLERS.get("lqr") is LqrController
     assert TRAJECTORY_KINDS.names() == (
-        "polyline", "straight_line", "arc_length", "arc", "circle", "planar_square", "puma_line")
+        "polyline", "straight_line", "arc_length", "arc", "circle", "planar_square",
+        "puma_line")
     assert TRAJECTORY_KINDS.get("straight_line") is StraightLine
     assert CONSTRAINT_KINDS.names() == (
         "frame_task", "coordinate_path", "joint_path", "differential_drive")
