@@ -161,7 +161,8 @@ def test_docs_list_the_registered_names():
     """docs/scenario.md's controller types, nonholonomic kinds and trajectory sections are the
     registries' names (tests/test_scenario_doc.py checks each key)."""
     doc = (ROOT / "docs" / "scenario.md").read_text()
-    row = next(line for line in doc.splitlines() if line.startswith("| `type` | string | `\"ghjb\"`"))
+    ghjb_row = '| `type` | string | `"ghjb"`'
+    row = next(line for line in doc.splitlines() if line.startswith(ghjb_row))
     assert re.findall(r'`"([a-z_]+)"`', row.split("|")[5]) == list(CONTROLLERS.names())
     row = next(line for line in doc.splitlines() if line.startswith("| `nonholonomic` |"))
     assert re.findall(r'`"([a-z_]+)"`', row.split("|")[5]) == ["none", *nonholonomic_kinds()]
