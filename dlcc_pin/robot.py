@@ -192,8 +192,14 @@ class RobotModel:
         source: Path | None = None,
         payload_mass: float = 0.0,
         empty_model: pin.Model | None = None,
+        full_model: pin.Model | None = None,
+        locked: dict[str, float] | None = None,
     ):
         self.model = model
+        #: the model before Pinocchio's reduction (locked joints still in it), without payload
+        self.full_model = full_model
+        #: joints locked by the reduction, name -> value [rad or m]
+        self.locked: dict[str, float] = dict(locked or {})
         self.visual_model = visual_model
         self.base = base
         self.source = source
@@ -559,7 +565,78 @@ class RobotModel:
             source=self.source,
             payload_mass=mass,
             empty_model=self._empty_model,
+            full_model=self.full_model,
+            locked=self.locked,
         )
+
+    # -- joints locked by the reduced model ------------------------------------------------
+
+    @property
+    def locked_names(self) -> tuple[str, ...]:
+        """Joints locked by Pinocchio's reduced model (their torques: :meth:`locked_torques`)."""
+        return tuple(self.locked)
+
+    def _full_layout(self):
+        """(full model with this payload, data, q template, per free joint (iq, iq_full, nq,
+        iv, iv_full, nv), v indices of the locked joints) — built once per robot."""
+        cached = self.__dict__.get("_full")
+        if cached is not None:
+            return cached
+        full = self.full_model.copy()
+        if self.payload_mass > 0.0:
+            frame = full.frames[full.getFrameId(self.ee_frame)]
+            point = pin.Inertia(self.payload_mass, np.zeros(3), np.zeros((3, 3)))
+            full.inertias[frame.parentJoint] = full.inertias[
+                frame.parentJoint
+            ] + frame.placement.act(point)
+        q_ref = pin.neutral(full)
+        for name, value in self.locked.items():
+            jm = full.joints[full.getJointId(name)]
+            if jm.nq == 1:
+                q_ref[jm.idx_q] = value
+            else:
+                q_ref[jm.idx_q : jm.idx_q + 2] = (math.cos(value), math.sin(value))
+        maps = []
+        for j in range(1, self.model.njoints):
+            jm, jf = self.model.joints[j], full.joints[full.getJointId(self.model.names[j])]
+            maps.append((jm.idx_q, jf.idx_q, jm.nq, jm.idx_v, jf.idx_v, jm.nv))
+        locked_v = [full.joints[full.getJointId(n)].idx_v for n in self.locked]
+        cached = (full, full.createData(), q_ref, maps, np.array(locked_v, dtype=int))
+        self.__dict__["_full"] = cached
+        return cached
+
+    def locked_torques(
+        self, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray
+    ) -> np.ndarray:
+        """Torques [N m or N] the locked joints must hold along a motion (paper Eq. 9 on the
+        full model, locked joints at their values with zero rate and acceleration, the payload
+        at the end-effector frame): inverse dynamics of the full model at its locked joints.
+
+        Args:
+            q, qdot, qddot: paper coordinates of this (reduced) robot, (K, n) or (n,).
+
+        Returns:
+            (K, n_locked) (or (n_locked,)), in the order of :attr:`locked_names`.
+        """
+        single = np.ndim(q) == 1
+        Q, V, A = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, qdot, qddot))
+        if not self.locked or self.full_model is None:
+            out = np.zeros((len(Q), 0))
+            return out[0] if single else out
+        full, data, q_ref, maps, locked_v = self._full_layout()
+        out = np.empty((len(Q), len(locked_v)))
+        qf = q_ref.copy()
+        vf = np.zeros(full.nv)
+        af = np.zeros(full.nv)
+        for k in range(len(Q)):
+            q_pin, v_pin = self.to_pinocchio(Q[k], V[k])
+            a_pin = self.acceleration_to_pinocchio(Q[k], V[k], A[k])
+            for iq, iqf, nq, iv, ivf, nv in maps:
+                qf[iqf : iqf + nq] = q_pin[iq : iq + nq]
+                vf[ivf : ivf + nv] = v_pin[iv : iv + nv]
+                af[ivf : ivf + nv] = a_pin[iv : iv + nv]
+            out[k] = pin.rnea(full, data, qf, vf, af)[locked_v]
+        return out[0] if single else out
 
     def total_mass(self) -> float:
         """Total mass of the model including the payload [kg]."""
@@ -663,12 +740,21 @@ def load_robot(
         model, visual_model = _mount(model, visual_model, root, mount, base_inertia)
     if free_joints is not None:
         locked_joints = _locks_for_free_joints(model, free_joints, locked_joints, initial)
+    full_model = model
     if locked_joints:
         model, visual_model = _lock_joints(model, visual_model, locked_joints)
     for inertia, name in zip(model.inertias, model.names, strict=True):
         if not inertia.mass >= 0.0:
             raise ModelError(f"joint {name!r} carries a negative mass {inertia.mass} kg")
-    return RobotModel(model, ee_frame, spec, visual_model=visual_model, source=path)
+    return RobotModel(
+        model,
+        ee_frame,
+        spec,
+        visual_model=visual_model,
+        source=path,
+        full_model=full_model if locked_joints else None,
+        locked={k: float(v) for k, v in (locked_joints or {}).items()},
+    )
 
 
 def _mount(model, visual_model, root, mount, base_inertia):

@@ -1,0 +1,229 @@
+"""Every actuated joint's motor checked: the joints the controller does not command.
+
+The controller commands the non-redundant joints q_nr (paper Eq. 12-15); their torques are
+clipped to their motors' envelope (Eq. 32-33). Two other kinds of joint also have motors:
+
+* **redundant joints** — joints among the redundant coordinates q_r, prescribed by an extra
+  constraint (paper Eq. 5, e.g. :class:`~dlcc_pin.constraints.JointCombination` or a lock row).
+  They move as the constrained motion says, driven by the torque of the redundant rows of
+  Eq. 11, ``U_r = M_rn qddot_nr + M_rr qddot_r + C_r + G_r`` with the *actual* qddot_nr;
+* **locked joints** — joints removed by Pinocchio's reduced model (``locked_joints``). They do
+  not move, but their motors hold them with the torque the full model's inverse dynamics gives
+  at them (:meth:`~dlcc_pin.robot.RobotModel.locked_torques`).
+
+Neither can be clipped (the motion is prescribed), so a torque outside its motor's envelope at
+the joint's rate is an **overload**: the trial is infeasible, and its violation names the joint.
+The base coordinates of the root joint (x_f, y_f, theta0 or a track's x_f) carry *base forces*,
+recorded apart and not limited. A simulated motion that leaves a joint's URDF position limits is
+infeasible too (violation ``"position"``).
+
+Motor data come from the URDF (:meth:`~dlcc_pin.motor.MotorEnvelope.from_urdf`: effort ->
+stall torque, velocity -> no-load speed) unless given per joint; joints without an actuator
+(passive joints, free wheels) are declared ``unactuated`` and not checked.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ModelError
+from .motor import MotorEnvelope
+
+
+def base_coordinates(robot) -> tuple[str, ...]:
+    """Names of the root base joint's coordinates (they carry base forces, not joint torques)."""
+    kind = robot.base.kind
+    if kind == "planar" and robot.coordinate_names[:3] == ("x_f", "y_f", "theta0"):
+        return ("x_f", "y_f", "theta0")
+    if kind == "prismatic" and robot.coordinate_names[:1] == ("x_f",):
+        return ("x_f",)
+    return ()
+
+
+def _envelope(robot, names, motors: Mapping[str, tuple[float, float]], gear_ratio, role):
+    if not names:
+        return None
+    stall, speed = [], []
+    eff, vel = robot.effort_limits(), robot.velocity_limits()
+    full = getattr(robot, "full_model", None)
+    for n in names:
+        if n in motors:
+            s, w = motors[n]
+        elif n in robot.coordinate_names:
+            i = robot.index(n)
+            s, w = eff[i] * gear_ratio, vel[i] / gear_ratio
+        else:  # a locked joint: its limits are in the full model
+            jm = full.joints[full.getJointId(n)]
+            s = full.effortLimit[jm.idx_v] * gear_ratio
+            w = full.velocityLimit[jm.idx_v] / gear_ratio
+        if not (math.isfinite(s) and s > 0 and math.isfinite(w) and w > 0):
+            raise ModelError(
+                f"{role} joint {n!r} has no usable motor data (effort {s}, velocity {w}): give "
+                "its stall torque and no-load speed in [motors], or declare it unactuated"
+            )
+        stall.append(s)
+        speed.append(w)
+    return MotorEnvelope(np.array(stall), np.array(speed), tuple(names))
+
+
+@dataclass(frozen=True)
+class JointMotors:
+    """Motors of the redundant and locked joints (module docstring).
+
+    Attributes:
+        redundant: envelope of the actuated redundant joints (None if there are none).
+        redundant_columns: their columns in U_r (the order of ``ReducedModel.redundant``).
+        locked: envelope of the actuated locked joints (None if none).
+        locked_columns: their columns in ``RobotModel.locked_torques`` (``locked_names`` order).
+        base_columns: columns of U_r that are base forces (the root base joint's coordinates).
+        joint_columns: columns of U_r that are joint torques (actuated or not).
+        redundant_joint_names, locked_joint_names: names of all of them (actuated or not).
+        unactuated: joints declared without an actuator (not checked).
+        position_limits: check the URDF position limits of the simulated motion.
+    """
+
+    redundant: MotorEnvelope | None
+    redundant_columns: tuple[int, ...]
+    locked: MotorEnvelope | None
+    locked_columns: tuple[int, ...]
+    base_columns: tuple[int, ...]
+    joint_columns: tuple[int, ...]
+    redundant_joint_names: tuple[str, ...]
+    locked_joint_names: tuple[str, ...]
+    unactuated: tuple[str, ...] = ()
+    position_limits: bool = True
+
+    @classmethod
+    def build(
+        cls,
+        robot,
+        redundant: Sequence[str],
+        *,
+        motors: Mapping[str, tuple[float, float]] | None = None,
+        unactuated: Sequence[str] = (),
+        gear_ratio: float = 1.0,
+        position_limits: bool = True,
+    ) -> JointMotors:
+        """The motors of ``robot``'s redundant coordinates ``redundant`` (those that are
+        joints) and of its locked joints.
+
+        Args:
+            motors: joint name -> (stall torque [N m], no-load speed [rad/s]) at the joint,
+                overriding the URDF's effort and velocity.
+            unactuated: joints with no actuator (passive, free wheels): recorded, not checked.
+            gear_ratio: applied to URDF data as for the controlled joints.
+        """
+        motors = dict(motors or {})
+        known = set(robot.coordinate_names) | set(robot.locked_names)
+        unknown = sorted((set(unactuated) | set(motors)) - known)
+        if unknown:
+            raise ModelError(
+                f"unknown joint(s) {', '.join(unknown)} in the motor data; valid: "
+                f"{', '.join(sorted(known))}"
+            )
+        base = set(base_coordinates(robot))
+        red = tuple(redundant)
+        base_cols = tuple(i for i, n in enumerate(red) if n in base)
+        joint_cols = tuple(i for i, n in enumerate(red) if n not in base)
+        act_cols = tuple(i for i in joint_cols if red[i] not in unactuated)
+        locked = robot.locked_names
+        lock_cols = tuple(i for i, n in enumerate(locked) if n not in unactuated)
+        return cls(
+            redundant=_envelope(robot, [red[i] for i in act_cols], motors, gear_ratio,
+                                "redundant"),
+            redundant_columns=act_cols,
+            locked=_envelope(robot, [locked[i] for i in lock_cols], motors, gear_ratio,
+                             "locked"),
+            locked_columns=lock_cols,
+            base_columns=base_cols,
+            joint_columns=joint_cols,
+            redundant_joint_names=tuple(red[i] for i in joint_cols),
+            locked_joint_names=tuple(locked),
+            unactuated=tuple(unactuated),
+            position_limits=position_limits,
+        )
+
+    def describe(self) -> list[str]:
+        """One line per checked joint: its role and envelope (for ``dlcc check``)."""
+        lines = []
+        for role, env in (("redundant", self.redundant), ("locked", self.locked)):
+            if env is None:
+                continue
+            for n, s, w in zip(env.names, env.stall_torque, env.no_load_speed, strict=True):
+                lines.append(f"{role} joint {n}: stall {s:g} N m, no-load {w:g} rad/s")
+        for n in self.unactuated:
+            lines.append(f"unactuated joint {n}: not checked")
+        return lines
+
+
+@dataclass(frozen=True)
+class Overload:
+    """The first overload of a run: ``constraint`` "torque" or "position", the joint, time
+    [s], value and limit [N m or rad/m], and what kind of joint it is (``detail``)."""
+
+    constraint: str
+    time: float
+    value: float
+    limit: float
+    joint: str
+    detail: str
+
+
+def first_overload(
+    jm: JointMotors,
+    robot,
+    t: np.ndarray,
+    q: np.ndarray,
+    qdot: np.ndarray,
+    U_r: np.ndarray,
+    tau_locked: np.ndarray,
+    idx_r: Sequence[int],
+) -> Overload | None:
+    """The earliest overload of a recorded run (module docstring), or None.
+
+    Args:
+        t: times [s] (K,); q, qdot: full paper coordinates and rates (K, n_s).
+        U_r: forces/torques on the redundant coordinates (K, n_r); tau_locked: holding torques
+            of the locked joints (K, n_locked).
+        idx_r: indices of the redundant coordinates in q.
+    """
+    found: list[Overload] = []
+    tol = 1e-9
+
+    def scan(env, tau, rate, role):
+        lo, hi = env.limits(rate)
+        bad = (tau > hi + tol) | (tau < lo - tol)
+        if not bad.any():
+            return
+        k = int(np.argmax(bad.any(axis=1)))
+        j = int(np.argmax(bad[k]))
+        over = tau[k, j] > hi[k, j] + tol
+        found.append(Overload("torque", float(t[k]), float(tau[k, j]),
+                              float(hi[k, j] if over else lo[k, j]), env.names[j], role))
+
+    if jm.redundant is not None:
+        cols = list(jm.redundant_columns)
+        rates = np.asarray(qdot)[:, np.asarray(idx_r)[cols]]
+        scan(jm.redundant, np.asarray(U_r)[:, cols], rates,
+             "redundant joint driven by the constrained motion (paper Eq. 11)")
+    if jm.locked is not None:
+        cols = list(jm.locked_columns)
+        tau = np.asarray(tau_locked)[:, cols]
+        scan(jm.locked, tau, np.zeros_like(tau), "locked joint holding torque")
+    if jm.position_limits:
+        lo, hi = robot.position_limits()
+        bad = (q < lo - tol) | (q > hi + tol)
+        if bad.any():
+            k = int(np.argmax(bad.any(axis=1)))
+            i = int(np.argmax(bad[k]))
+            limit = lo[i] if q[k, i] < lo[i] else hi[i]
+            found.append(Overload("position", float(t[k]), float(q[k, i]), float(limit),
+                                  robot.coordinate_names[i], "URDF position limit"))
+    return min(found, key=lambda o: o.time) if found else None
+
+
+__all__ = ["JointMotors", "Overload", "base_coordinates", "first_overload"]
