@@ -47,9 +47,9 @@ def test_moving_holding_torque_equals_the_unlocked_model(tmp_path):
     Q, V, A = (rng.standard_normal((4, 5)) for _ in range(3))
     tau = locked.with_payload(2.0).locked_torques(Q, V, A)
     for k in range(4):
-        insert = (lambda x, v: np.insert(x, 4, v))  # j2 sits between j1 and j3
-        ref = free.with_payload(2.0).rnea(insert(Q[k], -0.5), insert(V[k], 0.0),
-                                          insert(A[k], 0.0))
+        # j2 sits between j1 and j3: coordinate 4 of the unlocked robot
+        ref = free.with_payload(2.0).rnea(np.insert(Q[k], 4, -0.5), np.insert(V[k], 4, 0.0),
+                                          np.insert(A[k], 4, 0.0))
         assert tau[k, 0] == pytest.approx(ref[4], rel=1e-10, abs=1e-10)
 
 
