@@ -10,10 +10,12 @@ import argparse
 import json
 import sys
 import time
+import warnings
 from pathlib import Path
 
 from . import __version__
 from .errors import DlccError
+from .text import terminal_line
 
 DEFAULT_SCENARIO = "planar_square.toml"
 
@@ -102,17 +104,43 @@ def _parser() -> argparse.ArgumentParser:
         help="with --serve: stop after this many seconds (default: until Ctrl-C)",
     )
 
-    info = sub.add_parser("info", help="print a robot model summary")
+    info = sub.add_parser("info", help="print a robot model summary, its joints and frames")
     info.add_argument("urdf")
     info.add_argument("--base", default="planar", choices=BASE_TYPES)
-    info.add_argument("--ee-frame", default="ee")
+    info.add_argument(
+        "--ee-frame", default=None, help="end-effector frame (default: 'ee' if the URDF has one)"
+    )
+    info.add_argument(
+        "--allow-outside-meshes",
+        action="store_true",
+        help="let mesh references leave the URDF's folder and its package folders",
+    )
     return p
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """The package's warnings as one ``warning: ...`` line (others as Python prints them)."""
+    from .errors import UrdfWarning
+
+    if issubclass(category, UrdfWarning):
+        print(f"warning: {terminal_line(str(message))}", file=sys.stderr)
+    else:
+        _default_showwarning(message, category, filename, lineno, file, line)
+
+
+_default_showwarning = warnings.showwarning
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.command is None:
         args = _parser().parse_args(["run", *(argv or [])])
+    with warnings.catch_warnings():
+        warnings.showwarning = _show_warning
+        return _dispatch(args)
+
+
+def _dispatch(args) -> int:
     try:
         if args.command == "run":
             return _run(args)
@@ -125,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "info":
             return _info(args)
     except DlccError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {terminal_line(str(exc))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
@@ -256,9 +284,9 @@ def _check(args) -> int:
     sc = _load(args.scenario)
     report = check_scenario(sc)
     for line in report.lines:
-        print(line)
+        print(terminal_line(line))
     if not report.ok:
-        print(f"error: {report.error}", file=sys.stderr)
+        print(f"error: {terminal_line(str(report.error))}", file=sys.stderr)
         return 2
     return 0
 
@@ -272,10 +300,25 @@ def _replay(args) -> int:
 
 
 def _info(args) -> int:
-    from .robot import load_robot
+    from .robot import inspect_urdf, load_robot
 
-    robot = load_robot(args.urdf, base=args.base, ee_frame=args.ee_frame)
-    print(robot.summary())
+    check = inspect_urdf(args.urdf, allow_outside_meshes=args.allow_outside_meshes, warn=False)
+    ee = args.ee_frame or ("ee" if "ee" in check.links else "universe")
+    robot = load_robot(
+        args.urdf,
+        base=args.base,
+        ee_frame=ee,
+        visuals=False,
+        allow_outside_meshes=args.allow_outside_meshes,
+    )
+    for line in robot.summary().splitlines():
+        if ee == "universe" and line.startswith("end-effector frame"):
+            line = "end-effector frame: none given (--ee-frame NAME picks one of the frames below)"
+        print(terminal_line(line))
+    for line in check.listing():
+        print(terminal_line(line))
+    frames = [f.name for f in robot.model.frames if f.name != "universe"]
+    print(terminal_line(f"frames ({len(frames)}): " + ", ".join(frames), limit=100_000))
     return 0
 
 

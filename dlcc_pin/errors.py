@@ -80,6 +80,35 @@ class UnknownNameError(ModelError, KeyError):
         return str(self.args[0])
 
 
+class UrdfError(ModelError):
+    """A URDF is malformed or physically impossible; ``element`` names the link or joint
+    (``"joint 'elbow'"``, ``"line 12"``), ``path`` the file."""
+
+    path: str
+    element: str | None
+    message: str
+
+    def __init__(self, path: str | Path, element: str | None, message: str):
+        self.path = str(path)
+        self.element = element
+        self.message = message
+        where = f"{self.path}: " + (f"{element}: " if element else "")
+        super().__init__(where + message)
+
+
+class MeshOutsideError(UrdfError):
+    """A mesh reference leaves the folders the URDF may read (``dlcc_pin.urdf_check``)."""
+
+
+class UrdfWarning(UserWarning):
+    """Something in a URDF looks wrong but the robot still loads (printed as ``warning: ...``)."""
+
+
+class MissingMeshWarning(UrdfWarning):
+    """Visual meshes of a URDF were not found: the robot loads without them (a warning, not an
+    error: nothing but the replay needs them)."""
+
+
 # --- constraints and desired motion ------------------------------------------------------------
 
 
@@ -279,7 +308,9 @@ __all__ = [
     "DlccError",
     "GalerkinError",
     "JointLimitError",
+    "MeshOutsideError",
     "MissingExtraError",
+    "MissingMeshWarning",
     "ModelError",
     "NoFeasiblePayloadError",
     "NotStabilizingError",
@@ -294,4 +325,6 @@ __all__ = [
     "SingularJacobianError",
     "UnknownNameError",
     "UnreachableTargetError",
+    "UrdfError",
+    "UrdfWarning",
 ]

@@ -20,8 +20,6 @@ from __future__ import annotations
 
 import importlib.metadata
 import math
-import tempfile
-import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,7 +27,15 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .errors import MissingExtraError, ModelError, RobotFileNotFoundError, UnknownNameError
+from .errors import (
+    MissingExtraError,
+    ModelError,
+    RobotFileNotFoundError,
+    UnknownNameError,
+    UrdfError,
+)
+from .text import quote, terminal_line
+from .urdf_check import UrdfCheck, check_bodies, check_urdf
 
 BASE_TYPES = ("planar", "prismatic", "fixed")
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
@@ -96,8 +102,9 @@ def resolve_robot_source(source: str | Path) -> tuple[Path, list[str]]:
     raise RobotFileNotFoundError(f"robot file not found: {text}")
 
 
-def _expand_xacro(path: Path) -> Path:
-    """Expand a ``.xacro`` file to a temporary URDF with the ``xacrodoc`` package (offline)."""
+def _expand_xacro(path: Path) -> str:
+    """Expand a ``.xacro`` file to URDF text with the ``xacrodoc`` package (offline, in memory:
+    no file is left in the system temp folder)."""
     try:
         from xacrodoc import XacroDoc
     except ImportError as exc:
@@ -105,36 +112,36 @@ def _expand_xacro(path: Path) -> Path:
             f"{path.name} is a xacro file; expanding it needs xacrodoc: pip install xacrodoc"
         ) from exc
     try:
-        doc = XacroDoc.from_file(str(path))
+        return XacroDoc.from_file(str(path)).to_urdf_string()
     except Exception as exc:  # xacrodoc raises various exception types
-        raise ModelError(f"cannot expand xacro file {path}: {exc}") from exc
-    out = Path(tempfile.mkdtemp(prefix="dlcc_xacro_")) / (path.name.removesuffix(".xacro"))
-    if out.suffix != ".urdf":
-        out = out.with_suffix(".urdf")
-    doc.to_urdf_file(str(out), compare_existing=False)
-    return out
+        raise ModelError(f"cannot expand xacro file {path}: {terminal_line(str(exc))}") from exc
 
 
-def _check_urdf_xml(path: Path) -> None:
-    """Raise a ModelError naming the file and line when the URDF is not well-formed XML."""
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as exc:
-        raise ModelError(f"malformed URDF {path}: {exc}") from exc
-    if root.tag != "robot":
-        raise ModelError(f"malformed URDF {path}: root element is <{root.tag}>, expected <robot>")
-    for link in root.iter("link"):
-        mass = link.find("inertial/mass")
-        if mass is not None:
-            try:
-                value = float(mass.get("value", "nan"))
-            except ValueError:
-                value = math.nan
-            if not value >= 0.0:
-                raise ModelError(
-                    f"malformed URDF {path}: link {link.get('name')!r} has mass "
-                    f"{mass.get('value')!r}; masses must be >= 0 kg"
-                )
+def _check_mass_matrix(model: pin.Model, path: Path) -> None:
+    """Refuse a model whose joint-space inertia is singular at the neutral configuration (a
+    joint that moves no mass or no inertia about its axis), naming the joint."""
+    if model.nv == 0:
+        return
+    data = model.createData()
+    M = pin.crba(model, data, pin.neutral(model))
+    M = np.triu(M) + np.triu(M, 1).T
+    scale = max(float(np.max(np.abs(np.diag(M)))), 1e-300)
+    eig, vec = np.linalg.eigh(M)
+    if eig[0] > 1e-12 * scale and np.all(np.isfinite(M)):
+        return
+    worst = int(np.argmax(np.abs(vec[:, 0])))
+    name = next(
+        model.names[j]
+        for j in range(1, model.njoints)
+        if model.joints[j].idx_v <= worst < model.joints[j].idx_v + model.joints[j].nv
+    )
+    raise UrdfError(
+        path,
+        f"joint {quote(name)}",
+        f"the mass matrix is singular at the neutral configuration (smallest eigenvalue "
+        f"{eig[0]:.3g}, largest {eig[-1]:.3g}): this joint moves no mass or no inertia about "
+        "its axis",
+    )
 
 
 # --- the model ------------------------------------------------------------------------------------
@@ -683,6 +690,7 @@ def load_robot(
     base_inertia: pin.Inertia | None = None,
     free_joints: Sequence[str] | None = None,
     initial: dict[str, float] | None = None,
+    allow_outside_meshes: bool = False,
 ) -> RobotModel:
     """Load a URDF (or xacro, or an example-robot-data name) as a :class:`RobotModel`.
 
@@ -704,6 +712,12 @@ def load_robot(
             base) at its value in ``locked_joints``, else in ``initial``, else 0 (clipped into
             the joint's position limits).
         initial: initial values [rad or m] by joint name, for ``free_joints``.
+        allow_outside_meshes: let visual mesh references leave the URDF's folder and the
+            package folders it names (refused by default, see :mod:`dlcc_pin.urdf_check`).
+
+    The URDF is judged first by :func:`dlcc_pin.urdf_check.check_urdf` (errors name the link or
+    joint; missing visual meshes are one warning and the robot loads without them), and the
+    mass matrix at the neutral configuration must be positive definite.
     """
     path, default_dirs = resolve_robot_source(source)
     if isinstance(axis, str):
@@ -713,29 +727,38 @@ def load_robot(
     spec = (
         base if isinstance(base, BaseSpec) else BaseSpec(str(base), tuple(float(a) for a in axis))
     )
-    urdf = _expand_xacro(path) if path.suffix == ".xacro" else path
-    _check_urdf_xml(urdf)
     dirs = [str(d) for d in (package_dirs or [])] + default_dirs
+    check = inspect_urdf(
+        path,
+        package_dirs=dirs,
+        allow_outside_meshes=allow_outside_meshes,
+        locked_joints=tuple(locked_joints or ()),
+        free_joints=free_joints,
+    )
     root = spec.root_joint()
     mounted = mount is not None or base_inertia is not None
     if base_inertia is not None and root is None:
         raise ModelError("a base mass/inertia needs a planar or prismatic base, not 'fixed'")
     try:
         model = (
-            pin.buildModelFromUrdf(str(urdf), root)
+            pin.buildModelFromXML(check.text, root)
             if root is not None and not mounted
-            else pin.buildModelFromUrdf(str(urdf))
+            else pin.buildModelFromXML(check.text)
         )
     except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with its own text
-        raise ModelError(f"Pinocchio cannot build a model from {path}: {exc}") from exc
+        raise ModelError(
+            f"Pinocchio cannot build a model from {path}: {terminal_line(str(exc))}"
+        ) from exc
     visual_model = None
     if visuals:
         try:
-            visual_model = pin.buildGeomFromUrdf(
-                model, str(urdf), pin.GeometryType.VISUAL, package_dirs=dirs
+            visual_model = pin.buildGeomFromUrdfString(
+                model, check.visual_text, pin.GeometryType.VISUAL, package_dirs=dirs
             )
         except Exception as exc:
-            raise ModelError(f"cannot load the visual geometry of {path}: {exc}") from exc
+            raise ModelError(
+                f"cannot load the visual geometry of {path}: {terminal_line(str(exc))}"
+            ) from exc
     if mounted:
         model, visual_model = _mount(model, visual_model, root, mount, base_inertia)
     if free_joints is not None:
@@ -743,9 +766,8 @@ def load_robot(
     full_model = model
     if locked_joints:
         model, visual_model = _lock_joints(model, visual_model, locked_joints)
-    for inertia, name in zip(model.inertias, model.names, strict=True):
-        if not inertia.mass >= 0.0:
-            raise ModelError(f"joint {name!r} carries a negative mass {inertia.mass} kg")
+    check_bodies(model, path)
+    _check_mass_matrix(model, path)
     return RobotModel(
         model,
         ee_frame,
@@ -823,6 +845,31 @@ def _locks_for_free_joints(model, free, locked, initial) -> dict[str, float]:
                 value = float(min(max(value, lo), hi)) if lo <= hi else value
             locked[n] = value
     return locked
+def inspect_urdf(
+    source: str | Path,
+    *,
+    package_dirs: Sequence[str | Path] | None = None,
+    allow_outside_meshes: bool = False,
+    locked_joints: Sequence[str] = (),
+    free_joints: Sequence[str] | None = None,
+    warn: bool = True,
+) -> UrdfCheck:
+    """Run the URDF pre-check (:func:`dlcc_pin.urdf_check.check_urdf`) on a robot source (a
+    ``.urdf``, a ``.xacro`` expanded in memory, or an example-robot-data name) without building
+    a Pinocchio model: its joints, links, and resolved visual meshes."""
+    path, default_dirs = resolve_robot_source(source)
+    dirs = [str(d) for d in (package_dirs or [])]
+    dirs += [d for d in default_dirs if d not in dirs]
+    text = _expand_xacro(path) if path.suffix == ".xacro" else None
+    return check_urdf(
+        path,
+        text,
+        package_dirs=dirs,
+        allow_outside_meshes=allow_outside_meshes,
+        locked_joints=locked_joints,
+        free_joints=free_joints,
+        warn=warn,
+    )
 
 
 def _lock_joints(model, visual_model, locked: dict[str, float]):
@@ -857,6 +904,7 @@ __all__ = [
     "base_body_inertia",
     "example_robot_data_share",
     "example_robot_names",
+    "inspect_urdf",
     "load_robot",
     "mount_placement",
     "resolve_robot_source",
