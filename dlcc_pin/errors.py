@@ -273,6 +273,10 @@ class NoFeasiblePayloadError(DlccError, RuntimeError):
         super().__init__(message)
 
 
+class SweepError(DlccError, RuntimeError):
+    """A map (``dlcc sweep``) cannot run: a bad engine setting, an unreachable Dask scheduler."""
+
+
 # --- visualisation ---------------------------------------------------------------------------
 
 
@@ -323,6 +327,7 @@ __all__ = [
     "SimulationError",
     "SingularGalerkinError",
     "SingularJacobianError",
+    "SweepError",
     "UnknownNameError",
     "UnreachableTargetError",
     "UrdfError",

@@ -17,6 +17,9 @@ figure                        what it shows                                paper
 :func:`plot_tracking_error`   ||X_d - X|| vs time with the tolerance alpha Fig. 13
 :func:`plot_search`           payloads tried, feasible or not, with their  (the search of
                               max tracking error and torque margin         Fig. 3)
+:func:`plot_map`              DLCC and open-loop bound against one varied  (maps,
+                              field, or a heatmap over two with the        ``dlcc sweep``)
+                              limiting joints marked
 ============================  ===========================================  =====================
 
 The functions read runs by duck typing: a :class:`~dlcc_pin.simulate.SimulationResult` or a run
@@ -29,6 +32,7 @@ can find them: ``[l for l in ax.lines if l.get_gid() == "tolerance"]``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -468,9 +472,138 @@ def save_figures(result, out_dir: str | Path, motion=None, *, dpi: int = 110) ->
     return paths
 
 
+# --- maps (dlcc sweep) -------------------------------------------------------------------------
+
+_MAP_MARKERS = "o^sDvP*Xh<>p"
+
+
+def _axis_positions(axis) -> tuple[np.ndarray, list[str] | None]:
+    """Where an axis's values sit: the values themselves when numeric, else 0, 1, 2... with the
+    values as tick labels."""
+    if axis.numeric:
+        return np.asarray(axis.values, dtype=float), None
+    return np.arange(len(axis.values), dtype=float), [str(v) for v in axis.values]
+
+
+def _finite(value) -> float:
+    return float(value) if value is not None and math.isfinite(float(value)) else np.nan
+
+
+def plot_map(rows: Sequence[Any], axes: Sequence[Any]) -> Figure:
+    """A DLCC map (``dlcc sweep``): for one varied field, the DLCC and the open-loop bound
+    against it [kg]; for two, a heatmap of the DLCC (first field across, second up) with each
+    point's limiting joint marked (one marker per joint, legend). Points without a DLCC (error
+    rows) are crosses (``gid="error"``); lines and images carry ``gid="dlcc"`` and
+    ``"open_loop"``, the joint markers ``"limiting:JOINT"``.
+
+    ``rows`` are :class:`~dlcc_pin.maps.PointResult` in grid order (the last axis fastest),
+    ``axes`` the :class:`~dlcc_pin.maps.Axis` list of the map; an axis of one value is a fixed
+    setting (named in the title), not a dimension.
+    """
+    full_shape = tuple(len(a.values) for a in axes)
+    if len(rows) != int(np.prod(full_shape)):
+        raise ValueError(
+            f"{len(rows)} rows for a grid of {' x '.join(map(str, full_shape))} points"
+        )
+    fixed = [f"{a.field}={a.values[0]}" for a in axes if len(a.values) == 1]
+    axes = [a for a in axes if len(a.values) > 1]  # a field set to one value is no dimension
+    if not 1 <= len(axes) <= 2:
+        raise ValueError(f"a map figure shows one or two varied fields, found {len(axes)}")
+    shape = tuple(len(a.values) for a in axes)
+    dlcc = np.array([_finite(r.dlcc_kg) for r in rows]).reshape(shape)
+    bound = np.array([_finite(r.open_loop_bound_kg) for r in rows]).reshape(shape)
+    failed = np.array([r.error is not None for r in rows]).reshape(shape)
+    joints = np.array([r.limiting_joint or "-" for r in rows], dtype=object).reshape(shape)
+    fig = Figure(figsize=(7.0, 4.8), layout="constrained")
+    ax = fig.add_subplot()
+    if len(axes) == 1:
+        x, labels = _axis_positions(axes[0])
+        ax.plot(x, dlcc, "o-", color=_FULL, label="DLCC", gid="dlcc")
+        ax.plot(x, bound, "s--", color=_LIMIT, label="open-loop bound", gid="open_loop")
+        if failed.any():
+            ax.plot(
+                x[failed],
+                np.zeros(int(failed.sum())),
+                "kx",
+                ms=9,
+                label="no DLCC (error)",
+                gid="error",
+            )
+        for xi, yi, j in zip(x, dlcc, joints, strict=True):
+            if np.isfinite(yi):
+                ax.annotate(
+                    j,
+                    (xi, yi),
+                    textcoords="offset points",
+                    xytext=(0, 6),
+                    ha="center",
+                    fontsize="x-small",
+                )
+        if labels:
+            ax.set_xticks(x, labels)
+        ax.set_xlabel(axes[0].field)
+        ax.set_ylabel("payload [kg]")
+        ax.set_ylim(bottom=0.0)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
+        ax.set_title(f"DLCC against {axes[0].field}" + _fixed_note(fixed))
+        return fig
+    xa, ya = axes
+    x, xlabels = _axis_positions(xa)
+    y, ylabels = _axis_positions(ya)
+    from matplotlib import colormaps
+
+    cmap = colormaps["viridis"].with_extremes(bad="lightgray")
+    image = np.ma.masked_invalid(dlcc.T)  # rows of the image: the second field
+    mesh = ax.pcolormesh(_edges(x), _edges(y), image, cmap=cmap, shading="flat", gid="dlcc")
+    fig.colorbar(mesh, ax=ax, label="DLCC [kg]")
+    names = sorted({j for j, f in zip(joints.ravel(), failed.ravel(), strict=True) if not f})
+    for k, name in enumerate(names):
+        sel = (joints == name) & ~failed
+        ix, iy = np.nonzero(sel)
+        ax.scatter(
+            x[ix],
+            y[iy],
+            marker=_MAP_MARKERS[k % len(_MAP_MARKERS)],
+            s=36,
+            facecolors="white",
+            edgecolors="black",
+            label=f"limited by {name}",
+            gid=f"limiting:{name}",
+        )
+    if failed.any():
+        ix, iy = np.nonzero(failed)
+        ax.scatter(
+            x[ix], y[iy], marker="x", s=50, color="red", label="no DLCC (error)", gid="error"
+        )
+    if xlabels:
+        ax.set_xticks(x, xlabels)
+    if ylabels:
+        ax.set_yticks(y, ylabels)
+    ax.set_xlabel(xa.field)
+    ax.set_ylabel(ya.field)
+    ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.15), ncol=3, fontsize="small")
+    ax.set_title(f"DLCC over {xa.field} and {ya.field}" + _fixed_note(fixed))
+    return fig
+
+
+def _fixed_note(fixed: list[str]) -> str:
+    return f"\n({', '.join(fixed)})" if fixed else ""
+
+
+def _edges(centres: np.ndarray) -> np.ndarray:
+    """Cell edges around the centres (half way between neighbours; unit cells for one value)."""
+    c = np.asarray(centres, dtype=float)
+    if c.size == 1:
+        return np.array([c[0] - 0.5, c[0] + 0.5])
+    mid = (c[1:] + c[:-1]) / 2
+    return np.concatenate([[c[0] - (mid[0] - c[0])], mid, [c[-1] + (c[-1] - mid[-1])]])
+
+
 __all__ = [
     "plot_ee_paths",
     "plot_joints",
+    "plot_map",
     "plot_search",
     "plot_torques",
     "plot_tracking_error",
