@@ -40,6 +40,7 @@ from .errors import (
     SimulationError,
     SingularGalerkinError,
     SingularJacobianError,
+    SweepError,
     UnknownNameError,
     UnreachableTargetError,
 )
@@ -104,6 +105,7 @@ __all__ = [
     "SingularGalerkinError",
     "SingularJacobianError",
     "Study",
+    "SweepError",
     "UnknownNameError",
     "UnreachableTargetError",
     "__version__",
