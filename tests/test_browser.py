@@ -35,6 +35,11 @@ pytestmark = pytest.mark.browser
 replay = pytest.importorskip("dlcc_pin.replay")
 Image = pytest.importorskip("PIL.Image")
 
+try:
+    from tests.replay_inputs import hostile_robot, turning_result
+except ImportError:  # pragma: no cover - run from inside tests/
+    from replay_inputs import hostile_robot, turning_result
+
 WIDTH, HEIGHT = 1024, 768
 PIXEL_DELTA = 24
 ROBOT_MIN_PIXELS = 3000
@@ -93,6 +98,9 @@ def pages(planar_study, planar_result, tmp_path_factory) -> dict[str, Path]:
     out["no_robot"].write_text(vis.static_html(), encoding="utf-8")
     out["empty"] = folder / "empty.html"
     out["empty"].write_text(replay.static_visualizer().static_html(), encoding="utf-8")
+    out["hostile"] = replay.write_replay_html(
+        hostile_robot(folder), turning_result(), folder / "hostile.html", fps=5
+    )
     return out
 
 
@@ -166,5 +174,25 @@ def test_animation_plays_in_real_time(browser, pages, planar_result):
         time.sleep(2.0)
         t2, w2 = page.evaluate("viewer.animator.time"), time.monotonic()
         assert 0.5 < (t2 - t1) / (w2 - w1) < 1.5, f"animation advanced {t2 - t1:.2f} s"
+    finally:
+        page.close()
+
+
+def test_names_with_markup_stay_text(browser, pages):
+    """A robot whose names hold </script>, <b> and <img onerror=...> (tests/replay_inputs.py):
+    the page keeps its three scripts, no element comes from a name, no handler runs, and the
+    names show in the scene controls as text."""
+    page = browser.new_page(viewport={"width": 640, "height": 480})
+    try:
+        page.goto(pages["hostile"].as_uri(), timeout=60_000)
+        page.wait_for_function(LOADED, timeout=30_000)
+        time.sleep(1.0)  # let the drawing commands land
+        assert page.evaluate("document.scripts.length") == 3
+        assert page.evaluate("document.querySelectorAll('b, img').length") == 0
+        assert page.evaluate("window.pwned") is None
+        titles = page.evaluate(
+            "Array.from(document.querySelectorAll('.dg .title')).map(e => e.textContent)"
+        )
+        assert "script%3E%3Cb%3E%22%27%26_0" in titles
     finally:
         page.close()

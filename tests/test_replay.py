@@ -17,6 +17,7 @@ import socket
 import threading
 import time
 import urllib.request
+import uuid
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +28,11 @@ umsgpack = pytest.importorskip("umsgpack")
 
 from dlcc_pin.errors import DlccError  # noqa: E402
 from dlcc_pin.report import write_outputs  # noqa: E402
+
+try:
+    from tests.replay_inputs import MARKUP, hostile_robot, turning_result
+except ImportError:  # pragma: no cover - run from inside tests/
+    from replay_inputs import MARKUP, hostile_robot, turning_result
 
 COMMAND = re.compile(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)')
 
@@ -289,3 +295,42 @@ def test_recorded_run_reads_every_array_of_the_simulation_result(planar_result, 
     assert back.payload_kg == run.payload_kg and back.joint_names == run.joint_names
     with pytest.raises(AttributeError, match="no field"):
         back.not_a_field  # noqa: B018
+
+
+def _uuids(x) -> list[str]:
+    if isinstance(x, dict):
+        return [v for k, v in x.items() if k == "uuid"] + [u for v in x.values() for u in _uuids(v)]
+    if isinstance(x, list):
+        return [u for v in x for u in _uuids(v)]
+    return []
+
+
+def test_page_is_byte_identical_and_ids_come_from_the_content(planar_study, planar_result):
+    """Two builds of the same replay give the same bytes; every id is a name-based uuid5 (meshcat's
+    own are time-based uuid1s holding the clock and the MAC address)."""
+    meshcat = replay.commands.meshcat_module()
+    assert uuid.UUID(meshcat.geometry.Box([1, 1, 1]).uuid).version == 1  # what is replaced
+    a = replay.replay_html(planar_study.robot, planar_result, fps=5)
+    b = replay.replay_html(planar_study.robot, planar_result, fps=5)
+    assert a == b
+    ids = [u for c in commands(a) for u in _uuids(c)]
+    assert len(ids) > 10 and {uuid.UUID(u).version for u in ids} == {5}
+    assert len(set(ids)) == len(ids)  # still unique
+    node = f"{uuid.getnode():012x}"
+    assert not any(u.replace("-", "").endswith(node) for u in ids)
+
+
+def test_names_with_markup_stay_out_of_the_html(tmp_path):
+    """Link, joint and frame names holding </script>, <b>, quotes and <img onerror> reach the page
+    only inside the base64 drawing commands, with their markup percent-encoded."""
+    page = replay.replay_html(hostile_robot(tmp_path), turning_result(), fps=5)
+    empty = replay.static_visualizer().static_html()  # meshcat's own script holds some of them
+    for text in (*MARKUP, "<script", "window.pwned"):
+        assert page.count(text) == empty.count(text), text
+    paths = [c.get("path", "") for c in commands(page)]
+    paths += [
+        a["path"] for c in commands(page) if c["type"] == "set_animation" for a in c["animations"]
+    ]
+    visual = "/meshcat/full_load/robot/visuals/arm%3C/script%3E%3Cb%3E%22%27%26_0"
+    assert visual in paths
+    assert not any(set(p.replace("<object>", "")) & set("<>\"'&") for p in paths)
