@@ -91,6 +91,10 @@ class Constraint(ABC):
         """Indices of the coordinates this constraint involves, when known a priori."""
         return None
 
+    def singular_hint(self, robot: RobotModel) -> str | None:
+        """Why this constraint may make J_a singular, when it knows (for the error message)."""
+        return None
+
 
 def _memo_target(owner, trajectory: TrajectoryLike, t: float):
     """``trajectory.evaluate(t)`` as three 1-D arrays, remembered for the last few times: the
@@ -473,6 +477,15 @@ class NoSlip(Constraint):
         th, w = q[ith], qdot[ith]
         return np.array([w * (qdot[ix] * math.cos(th) + qdot[iy] * math.sin(th))])
 
+    def singular_hint(self, robot):
+        if self.L0 != 0.0:
+            return None
+        return (
+            f"{self.name}: with L0 = 0 (the axle at the base frame F) the no-slip row does not "
+            f"involve the heading {self.names[2]!r}, so it cannot fix it: prescribe the heading "
+            f"too (a base path on {self.names[2]!r}) or give the true, non-zero L0"
+        )
+
     def residual(self, robot: RobotModel, q: np.ndarray, qdot: np.ndarray) -> float:
         """J_c(q) qdot [m/s]: zero when the constraint holds."""
         return float(self.jacobian(robot, q)[0] @ qdot)
@@ -554,10 +567,16 @@ class ConstraintSet:
             weights = np.abs(U[:, -1])
             involved = sorted({self.row_owner[i] for i in np.flatnonzero(weights > 0.3)})
             when = f" at t = {t:.4f} s" if t is not None else ""
+            hints = [
+                h
+                for c in self.constraints
+                if c.name in involved and (h := c.singular_hint(self.robot)) is not None
+            ]
             raise SingularJacobianError(
                 f"augmented Jacobian J_a is singular{when} (condition {cond:.3g} > "
                 f"{self.max_condition:.3g}); constraints involved: {', '.join(involved)}; "
-                f"q = {np.array2string(np.asarray(q), precision=4)}",
+                f"q = {np.array2string(np.asarray(q), precision=4)}"
+                + "".join(f"; {h}" for h in hints),
                 t=t,
                 q=np.array(q),
                 condition=cond,

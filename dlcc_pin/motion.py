@@ -47,6 +47,10 @@ class DesiredMotion:
             of a path with rest-to-rest laws. Interpolation on [t_k, t_k+1] uses ``qddot[k]``
             and ``qddot_left[k+1]``; a jump *between* grid times is not represented, so put
             the junctions of piecewise trajectories on the grid (``dt`` dividing them).
+        q_guess: the initial configuration given, before its projection onto the constraints
+            (``q[0]`` is the projected one; :attr:`start_move` is how far it moved).
+        start_offset_m, start_offset_rad: distance [m] and rotation angle [rad] between the
+            task frame at ``q_guess`` and the task's start (position and orientation rows).
     """
 
     t: np.ndarray
@@ -60,6 +64,9 @@ class DesiredMotion:
     velocity_residual: np.ndarray
     coordinate_names: tuple[str, ...] = field(default=())
     qddot_left: np.ndarray | None = None
+    q_guess: np.ndarray | None = None
+    start_offset_m: float = 0.0
+    start_offset_rad: float = 0.0
 
     def __post_init__(self) -> None:
         if self.qddot_left is None:
@@ -68,6 +75,13 @@ class DesiredMotion:
     @property
     def duration(self) -> float:
         return float(self.t[-1] - self.t[0])
+
+    @property
+    def start_move(self) -> float:
+        """Largest change of a coordinate by the initial projection [rad or m]."""
+        if self.q_guess is None:
+            return 0.0
+        return float(np.max(np.abs(self.q[0] - self.q_guess), initial=0.0))
 
     @property
     def dt(self) -> float:
@@ -259,6 +273,38 @@ def diagnose_failure(cset: ConstraintSet, t: float, q: np.ndarray, t_end: float,
     cset.check_condition(cset.jacobian(q), q, t)
 
 
+def start_offsets(cset: ConstraintSet, q: np.ndarray) -> tuple[float, float]:
+    """Distance [m] and rotation angle [rad] between the task frame at ``q`` and the task's
+    start (t = 0), over the position and the orientation rows of every task."""
+    d_m = d_rad = 0.0
+    for c in cset.constraints:
+        if c.kind != "task":
+            continue
+        res = c.residual(cset.robot, q, 0.0)
+        pos = [i for i, r in enumerate(getattr(c, "spatial_rows", range(c.dim))) if r < 3]
+        rot = [i for i in range(c.dim) if i not in pos]
+        d_m = max(d_m, float(np.linalg.norm(res[pos])))
+        d_rad = max(d_rad, float(np.linalg.norm(res[rot])))
+    return d_m, d_rad
+
+
+def start_offset_message(cset, q0, offset_m: float, offset_rad: float, tol: float) -> str:
+    """The refusal of a start too far from the task's start, with the frame's actual pose."""
+    task = next(c for c in cset.constraints if c.kind == "task")
+    M = cset.robot.frame_placement(q0, getattr(task, "frame", None))
+    import pinocchio as pin
+
+    rpy = pin.rpy.matrixToRpy(M.rotation)
+    return (
+        f"the initial configuration puts the task frame {offset_m * 1e3:.3g} mm "
+        f"(and {offset_rad:.3g} rad) from the task's start, more than {tol:g}; it would be "
+        "projected onto the constraints silently. At the initial configuration the frame is "
+        f"at {np.array2string(M.translation, precision=5, separator=', ')} m, roll-pitch-yaw "
+        f"{np.array2string(rpy, precision=5, separator=', ')} rad: start the task there, "
+        "correct the initial configuration, or allow the offset (start_tolerance)"
+    )
+
+
 def check_position_limits(robot, times: np.ndarray, q: np.ndarray, *, tol: float = 1e-9) -> None:
     """Refuse a motion that leaves a joint's URDF position limits.
 
@@ -306,6 +352,7 @@ def solve_desired_motion(
     tol: float = 1e-12,
     reach_check=None,
     check_limits: bool = True,
+    start_tolerance: float | None = None,
 ) -> DesiredMotion:
     """Integrate paper Eq. 7 from ``q0`` and project every sample (see the module docstring).
 
@@ -321,6 +368,10 @@ def solve_desired_motion(
             with a domain-specific message (e.g. the distance to the shoulder).
         check_limits: refuse a motion that leaves a joint's URDF position limits
             (:func:`check_position_limits`).
+        start_tolerance: refuse an initial configuration whose task frame is more than this
+            far from the task's start [m; and rad for orientation rows] (the projection would
+            move it there without a word); None: no check. The offsets and the projection's
+            move are in the result (``start_offset_m``, ``start_offset_rad``, ``q_guess``).
 
     Raises:
         UnreachableTargetError, SingularJacobianError: with the time and configuration.
@@ -335,6 +386,10 @@ def solve_desired_motion(
     n_steps = max(1, math.ceil(duration / dt - 1e-9))
     dt = duration / n_steps  # a whole number of steps that ends exactly at the end
     times = np.linspace(0.0, n_steps * dt, n_steps + 1)
+    offset_m, offset_rad = start_offsets(cset, q0)
+    if start_tolerance is not None and max(offset_m, offset_rad) > start_tolerance:
+        raise ConstraintError(start_offset_message(cset, q0, offset_m, offset_rad,
+                                                   start_tolerance))
     q_start = project(cset, q0, 0.0, tol=tol)
 
     log_max_cond = float(np.log(cset.max_condition))
@@ -427,7 +482,16 @@ def solve_desired_motion(
         velocity_residual=vres,
         coordinate_names=robot.coordinate_names,
         qddot_left=qddot_left,
+        q_guess=np.array(q0),
+        start_offset_m=offset_m,
+        start_offset_rad=offset_rad,
     )
 
 
-__all__ = ["DesiredMotion", "check_position_limits", "project", "solve_desired_motion"]
+__all__ = [
+    "DesiredMotion",
+    "check_position_limits",
+    "project",
+    "solve_desired_motion",
+    "start_offsets",
+]
