@@ -50,7 +50,7 @@ def test_l0_zero_without_the_heading_is_refused_with_the_reason(robot):
     path = CoordinatePath(["x_f", "y_f"], StraightLine((0.0, 0.0), (0.5, 0.0), 1.0))
     lock = JointCombination({"j3": 1.0}, value=-0.6)
     cset = ConstraintSet(robot, [_task(robot), path, NoSlip(0.0), lock])
-    with pytest.raises(SingularJacobianError, match="L0 = 0.*cannot fix it"):
+    with pytest.raises(SingularJacobianError, match=r"L0 = 0.*cannot fix it"):
         solve_desired_motion(cset, Q0, 1.0, 0.05)
 
 
@@ -72,4 +72,6 @@ def test_start_offset_is_reported_and_refused_beyond_the_tolerance(robot):
                      name="tilt")
     cset = ConstraintSet(robot, [_task(robot), tilt, path, NoSlip(0.3)])
     d_m, d_rad = start_offsets(cset, Q0)
-    assert d_m == pytest.approx(0.0, abs=1e-12) and d_rad == pytest.approx(0.5 - (0.3 - 0.6 - 0.6))  # about y: 0.5 vs q sum
+    # the rotation is about y: 0.5 rad wanted, q3 + q4 + q5 = -0.9 rad at the start
+    assert d_m == pytest.approx(0.0, abs=1e-12)
+    assert d_rad == pytest.approx(0.5 - (0.3 - 0.6 - 0.6))
