@@ -10,7 +10,9 @@ Two layers:
   ``evaluate(t) -> (pos, vel, acc)`` with exact (analytic) derivatives: :class:`StraightLine`,
   :class:`Hold`, :class:`Polyline` (one time law per segment, rest at every waypoint when the
   laws are rest-to-rest), :class:`ArcLengthPath` (one time law over the whole arc length, with
-  optional corner rounding) and :class:`Concatenate`.
+  optional corner rounding) and :class:`Concatenate`. Two transforms wrap any of them:
+  :class:`TimeScaled` (the same path ``s`` times slower) and :class:`Shifted` (moved by a
+  constant offset), the scenario's ``task.time_scale`` and ``task.offset``.
 
 Shapes: for a scalar ``t`` each of ``pos, vel, acc`` has shape ``(dim,)``; for a 1-D array ``t``
 of length ``n`` they have shape ``(n, dim)``. Times before 0 hold the start point at rest, times
@@ -941,6 +943,84 @@ def _arc_plane(normal, axes) -> tuple[FloatArray, FloatArray]:
     return u, w / np.linalg.norm(w)
 
 
+# =============================================================================================
+# Transforms of a trajectory (the scenario's task.time_scale and task.offset)
+# =============================================================================================
+
+
+@dataclass(frozen=True)
+class TimeScaled(Trajectory):
+    """``trajectory`` played ``scale`` times slower: ``p_s(t) = p(t / s)`` over ``s T`` [s].
+
+    Velocities are divided by ``s`` and accelerations by ``s**2``
+    (``dp_s/dt = p'(t / s) / s``, ``d2p_s/dt2 = p''(t / s) / s**2``); breakpoints move to
+    ``s b``. ``s > 1`` is a longer cycle, ``s < 1`` a faster one.
+    """
+
+    trajectory: Trajectory
+    scale: float
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.trajectory, Trajectory):
+            raise ScenarioError(f"is {type(self.trajectory).__name__}, not a Trajectory",
+                                field="trajectory")
+        s = self.scale
+        if isinstance(s, bool) or not isinstance(s, (int, float)) or not (
+            math.isfinite(s) and s > 0
+        ):
+            raise ScenarioError(f"must be a number > 0, found {s!r}", field="time_scale")
+        object.__setattr__(self, "scale", float(s))
+
+    @property
+    def duration(self) -> float:
+        return self.scale * self.trajectory.duration
+
+    @property
+    def dim(self) -> int:
+        return self.trajectory.dim
+
+    @property
+    def breakpoints(self) -> tuple[float, ...]:
+        return tuple(self.scale * b for b in self.trajectory.breakpoints)
+
+    def _evaluate(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        s = self.scale
+        pos, vel, acc = self.trajectory.evaluate(np.minimum(t / s, self.trajectory.duration))
+        return pos, vel / s, acc / (s * s)
+
+
+@dataclass(frozen=True)
+class Shifted(Trajectory):
+    """``trajectory`` moved by a constant ``offset`` (one entry per coordinate [m]): the same
+    velocities and accelerations, positions ``p(t) + offset``."""
+
+    trajectory: Trajectory
+    offset: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.trajectory, Trajectory):
+            raise ScenarioError(f"is {type(self.trajectory).__name__}, not a Trajectory",
+                                field="trajectory")
+        object.__setattr__(self, "offset", _as_point(self.offset, "offset",
+                                                     self.trajectory.dim))
+
+    @property
+    def duration(self) -> float:
+        return self.trajectory.duration
+
+    @property
+    def dim(self) -> int:
+        return self.trajectory.dim
+
+    @property
+    def breakpoints(self) -> tuple[float, ...]:
+        return self.trajectory.breakpoints
+
+    def _evaluate(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        pos, vel, acc = self.trajectory.evaluate(t)
+        return pos + np.asarray(self.offset), vel, acc
+
+
 #: ``type`` of a trajectory table -> class with ``from_spec(params, part)`` (the paper's two
 #: cases, which give the hand and the base path from one set of parameters, live in
 #: :mod:`dlcc_pin.paper_paths` and are imported on first use).
@@ -971,8 +1051,10 @@ __all__ = [
     "Polyline",
     "QuinticLaw",
     "SepticLaw",
+    "Shifted",
     "StraightLine",
     "TimeLaw",
+    "TimeScaled",
     "Trajectory",
     "TrapezoidalLaw",
     "time_law",
