@@ -615,3 +615,123 @@ def test_gauss_and_sobol_agree_on_four_state_problem() -> None:
     assert d_gauss.n_nodes == 625 and d_sobol.n_nodes == 2**13
     assert np.abs(d_gauss.coefficients - gauss.coefficients).max() <= 1e-2 * scale
     assert np.abs(d_sobol.coefficients - gauss.coefficients).max() <= 1e-2 * scale
+
+
+# --- 7. the solution checks itself; options validate -------------------------------------------
+
+
+def test_solution_residual_and_is_converged() -> None:
+    sol = np_solve()
+    # residual() recomputes from the coefficients alone: equal to the solve's own figure
+    assert sol.residual() == pytest.approx(sol.residual_relative, rel=1e-9, abs=1e-15)
+    X = RNG.uniform(-1, 1, size=(30, 2))
+    assert sol.residual(X) < 1e-8  # the exact value function is in the span
+    assert sol.is_converged() and sol.is_converged(residual_rtol=1e-8)
+    assert sol.value_min.shape == (sol.iterations + 1,) and sol.value_min.min() >= -1e-12
+    f, g, fb, gb, box = pendulum_chain(2)
+    chain = solve(
+        f,
+        g,
+        np.eye(4),
+        0.01 * np.eye(2),
+        monomial_basis(4, (2,)),
+        box,
+        f_batch=fb,
+        g_batch=gb,
+        tol=1e-8,
+    )
+    r = chain.residual()
+    assert r == pytest.approx(chain.residual_relative, rel=1e-9)
+    assert chain.is_converged(residual_rtol=2 * r) and not chain.is_converged(residual_rtol=r / 2)
+    stopped = np_solve(max_iter=1, tol=1e-14, raise_on_failure=False)
+    assert not stopped.is_converged()
+
+
+def test_options_and_specs_validate() -> None:
+    with pytest.raises(ProblemDefinitionError, match=r"\[tol\]"):
+        GhjbOptions(tol=0.0)
+    with pytest.raises(ProblemDefinitionError, match=r"\[max_iter\]"):
+        GhjbOptions(max_iter=0)
+    with pytest.raises(ProblemDefinitionError, match="'nodes' or 'tensor'"):
+        GhjbOptions(assembly="dense")  # type: ignore[arg-type]
+    with pytest.raises(ProblemDefinitionError, match="auto, gauss, sparse, sobol"):
+        QuadratureSpec(kind="simpson")  # type: ignore[arg-type]
+    with pytest.raises(ProblemDefinitionError, match=r"\[nodes_per_dim\]"):
+        QuadratureSpec(nodes_per_dim=0)
+    problem = GhjbProblem(np_f, np_g, np.eye(2), 1.0, monomial_basis(2, (2,)), NP_BOX)
+    with pytest.raises(ProblemDefinitionError, match="must be a GhjbOptions"):
+        solve_ghjb(problem, options={"tol": 1e-6})  # type: ignore[arg-type]
+    with pytest.raises(ProblemDefinitionError, match="must be a GhjbProblem"):
+        solve_ghjb((np_f, np_g))  # type: ignore[arg-type]
+    with pytest.raises(ProblemDefinitionError, match=r"\[basis\]"):
+        GhjbProblem(np_f, np_g, np.eye(2), 1.0, [(2,)], NP_BOX)  # type: ignore[arg-type]
+    with pytest.warns(UserWarning, match="does not contain the origin"):
+        GhjbProblem(np_f, np_g, np.eye(2), 1.0, monomial_basis(2, (2,)), [(0.1, 1.0), (-1, 1)])
+
+
+# --- 8. closed form: the GHJB controller of a linear plant is the LQR --------------------------
+
+_M1, _M2, _COS = 3.0, 1.25, 0.6  # carriage, slider [kg]; cosine between the two slide axes
+
+
+def _two_slides_urdf(folder) -> str:
+    """Two prismatic joints in the horizontal plane, the second slide at an angle to the first:
+    M = [[m1 + m2, m2 c], [m2 c, m2]] is constant and gravity does no work, so the error dynamics
+    is exactly linear, e'' = M^-1 du."""
+    inertia = '<inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/>'
+    limit = '<limit effort="100" velocity="2" lower="-1" upper="1"/>'
+    text = f"""<robot name="two_slides">
+  <link name="base"/>
+  <link name="carriage"><inertial><mass value="{_M1}"/>{inertia}</inertial></link>
+  <link name="slider"><inertial><mass value="{_M2}"/>{inertia}</inertial></link>
+  <link name="ee"/>
+  <joint name="jx" type="prismatic"><parent link="base"/><child link="carriage"/>
+    <axis xyz="1 0 0"/>{limit}</joint>
+  <joint name="jy" type="prismatic"><parent link="carriage"/><child link="slider"/>
+    <axis xyz="{_COS} {np.sqrt(1 - _COS**2)} 0"/>{limit}</joint>
+  <joint name="tool" type="fixed"><parent link="slider"/><child link="ee"/></joint>
+</robot>
+"""
+    path = folder / "two_slides.urdf"
+    path.write_text(text)
+    return str(path)
+
+
+def test_ghjb_controller_equals_lqr_on_a_linear_plant(tmp_path) -> None:
+    """Quadratic basis, linear plant: the GHJB command is the Riccati LQR's, -R^-1 B'P e, at
+    random states and times (1e-9 relative: the fixed point is in the span, so the Galerkin
+    error is round-off), and the feed-forward is M qddot_d."""
+    from dlcc_pin.constraints import ConstraintSet, FrameTask
+    from dlcc_pin.controllers import LqrController
+    from dlcc_pin.ghjb_controller import GhjbController, GhjbDesignOptions
+    from dlcc_pin.motion import solve_desired_motion
+    from dlcc_pin.reduced import ReducedModel
+    from dlcc_pin.robot import load_robot
+    from dlcc_pin.trajectory import StraightLine
+
+    robot = load_robot(_two_slides_urdf(tmp_path), base="fixed", ee_frame="ee")
+    cset = ConstraintSet(robot, [FrameTask(StraightLine((0.0, 0.0), (0.3, -0.2), 1.0), ("x", "y"))])
+    motion = solve_desired_motion(cset, np.zeros(2), 1.0, 0.05)
+    plant = ReducedModel(robot, motion, ["jx", "jy"], cset)
+    Q, R = np.diag([1.0, 2.0, 0.5, 0.3]), np.diag([1e-2, 3e-2])
+    ghjb = GhjbController(plant, Q, R, GhjbDesignOptions(design_times=(0.0, 0.6)))
+    lqr = LqrController(plant, Q, R, design_times=(0.0,))
+    # the reference, from the masses alone
+    M = np.array([[_M1 + _M2, _M2 * _COS], [_M2 * _COS, _M2]])
+    A = np.block([[np.zeros((2, 2)), np.eye(2)], [np.zeros((2, 4))]])
+    B = np.vstack([np.zeros((2, 2)), np.linalg.inv(M)])
+    P = scipy.linalg.solve_continuous_are(A, B, Q, R)
+    K = np.linalg.solve(R, B.T @ P)
+    assert all(s.converged for s in ghjb.solutions)
+    ghjb.prepare(motion.t, plant)
+    lqr.prepare(motion.t, plant)
+    x_d = np.concatenate([motion.q, motion.qdot], axis=1)
+    half = np.array([0.05, 0.05, 0.5, 0.5])  # the default error box
+    for k in RNG.integers(0, len(motion.t), 8):
+        e = RNG.uniform(-1.0, 1.0, 4) * half
+        u_ff = M @ motion.qddot[k]
+        np.testing.assert_allclose(ghjb.command(k, x_d[k]), u_ff, rtol=0, atol=1e-9)
+        du = ghjb.command(k, x_d[k] + e) - u_ff
+        scale = np.abs(K @ e).max()
+        np.testing.assert_allclose(du, -K @ e, rtol=0, atol=1e-9 * scale)
+        np.testing.assert_allclose(lqr.command(k, x_d[k] + e) - u_ff, -K @ e, atol=1e-7 * scale)
