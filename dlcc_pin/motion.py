@@ -350,7 +350,6 @@ def solve_desired_motion(
     rtol: float = 1e-11,
     atol: float = 1e-12,
     tol: float = 1e-12,
-    reach_check=None,
     check_limits: bool = True,
     start_tolerance: float | None = None,
 ) -> DesiredMotion:
@@ -364,8 +363,6 @@ def solve_desired_motion(
         dt: sample spacing [s] (the grid the result is stored on).
         rtol, atol: tolerances of the DOP853 integration of Eq. 7.
         tol: Newton tolerance on the holonomic residuals [m or rad].
-        reach_check: optional callable ``(t, q) -> None`` raising UnreachableTargetError early
-            with a domain-specific message (e.g. the distance to the shoulder).
         check_limits: refuse a motion that leaves a joint's URDF position limits
             (:func:`check_position_limits`).
         start_tolerance: refuse an initial configuration whose task frame is more than this
@@ -444,8 +441,6 @@ def solve_desired_motion(
     ]
     for k, t in enumerate(times):
         qk = project(cset, sol.y[:, k], float(t), tol=tol)
-        if reach_check is not None:
-            reach_check(float(t), qk)
         J = cset.jacobian(qk)
         cond[k] = cset.check_condition(J, qk, float(t))
         _, vel, acc = cset.targets(float(t))

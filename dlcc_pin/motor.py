@@ -112,17 +112,6 @@ class MotorEnvelope:
         lo, hi = self.limits(qdot)
         return np.minimum(np.maximum(u, lo), hi)
 
-    def margin(self, u: np.ndarray, qdot: np.ndarray) -> np.ndarray:
-        """Signed margin to the envelope [N m]: >= 0 inside, < 0 outside; broadcasts."""
-        lo, hi = self.limits(qdot)
-        return np.minimum(np.asarray(u) - lo, hi - np.asarray(u))
-
-    def to_dict(self) -> dict:
-        return {
-            "names": list(self.names),
-            "stall_torque_Nm": self.stall_torque.tolist(),
-            "no_load_speed_rad_s": self.no_load_speed.tolist(),
-        }
 
 
 def placeholder_limits(

@@ -199,9 +199,6 @@ class TrajectorySpec:
     params: dict
     field: str
 
-    def build(self, source: str | None, dim: int | None = None):
-        return build_trajectory(self, source, dim)
-
 
 @dataclass(frozen=True)
 class Scenario:

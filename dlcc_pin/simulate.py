@@ -24,6 +24,7 @@ import numpy as np
 from .constraints import FrameTask
 from .controllers import Controller
 from .errors import ShapeError, SimulationError
+from .lqr import central_jacobian
 from .motor import MotorEnvelope
 from .reduced import ReducedModel
 
@@ -319,35 +320,31 @@ def _torque_violation(
     return Violation("torque", t, float(u[i]), float(lim), motors.names[i])
 
 
-def closed_loop_eigenvalues(
-    plant: ReducedModel, controller: Controller, times, eps: float = 1e-6
-) -> np.ndarray:
+def closed_loop_eigenvalues(plant: ReducedModel, controller: Controller, times) -> np.ndarray:
     """Eigenvalues of the closed loop's Jacobian d(xdot)/dx at the desired state, without
     torque saturation, at each of ``times`` [s]: array (len(times), 2m) [1/s].
 
     The controller is prepared on ``times`` (call :meth:`Controller.prepare` again before a
-    simulation). Central differences with step ``eps``.
+    simulation). Central differences with the package's one step rule
+    (:func:`~dlcc_pin.lqr.central_jacobian`: 6e-6 rad, m, rad/s or m/s per state).
     """
     times = np.asarray(times, dtype=float)
     controller.prepare(times, plant)
     q_d, qd_d, qdd_d = plant.motion.sample(times)
     x_d = plant.desired_state(times)[0]
     m = plant.m
-    n = 2 * m
-    out = np.empty((len(times), n), dtype=complex)
+    out = np.empty((len(times), 2 * m), dtype=complex)
     for j in range(len(times)):
 
-        def rhs(x, j=j):
-            terms = plant.terms_from(x, q_d[j], qd_d[j], qdd_d[j])
-            u = controller.command(j, x, terms)
-            return np.concatenate([x[m:], terms.acceleration(u)])
+        def rhs(X, j=j):
+            rows = []
+            for x in X:
+                terms = plant.terms_from(x, q_d[j], qd_d[j], qdd_d[j])
+                u = controller.command(j, x, terms)
+                rows.append(np.concatenate([x[m:], terms.acceleration(u)]))
+            return np.array(rows)
 
-        J = np.empty((n, n))
-        for i in range(n):
-            d = np.zeros(n)
-            d[i] = eps
-            J[:, i] = (rhs(x_d[j] + d) - rhs(x_d[j] - d)) / (2 * eps)
-        out[j] = np.linalg.eigvals(J)
+        out[j] = np.linalg.eigvals(central_jacobian(rhs, x_d[j]))
     return out
 
 

@@ -13,11 +13,12 @@ import math
 import sys
 from pathlib import Path
 
-from dlcc_pin import load_scenario
-from dlcc_pin.paper_paths import planar_square_variants
-from dlcc_pin.sweep import markdown_table, sweep
-
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # the planar variants are a study tool in tests/reference
+
+from dlcc_pin import load_scenario  # noqa: E402
+from dlcc_pin.sweep import markdown_table, sweep  # noqa: E402
+from tests.reference.paper_paths import planar_square_variants  # noqa: E402
 
 
 def planar_variants(quick: bool) -> dict[str, dict]:

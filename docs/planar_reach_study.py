@@ -13,11 +13,16 @@ from __future__ import annotations
 import argparse
 import itertools
 import math
+import sys
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from dlcc_pin.paper_paths import (
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the study tools live in tests/
+
+from dlcc_pin.trajectory import TimeLaw, time_law
+from tests.reference.paper_paths import (
     PLANAR_DURATION,
     PUMA_PAPER_EF,
     PUMA_REACHABLE_EF,
@@ -28,7 +33,6 @@ from dlcc_pin.paper_paths import (
     planar_square_variants,
     puma_case,
 )
-from dlcc_pin.trajectory import TimeLaw, time_law
 
 TIMES = np.linspace(0.0, PLANAR_DURATION, 2401)  # 5 ms
 LAWS: dict[str, TimeLaw] = {

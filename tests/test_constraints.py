@@ -25,12 +25,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from dlcc_pin import paper_paths as pp
 from dlcc_pin.constraints import ConstraintSet, CoordinatePath, FrameTask, NoSlip
 from dlcc_pin.errors import ConstraintError, SingularJacobianError, UnreachableTargetError
 from dlcc_pin.motion import solve_desired_motion
 from dlcc_pin.robot import load_robot
 from dlcc_pin.trajectory import StraightLine
+from tests.reference import paper_paths as pp
 
 try:  # `python -m pytest` from the repository root, or tests/ as a package
     from tests.reference import puma_dh

@@ -329,7 +329,7 @@ def test_open_loop_bound_holds_at_the_corners(planar_result, planar_study, plana
     """At payload = bound, the exact inverse dynamics (closed-form IK) at the left-hand limits of
     the corners (t = 3, 6, 9, 12 s minus 1e-9 s) stay in the envelope of Eq. 32 (1e-7 N m: the
     torque changes by ~10 N m/s there, so 1e-9 s away from the limit it moves by ~1e-8 N m)."""
-    from dlcc_pin import paper_paths as pp
+    from tests.reference import paper_paths as pp
 
     ee, base = pp.planar_square_case()
     ts = np.array([3.0, 6.0, 9.0, 12.0]) - 1e-9

@@ -19,10 +19,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from dlcc_pin import paper_paths as pp
 from dlcc_pin.controllers import linearize_error_dynamics
 from dlcc_pin.errors import ConstraintError, ShapeError
 from dlcc_pin.reduced import ReducedModel, small_solve
+from tests.reference import paper_paths as pp
 
 try:  # `python -m pytest` from the repository root, or tests/ as a package
     from tests.reference import planar_lagrangian as lag

@@ -21,11 +21,11 @@ import math
 import numpy as np
 import pytest
 
-from dlcc_pin import paper_paths as pp
 from dlcc_pin.controllers import LqrController
 from dlcc_pin.errors import ShapeError
 from dlcc_pin.motor import MotorEnvelope
 from dlcc_pin.simulate import simulate
+from tests.reference import paper_paths as pp
 
 NR = [3, 4]
 L0 = pp.PLANAR_L0

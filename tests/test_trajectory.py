@@ -13,7 +13,19 @@ import numpy as np
 import pytest
 
 from dlcc_pin.errors import ScenarioError, ShapeError, UnreachableTargetError
-from dlcc_pin.paper_paths import (
+from dlcc_pin.trajectory import (
+    TIME_LAW_NAMES,
+    ArcLengthPath,
+    Concatenate,
+    Hold,
+    Polyline,
+    StraightLine,
+    TimeLaw,
+    Trajectory,
+    TrapezoidalLaw,
+    time_law,
+)
+from tests.reference.paper_paths import (
     PLANAR_L0,
     PUMA_PAPER_E0,
     PUMA_PAPER_EF,
@@ -28,18 +40,6 @@ from dlcc_pin.paper_paths import (
     puma_case_reachable,
     two_link_fk,
     two_link_ik,
-)
-from dlcc_pin.trajectory import (
-    TIME_LAW_NAMES,
-    ArcLengthPath,
-    Concatenate,
-    Hold,
-    Polyline,
-    StraightLine,
-    TimeLaw,
-    Trajectory,
-    TrapezoidalLaw,
-    time_law,
 )
 
 H = 1e-5
