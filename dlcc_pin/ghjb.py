@@ -67,6 +67,7 @@ __all__ = [
     "GhjbOptions",
     "GhjbProblem",
     "GhjbSolution",
+    "LyapunovCheck",
     "MonomialBasis",
     "QuadratureSpec",
     "galerkin_system",
@@ -796,6 +797,37 @@ class GhjbSolution:
         """``u`` at points X (P, n): array (P, m); uses ``g_batch`` when the problem has one."""
         return _controls_at(self.problem, self.coefficients, X)
 
+    def lyapunov_check(self, X: np.ndarray) -> LyapunovCheck:
+        """Check V > 0 and dV/dt < 0 along ``f + g u`` (u this solution's control, Eq. 19) at
+        points X (P, n), e.g. an independent Sobol set over the box (:class:`LyapunovCheck`)."""
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        if X.ndim != 2 or X.shape[1] != self.problem.n:
+            raise ShapeError("X", ("P", self.problem.n), X.shape)
+        p = self.problem
+        V = self.values(X)
+        closed = p.drift(X) + np.einsum("pam,pm->pa", p.input_matrix(X), self.controls(X))
+        Vdot = np.einsum("pa,pa->p", self.gradients(X), closed)
+        h = np.maximum(np.abs(p.low), np.abs(p.high))
+
+        def location(mask: np.ndarray) -> np.ndarray:
+            if not mask.any():
+                return _frozen(np.full(p.n, np.nan))
+            return _frozen((np.abs(X[mask]) / h).mean(axis=0))
+
+        away = np.abs(X / h).max(axis=1) > 1e-9  # the origin itself has V = dV/dt = 0
+        bad_v, bad_d = (V <= 0.0) & away, (Vdot >= 0.0) & away
+        return LyapunovCheck(
+            points=_frozen(X),
+            values=_frozen(V),
+            decrease=_frozen(Vdot),
+            nonpositive_fraction=float(bad_v.mean()),
+            nondecreasing_fraction=float(bad_d.mean()),
+            nonpositive_location=location(bad_v),
+            nondecreasing_location=location(bad_d),
+            worst_value_point=_frozen(X[int(np.argmin(V))]),
+            worst_decrease_point=_frozen(X[int(np.argmax(Vdot))]),
+        )
+
     def hjb_residual(self, X: np.ndarray) -> np.ndarray:
         """HJB residual (paper Eq. 18 with Eq. 19 inserted) at points X (P, n): array (P,).
 
@@ -816,6 +848,42 @@ class GhjbSolution:
             + p.cost(X)
         )
 
+
+
+@dataclass(frozen=True, eq=False)
+class LyapunovCheck:
+    """The successive-approximation theory's conditions on Omega, checked at points X.
+
+    If ``u^(i)`` is admissible on the box, its cost ``V^(i)`` is positive definite there and
+    is a Lyapunov function of the improved closed loop ``f + g u^(i+1)`` (paper Fig. 1, Eq. 19,
+    20): ``V > 0`` and ``dV/dt = grad V . (f + g u) < 0`` away from the origin. A Galerkin
+    approximation need not satisfy either; :meth:`GhjbSolution.lyapunov_check` says where not.
+
+    Attributes:
+        points: the states checked (P, n).
+        values: ``V`` at the points (P,).
+        decrease: ``dV/dt`` along the solution's own closed loop ``f + g u`` at the points (P,).
+        nonpositive_fraction, nondecreasing_fraction: share of the points with ``V <= 0``, with
+            ``dV/dt >= 0`` (the origin itself, where both vanish, never counts).
+        nonpositive_location, nondecreasing_location: mean of ``|x_a| / h_a`` over those points
+            (h the box's half width per state; 1 = at the faces), NaN where there are none.
+        worst_value_point, worst_decrease_point: the point with the least V, the largest dV/dt.
+    """
+
+    points: np.ndarray
+    values: np.ndarray
+    decrease: np.ndarray
+    nonpositive_fraction: float
+    nondecreasing_fraction: float
+    nonpositive_location: np.ndarray
+    nondecreasing_location: np.ndarray
+    worst_value_point: np.ndarray
+    worst_decrease_point: np.ndarray
+
+    @property
+    def holds(self) -> bool:
+        """V > 0 and dV/dt < 0 at every point checked."""
+        return self.nonpositive_fraction == 0.0 and self.nondecreasing_fraction == 0.0
 
 # --- the solver ----------------------------------------------------------------------------------
 

@@ -9,7 +9,15 @@ controller) and returns ``V_i(e) = sum_j c_ij phi_j(e)``. The command is
     u = u_ff(t) + du,    du = -1/2 R^-1 g_e(e)' grad V(e) = -1/2 R^-1 M_nn(x)^-1 grad_v V(e),
 
 with ``g_e = [0; M_nn^-1]`` evaluated at the actual state by the design model and ``grad_v`` the
-part of the gradient along the velocity errors. Several design times give a schedule: the
+part of the gradient along the velocity errors (``input_matrix="actual"``, the default). With
+``input_matrix="design"`` the law is evaluated exactly as designed: ``g_e(e)`` of the error model
+frozen at the design time, i.e. ``M_nn`` at ``x_d(t*) + e`` with the redundant coordinates of
+t*, the model on which V and the admissibility of every iterate hold (paper Eq. 19 on Omega).
+The two differ once the motion leaves the design configuration: on the planar case without
+feed-forward (paper Eq. 33 literally) the actual-configuration law turns the design's gain
+``R^-1 M_nn(x_d(0))^-1 P_v`` into ``R^-1 M_nn(x)^-1 P_v``, whose cross gains push the arm off
+the path at 0 kg, while the law as designed carries at least the LQR's payload
+(docs/results.md, "The literal GHJB feedback"). Several design times give a schedule: the
 coefficients are interpolated linearly in time (V is linear in them). Each design starts from
 the LQR of its own linearisation (the paper's initial controller); ``warm_start=True`` starts it
 from the previous design instead, falling back to the LQR when that does not stabilise. On the
@@ -42,6 +50,9 @@ from .reduced import ReducedModel, small_solve
 #: oscillate (docs/results.md), +-0.05 rad, +-0.5 rad/s converges in 2-4 iterations.
 DEFAULT_ERROR_HALF_WIDTHS = (0.05, 0.5)
 
+#: Where the GHJB law evaluates its input matrix (see the module docstring).
+INPUT_MATRIX_MODES = ("actual", "design")
+
 
 @dataclass(frozen=True)
 class GhjbDesignOptions:
@@ -55,6 +66,9 @@ class GhjbDesignOptions:
         design_times: times [s] of the designs (several give a schedule).
         feedforward: add the inverse-dynamics feed-forward (False: feedback only, Eq. 19).
         warm_start: start each scheduled design from the previous one (module docstring).
+        input_matrix: where the law's ``g_e = [0; M_nn^-1]`` is evaluated: ``"actual"`` (the
+            actual configuration, default) or ``"design"`` (the frozen design model at
+            ``x_d(t*) + e``, exactly the designed law; one design time only).
         quadrature: the rule for the Galerkin integrals (:class:`~dlcc_pin.quadrature.
             QuadratureSpec`).
         solver: tolerance (the paper's delta), iteration limit and divergence guards of
@@ -68,6 +82,7 @@ class GhjbDesignOptions:
     design_times: tuple[float, ...] = (0.0,)
     feedforward: bool = True
     warm_start: bool = False
+    input_matrix: Literal["actual", "design"] = "actual"
     quadrature: QuadratureSpec = field(default_factory=QuadratureSpec)
     solver: GhjbOptions = field(default_factory=lambda: GhjbOptions(tol=1e-2))
 
@@ -83,6 +98,19 @@ class GhjbDesignOptions:
             )
         if not self.design_times:
             raise ProblemDefinitionError("needs at least one time [s]", "design_times", ())
+        if self.input_matrix not in INPUT_MATRIX_MODES:
+            raise ProblemDefinitionError(
+                f"must be one of {', '.join(INPUT_MATRIX_MODES)}, found {self.input_matrix!r}",
+                "input_matrix",
+                self.input_matrix,
+            )
+        if self.input_matrix == "design" and len(self.design_times) != 1:
+            raise ProblemDefinitionError(
+                "'design' evaluates the law on the frozen model of one design time; a "
+                f"schedule of {len(self.design_times)} designs needs 'actual'",
+                "input_matrix",
+                self.input_matrix,
+            )
         for name, kind in (("quadrature", QuadratureSpec), ("solver", GhjbOptions)):
             value = getattr(self, name)
             if not isinstance(value, kind):
@@ -149,6 +177,10 @@ class GhjbController(Controller):
         if self._quadratic:
             self.P = np.array([s.quadratic_matrix() for s in self.solutions])
         self._sched = None
+        self._frozen = None
+        if opts.input_matrix == "design":  # the design model's state at t*: (x_d, q, qd, qdd)
+            ts = float(self.design_times[0])
+            self._frozen = (design.desired_state(ts)[0], *design.motion.sample(ts))
 
     @classmethod
     def from_spec(cls, spec, design: ReducedModel) -> GhjbController:
@@ -159,6 +191,7 @@ class GhjbController(Controller):
             domain_frame=spec.domain_frame,
             design_times=tuple(spec.design_times),
             feedforward=spec.feedforward,
+            input_matrix=getattr(spec, "input_matrix", "actual"),
             quadrature=QuadratureSpec(kind=spec.quadrature),
             solver=GhjbOptions(tol=spec.tol, max_iter=spec.max_iter),
         )
@@ -200,7 +233,7 @@ class GhjbController(Controller):
         self._sched = _interpolate_schedule(self.design_times, values, np.asarray(times))
 
     def command(self, k, x, plant=None):
-        T = self._design_terms(k, x, plant)
+        T = None if self._frozen is not None else self._design_terms(k, x, plant)
         m = self.design.m
         e = x - self._x_d[k]
         if self._quadratic:
@@ -211,6 +244,9 @@ class GhjbController(Controller):
             else:
                 grad = self.basis.gradients(e[None, :])[0]  # (N, n)
                 grad_v = (self._sched[k] @ grad)[m:]
+        if self._frozen is not None:  # g_e(e) of the frozen design model (as designed)
+            x_s, q_s, qd_s, qdd_s = self._frozen
+            T = self.design.terms_from(x_s + e, q_s, qd_s, qdd_s)
         du = -0.5 * (self.Rinv @ small_solve(T.M_nn, grad_v))
         return self._u_ff[k] + du
 
@@ -221,6 +257,7 @@ class GhjbController(Controller):
             "basis": list(self.basis.names),
             "domain": self.domain.tolist(),
             "domain_frame": self.domain_frame,
+            "input_matrix": self.options.input_matrix,
             "design_times_s": self.design_times.tolist(),
             "iterations": [s.iterations for s in sols],
             "converged": [bool(s.converged) for s in sols],
@@ -233,4 +270,4 @@ class GhjbController(Controller):
         }
 
 
-__all__ = ["DEFAULT_ERROR_HALF_WIDTHS", "GhjbController", "GhjbDesignOptions"]
+__all__ = ["DEFAULT_ERROR_HALF_WIDTHS", "INPUT_MATRIX_MODES", "GhjbController", "GhjbDesignOptions"]

@@ -254,6 +254,7 @@ class Scenario:
     motion_dt: float
     monotone_check: int
     paper: dict = field(default_factory=dict)
+    input_matrix: str = "actual"
 
     def with_overrides(self, **changes) -> Scenario:
         """A copy with some fields changed (e.g. from the command line)."""
@@ -300,6 +301,17 @@ class Scenario:
                 f"{self.controller} always includes the inverse dynamics; feedforward = false "
                 "applies to "
                 + ", ".join(CONTROLLERS.names(lambda c: c.optional_feedforward)),
+            )
+        if self.input_matrix not in ("actual", "design"):
+            raise bad(
+                "controller.input_matrix",
+                f"must be one of actual, design; found {self.input_matrix!r}",
+            )
+        if self.input_matrix == "design" and len(self.design_times) != 1:
+            raise bad(
+                "controller.input_matrix",
+                "'design' evaluates the GHJB law on the frozen model of one design time; "
+                f"design_times lists {len(self.design_times)}",
             )
         if self.domain_frame == "absolute" and self.domain is None:
             raise bad(
@@ -448,6 +460,7 @@ def parse_scenario(
     design_times = tuple(ctl.numbers("design_times", [0.0]))
     aware = ctl.boolean("payload_aware", True)
     feedforward = ctl.boolean("feedforward", True)
+    input_matrix = ctl.string("input_matrix", "actual", choices=("actual", "design"))
     kp = ctl.number("kp", 400.0, positive=True, unit="1/s^2")
     kd = ctl.number("kd", None, positive=True, unit="1/s")
     ctl.finish(optional=("domain",))
@@ -509,6 +522,7 @@ def parse_scenario(
         design_times=design_times,
         payload_aware=aware,
         feedforward=feedforward,
+        input_matrix=input_matrix,
         kp=kp,
         kd=kd,
         tolerance=tolerance,
@@ -680,6 +694,7 @@ def _controller_factory(sc: Scenario) -> Callable[[ReducedModel], Controller]:
         design_times=sc.design_times,
         payload_aware=sc.payload_aware,
         feedforward=sc.feedforward,
+        input_matrix=sc.input_matrix,
         kp=sc.kp,
         kd=sc.kd,
     )

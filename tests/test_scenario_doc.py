@@ -79,6 +79,7 @@ SECTION_VALUES: dict[str, dict[str, dict]] = {
         "design_times": {"design_times": [0.0, 0.5]},
         "payload_aware": {"payload_aware": False},
         "feedforward": {"feedforward": False},
+        "input_matrix": {"input_matrix": "design"},
         "kp": {"kp": 100.0},
         "kd": {"kd": 20.0},
     },
