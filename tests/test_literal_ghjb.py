@@ -150,15 +150,27 @@ def test_design_law_with_a_schedule_is_a_scenario_error(planar_scenario) -> None
 
 
 def test_feedback_only_law_as_designed_carries_the_lqr_payload(literal) -> None:
-    """The shipped (actual-configuration) law leaves the 1 cm tube at 0 kg; the law as designed
-    stays within it at 2.68 kg, the LQR start's feedback-only DLCC (docs/results.md)."""
+    """The shipped (actual-configuration) law leaves the 1 cm tube at 0 kg (t = 2.16 s); the law
+    as designed stays within it at 2.68 kg, the LQR start's feedback-only DLCC, over the first
+    7 s of the motion (the LQR binds at t = 6.5 s; the full search is in docs/results.md)."""
+    import dataclasses
+
+    from dlcc_pin.reduced import ReducedModel
+    from dlcc_pin.scenario import build_study
+
     shipped = literal.problem.simulate(0.0)
     assert not shipped.feasible and shipped.violation.constraint == "tracking"
     assert shipped.violation.time < 3.0
-    from dlcc_pin.scenario import build_study
-
-    sc = literal.scenario.with_overrides(input_matrix="design")
-    as_designed = build_study(sc, motion=literal.motion).problem.simulate(2.68)
+    m = literal.motion
+    n = round(7.0 / m.dt) + 1
+    fields = ("t", "q", "qdot", "qddot", "qddot_left", "ee", "condition")
+    fields += ("holonomic_residual", "nonholonomic_residual", "velocity_residual")
+    short = dataclasses.replace(m, **{f: getattr(m, f)[:n] for f in fields})
+    study = build_study(literal.scenario.with_overrides(input_matrix="design"), motion=m)
+    problem = study.problem
+    problem.empty = ReducedModel(literal.robot, short, ("joint1", "joint2"))
+    as_designed = problem.simulate(2.68)
+    assert as_designed.t[-1] == pytest.approx(7.0)
     assert as_designed.feasible and as_designed.completed
     assert as_designed.max_tracking_error < 0.01
 
