@@ -168,9 +168,10 @@ def _load(path: str | None):
 
 
 def _run(args) -> int:
-    from .report import summary_table, write_outputs
+    from .outputs import check_output_folder, terminate_as_interrupt
     from .scenario import build_study
 
+    check_output_folder(args.out)  # before any work: an unusable --out is one line now
     sc = _load(args.scenario)
     overrides = {}
     for name, field in (
@@ -190,7 +191,13 @@ def _run(args) -> int:
     print(
         f"scenario {sc.name}: building model, constraints and desired motion ...", file=sys.stderr
     )
-    study = build_study(sc)
+    with terminate_as_interrupt():  # SIGTERM: clean up like Ctrl-C
+        return _search_and_write(args, sc, study=build_study(sc), t0=t0)
+
+
+def _search_and_write(args, sc, *, study, t0: float) -> int:
+    from .report import summary_table, write_outputs
+
     result = study.search(progress=not args.no_progress)
     out = Path(args.out)
     extra = {
@@ -200,11 +207,14 @@ def _run(args) -> int:
         "desired_motion_residuals": study.motion.max_residuals(),
         "paper_dlcc_kg": sc.paper.get("dlcc_kg"),
     }
-    paths = write_outputs(result, out, motion=study.motion, scenario=sc.name, extra=extra)
+    writers = []
     if not args.no_figures:
-        paths.update(_optional("figures", lambda: _figures(result, study, out)))
+        writers.append(lambda d: _optional("figures", lambda: _figures(result, study, d)))
     if not args.no_replay:
-        paths.update(_optional("replay", lambda: _html(result, study, out)))
+        writers.append(lambda d: _optional("replay", lambda: _html(result, study, d)))
+    paths = write_outputs(
+        result, out, motion=study.motion, scenario=sc.name, extra=extra, writers=writers
+    )
     print(summary_table(result, name=sc.name, paper_kg=sc.paper.get("dlcc_kg")))
     print(f"outputs in {out}/: " + ", ".join(sorted(p.name for p in paths.values())))
     return 0

@@ -301,6 +301,20 @@ class ReplayServerError(DlccError, RuntimeError):
         super().__init__(message)
 
 
+class OutputError(DlccError, OSError):
+    """An output folder cannot be used or written (``dlcc_pin.outputs``); ``path`` names it.
+    The folder keeps its previous content."""
+
+    path: Path | None
+
+    def __init__(self, message: str, path: str | Path | None = None):
+        self.path = None if path is None else Path(path)
+        super().__init__(message)
+
+    def __str__(self) -> str:  # OSError would print its errno tuple
+        return str(self.args[0])
+
+
 class MissingExtraError(DlccError, ImportError):
     """An optional dependency is missing; the message names the ``pip install`` that fixes it."""
 
@@ -318,6 +332,7 @@ __all__ = [
     "ModelError",
     "NoFeasiblePayloadError",
     "NotStabilizingError",
+    "OutputError",
     "ProblemDefinitionError",
     "ReplayInputError",
     "ReplayServerError",

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +20,7 @@ import numpy as np
 
 from .dlcc import DlccResult
 from .motion import DesiredMotion
+from .outputs import OutputFolder, file_manifest, writing
 from .simulate import SimulationResult
 
 
@@ -52,8 +54,9 @@ def result_dict(
     return jsonable(d)
 
 
-def save_run(run: SimulationResult, path: str | Path) -> Path:
-    """Write a run's arrays (see the module docstring) to an ``.npz`` file."""
+def save_run(run: SimulationResult, path: str | Path, *, run_id: str | None = None) -> Path:
+    """Write a run's arrays (see the module docstring) to an ``.npz`` file (with ``run_id``, the
+    id of the ``dlcc run`` it belongs to, when given)."""
     path = Path(path)
     arrays = run.arrays()
     np.savez_compressed(
@@ -63,15 +66,17 @@ def save_run(run: SimulationResult, path: str | Path) -> Path:
         joint_names=np.array(run.joint_names),
         payload_kg=run.payload_kg,
         tolerance_m=run.tolerance_m,
+        **({} if run_id is None else {"run_id": np.array(run_id)}),
     )
     return path
 
 
-def save_motion(motion: DesiredMotion, path: str | Path) -> Path:
+def save_motion(motion: DesiredMotion, path: str | Path, *, run_id: str | None = None) -> Path:
     """Write the desired motion (``t``, ``q_des``, ``v_des``, ``a_des``, ``ee_des``, residuals)."""
     path = Path(path)
     np.savez_compressed(
         path,
+        **({} if run_id is None else {"run_id": np.array(run_id)}),
         t=motion.t,
         q_des=motion.q,
         v_des=motion.qdot,
@@ -92,24 +97,41 @@ def write_outputs(
     motion: DesiredMotion | None = None,
     scenario: str | None = None,
     extra: dict | None = None,
+    writers: Sequence[Callable[[Path], dict[str, Path]]] = (),
+    run_id: str | None = None,
 ) -> dict[str, Path]:
     """Write ``result.json``, ``full_load.npz``, ``no_load.npz`` (and ``limiting_run.npz``,
-    ``desired_motion.npz``) into ``out_dir``; returns the paths by name."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = {
-        "result": out / "result.json",
-        "full_load": save_run(result.full_load, out / "full_load.npz"),
-        "no_load": save_run(result.no_load, out / "no_load.npz"),
-    }
-    if result.limiting_run is not None:
-        paths["limiting_run"] = save_run(result.limiting_run, out / "limiting_run.npz")
-    if motion is not None:
-        paths["desired_motion"] = save_motion(motion, out / "desired_motion.npz")
-    paths["result"].write_text(
-        json.dumps(result_dict(result, scenario=scenario, extra=extra), indent=2) + "\n"
-    )
-    return paths
+    ``desired_motion.npz``) into ``out_dir``, whole or not at all (:mod:`dlcc_pin.outputs`);
+    returns the final paths by name.
+
+    ``writers`` add files (figures, the replay page): each is called with the temporary folder
+    and returns the paths it wrote there by name. ``result.json`` is written last; its
+    ``run_id`` is in every npz and its ``files`` lists every file of the run (bytes, SHA-256).
+    Raises :class:`~dlcc_pin.errors.OutputError` (the folder keeps its previous content) when
+    the folder is unusable or a write fails (a full disk).
+    """
+    with OutputFolder(out_dir, run_id) as folder, writing(folder.out):
+        stage = folder.path(".")
+        rid = folder.run_id
+        paths = {
+            "full_load": save_run(result.full_load, stage / "full_load.npz", run_id=rid),
+            "no_load": save_run(result.no_load, stage / "no_load.npz", run_id=rid),
+        }
+        if result.limiting_run is not None:
+            paths["limiting_run"] = save_run(
+                result.limiting_run, stage / "limiting_run.npz", run_id=rid
+            )
+        if motion is not None:
+            paths["desired_motion"] = save_motion(motion, stage / "desired_motion.npz", run_id=rid)
+        for writer in writers:
+            paths.update(writer(stage))
+        content = result_dict(result, scenario=scenario, extra=extra)
+        content["run_id"] = rid
+        content["files"] = file_manifest(stage, [p.name for p in paths.values()])
+        paths["result"] = stage / "result.json"
+        paths["result"].write_text(json.dumps(content, indent=2) + "\n", encoding="utf-8")
+        final = folder.commit()
+    return {key: final[path.name] for key, path in paths.items()}
 
 
 def summary_table(result: DlccResult, *, name: str = "", paper_kg: float | None = None) -> str:

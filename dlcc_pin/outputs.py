@@ -1,0 +1,275 @@
+"""Output folders written whole or not at all.
+
+A run's files (``result.json``, the npz arrays, figures, ``replay.html``) are written into a
+temporary folder *beside* the output folder (same file system, so a rename is atomic), and moved
+into place only when every one of them is written. ``result.json`` goes last and lists the files
+of its run with their size and SHA-256 under one ``run_id`` (the npz files carry the same id as
+an array ``run_id``), so a reader can tell which files belong together.
+
+- :func:`check_output_folder` refuses an unusable ``--out`` before any work: an empty name, an
+  existing file, a path below a file, a folder that cannot be written, an output name that is
+  taken by a folder (``out/result.json/``).
+- :class:`OutputFolder` is the transaction. A failure while writing (a full disk: ``OSError``
+  ENOSPC, an interrupt) removes the temporary folder and leaves ``out`` as it was. The moves
+  into place run with SIGINT and SIGTERM held back (they take microseconds), so an interrupt leaves
+  either the previous complete run or the new complete one. Files of the previous run that the
+  new run does not write (listed in the previous ``result.json``) are removed; files the tool
+  did not write are never touched.
+- :func:`terminate_as_interrupt` turns SIGTERM into :class:`KeyboardInterrupt` while a run
+  writes, so that the clean-up runs (Python's default SIGTERM action kills without it).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import hashlib
+import json
+import os
+import shutil
+import signal
+import tempfile
+import threading
+import uuid
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+
+from .errors import OutputError
+from .text import quote
+
+#: files a run may write (those of an earlier run are replaced or removed; others never touched)
+RUN_FILES = (
+    "result.json",
+    "full_load.npz",
+    "no_load.npz",
+    "limiting_run.npz",
+    "desired_motion.npz",
+    "replay.html",
+    "paths.png",
+    "joints.png",
+    "joints_no_load.png",
+    "torques.png",
+    "torques_no_load.png",
+    "torques_limiting.png",
+    "tracking_error.png",
+    "search.png",
+)
+_STAGING_PREFIX = ".dlcc-tmp-"
+
+
+def new_run_id() -> str:
+    """A random run id (``uuid4``: nothing from the machine, unlike ``uuid1``)."""
+    return uuid.uuid4().hex
+
+
+def check_output_folder(out: str | Path, names: Iterable[str] = RUN_FILES) -> Path:
+    """Refuse an output folder that a run could not write, before the run starts.
+
+    Creates nothing (the folder itself is created when the run's files move in). Returns the
+    folder as an absolute path.
+    """
+    text = os.fspath(out)
+    if not text.strip():
+        raise OutputError("--out is empty; give a folder name (e.g. --out out)")
+    if "\0" in text:
+        raise OutputError(f"output folder {quote(text)} is not a usable path: a NUL character")
+    try:
+        path = Path(text).expanduser().absolute()
+        exists = path.exists()
+        ancestor = path
+        while not ancestor.exists():
+            ancestor = ancestor.parent
+    except (OSError, ValueError) as exc:  # a name too long, a NUL byte
+        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        raise OutputError(f"output folder {quote(text)} is not a usable path: {why}", text) from exc
+    if exists and not path.is_dir():
+        raise OutputError(f"output folder {quote(text)} is an existing file, not a folder", path)
+    if not ancestor.is_dir():
+        raise OutputError(f"output folder {quote(text)} is below a file ({ancestor})", path)
+    if not os.access(ancestor, os.W_OK | os.X_OK) or (
+        exists and not os.access(path, os.W_OK | os.X_OK)
+    ):
+        raise OutputError(f"output folder {quote(text)} cannot be written (read-only)", path)
+    if exists:
+        for name in names:
+            if (path / name).is_dir():
+                raise OutputError(
+                    f"output folder {quote(text)}: {name} is a folder; a run writes a file "
+                    "of that name there",
+                    path,
+                )
+    return path
+
+
+class OutputFolder:
+    """Write a run's files into a temporary folder beside ``out``; :meth:`commit` moves them in.
+
+    Use as a context manager: leaving it without a commit (an exception, an interrupt) removes
+    the temporary folder and leaves ``out`` untouched::
+
+        with OutputFolder(out) as folder:
+            save_run(run, folder.path("full_load.npz"))
+            folder.commit()
+    """
+
+    def __init__(self, out: str | Path, run_id: str | None = None):
+        self.out = check_output_folder(out)
+        self.run_id = run_id or new_run_id()
+        self.staging: Path | None = None
+        self.committed: dict[str, Path] = {}
+
+    def __enter__(self) -> OutputFolder:
+        parent = self.out.parent
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+            self.staging = Path(
+                tempfile.mkdtemp(prefix=f"{_STAGING_PREFIX}{self.out.name}-", dir=parent)
+            )
+        except OSError as exc:
+            raise _write_error(self.out, exc) from exc
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.discard()
+
+    def path(self, name: str) -> Path:
+        """Where to write output file ``name`` now (inside the temporary folder)."""
+        if self.staging is None:
+            raise OutputError("the output folder is not open (use it in a with block)")
+        return self.staging / name
+
+    def discard(self) -> None:
+        """Remove the temporary folder (nothing moved into ``out``)."""
+        if self.staging is not None:
+            shutil.rmtree(self.staging, ignore_errors=True)
+            self.staging = None
+
+    def commit(self) -> dict[str, Path]:
+        """Move every written file into ``out`` (``result.json`` last), with SIGINT/SIGTERM held
+        back; remove the previous run's files that this run did not write. Returns the final
+        paths by file name."""
+        if self.staging is None:
+            raise OutputError("the output folder is not open (use it in a with block)")
+        names = sorted(p.name for p in self.staging.iterdir())
+        names.sort(key=lambda n: n == "result.json")  # result.json last
+        old = previous_run_files(self.out)
+        try:
+            self.out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise _write_error(self.out, exc) from exc
+        for name in names:  # all checks before the first move
+            if (self.out / name).is_dir():
+                raise OutputError(f"{self.out / name} is a folder; the run is not saved", self.out)
+        with _signals_held():
+            for name in names:
+                os.replace(self.staging / name, self.out / name)
+                self.committed[name] = self.out / name
+            for name in sorted(old - set(names)):
+                with contextlib.suppress(FileNotFoundError, IsADirectoryError):
+                    (self.out / name).unlink()
+            self.discard()
+        return dict(self.committed)
+
+
+def previous_run_files(out: Path) -> set[str]:
+    """Files of the run in ``out``: those its ``result.json`` lists, else (an older version of
+    the tool wrote no list) the run files present. Only plain names, never a path."""
+    result = out / "result.json"
+    listed: Iterable[str] | None = None
+    try:
+        data = json.loads(result.read_text(encoding="utf-8"))
+        files = data.get("files") if isinstance(data, dict) else None
+        if isinstance(files, dict):
+            listed = files.keys()
+    except (OSError, ValueError):
+        pass
+    if listed is None:
+        listed = [n for n in RUN_FILES if (out / n).is_file()]
+    return {n for n in listed if isinstance(n, str) and n == Path(n).name and n in RUN_FILES}
+
+
+def file_manifest(folder: Path, names: Iterable[str]) -> dict[str, dict]:
+    """``{name: {"bytes": size, "sha256": hex}}`` of files in ``folder``."""
+    out = {}
+    for name in sorted(names):
+        digest = hashlib.sha256()
+        with open(folder / name, "rb") as fh:
+            for block in iter(lambda fh=fh: fh.read(1 << 20), b""):
+                digest.update(block)
+        out[name] = {"bytes": (folder / name).stat().st_size, "sha256": digest.hexdigest()}
+    return out
+
+
+def _write_error(out: Path, exc: OSError) -> OutputError:
+    what = "the disk is full" if exc.errno == errno.ENOSPC else (exc.strerror or str(exc))
+    return OutputError(
+        f"cannot write the outputs beside {out}: {what}; {out} keeps its previous content", out
+    )
+
+
+@contextlib.contextmanager
+def writing(out: Path) -> Iterator[None]:
+    """Turn an ``OSError`` raised while writing into an :class:`OutputError` naming ``out``."""
+    try:
+        yield
+    except OutputError:
+        raise
+    except OSError as exc:
+        raise _write_error(out, exc) from exc
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """SIGINT and SIGTERM recorded, not acted on, until the block ends; then the first one
+    received gets its previous handler (or its default action). Python-level handlers, not a
+    signal mask: a mask holds back only the calling thread, and a process-directed signal may be
+    delivered to any other (numpy's BLAS threads) and still interrupt the main thread."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pending: list[int] = []
+
+    def defer(signum, frame) -> None:
+        pending.append(signum)
+
+    previous = {s: signal.signal(s, defer) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        if pending:
+            handler = previous[pending[0]]
+            if callable(handler):
+                handler(pending[0], None)
+            elif handler == signal.SIG_DFL:
+                signal.raise_signal(pending[0])
+
+
+def _raise_interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+@contextlib.contextmanager
+def terminate_as_interrupt() -> Iterator[None]:
+    """While active, SIGTERM raises :class:`KeyboardInterrupt` (clean-up code runs)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+__all__ = [
+    "RUN_FILES",
+    "OutputFolder",
+    "check_output_folder",
+    "file_manifest",
+    "new_run_id",
+    "previous_run_files",
+    "terminate_as_interrupt",
+    "writing",
+]
