@@ -201,8 +201,12 @@ class RobotModel:
         empty_model: pin.Model | None = None,
         full_model: pin.Model | None = None,
         locked: dict[str, float] | None = None,
+        missing_visuals: Sequence[tuple[str, str]] = (),
     ):
         self.model = model
+        #: visual meshes not found when loading, ``(link, reference)`` pairs (left out of
+        #: ``visual_model``; the replay draws stand-ins)
+        self.missing_visuals: tuple[tuple[str, str], ...] = tuple(missing_visuals)
         #: the model before Pinocchio's reduction (locked joints still in it), without payload
         self.full_model = full_model
         #: joints locked by the reduction, name -> value [rad or m]
@@ -574,6 +578,7 @@ class RobotModel:
             empty_model=self._empty_model,
             full_model=self.full_model,
             locked=self.locked,
+            missing_visuals=self.missing_visuals,
         )
 
     # -- joints locked by the reduced model ------------------------------------------------
@@ -776,6 +781,7 @@ def load_robot(
         source=path,
         full_model=full_model if locked_joints else None,
         locked={k: float(v) for k, v in (locked_joints or {}).items()},
+        missing_visuals=check.missing_visuals,
     )
 
 

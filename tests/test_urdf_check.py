@@ -278,6 +278,8 @@ def test_a_missing_visual_mesh_is_one_warning_and_the_robot_loads(tree, capsys):
     assert "2 visual mesh file(s) not found" in str(missing[0].message)
     assert "'link1'" in str(missing[0].message) and "'l3'" in str(missing[0].message)
     assert [Path(g.meshPath).name for g in robot.visual_model.geometryObjects] == ["a.stl"]
+    assert robot.missing_visuals == (("link1", "../meshes/gone.stl"), ("l3", "gone2.dae"))
+    assert robot.with_payload(1.0).missing_visuals == robot.missing_visuals
     # and `dlcc info` works, with one warning line, listing joints and frames without --ee-frame
     assert main(["info", str(path), "--base", "fixed"]) == 0
     out, err = capsys.readouterr()
