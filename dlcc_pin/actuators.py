@@ -226,4 +226,82 @@ def first_overload(
     return min(found, key=lambda o: o.time) if found else None
 
 
-__all__ = ["JointMotors", "Overload", "base_coordinates", "first_overload"]
+def open_loop_torques(jm: JointMotors, empty, t: np.ndarray):
+    """For the open-loop bound: per checked group (redundant, locked), ``(envelope, tau0,
+    tau1, rate)`` along the desired motion at times ``t`` [s]: the torques of the empty robot
+    and per kg of payload (inverse dynamics is affine in a point payload), (len(t), n), and the
+    joints' rates (the locked ones: 0)."""
+    q, qd, qdd = empty.motion.sample(np.asarray(t, dtype=float))
+    robots = (empty.robot.with_payload(0.0), empty.robot.with_payload(1.0))
+    out = []
+    if jm.redundant is not None:
+        idx = np.asarray(empty.idx_r)[list(jm.redundant_columns)]
+        tau = [np.array([r.rnea(a, b, c)[idx] for a, b, c in zip(q, qd, qdd, strict=True)])
+               for r in robots]
+        out.append((jm.redundant, tau[0], tau[1] - tau[0], qd[:, idx]))
+    if jm.locked is not None:
+        cols = list(jm.locked_columns)
+        tau = [r.locked_torques(q, qd, qdd)[:, cols] for r in robots]
+        out.append((jm.locked, tau[0], tau[1] - tau[0], np.zeros_like(tau[0])))
+    return out
+
+
+def check_run(jm: JointMotors, plant, run):
+    """A run with its redundant and locked joints' torques recorded and checked.
+
+    The forces on the redundant coordinates (``run.base_forces`` as the loop records them, all
+    of U_r) are split into ``base_forces`` (the root base joint's coordinates) and
+    ``redundant_joint_torques``; the locked joints' holding torques are computed from the full
+    model with the run's actual accelerations (qddot_nr = M_nn^-1 (tau - h_n) at each recorded
+    step, qddot_r desired); then :func:`first_overload`. An overload earlier than the run's own
+    violation (or in a feasible run) becomes the run's violation: constraint ``"torque"`` or
+    ``"position"``, the joint named, ``detail`` saying what kind of joint it is.
+
+    Args:
+        jm: the motors (:meth:`JointMotors.build`).
+        plant: the :class:`~dlcc_pin.reduced.ReducedModel` the run simulated.
+        run: its :class:`~dlcc_pin.simulate.SimulationResult`.
+    """
+    from dataclasses import replace
+
+    from .simulate import Violation
+
+    robot = plant.robot
+    K = len(run.t)
+    U_r = np.asarray(run.base_forces, dtype=float).reshape(K, len(plant.idx_r))
+    n_locked = len(robot.locked_names)
+    locked = np.zeros((K, n_locked))
+    if n_locked and K:
+        q_d, qd_d, qdd_d = plant.motion.sample(run.t)
+        qdd = np.array(qdd_d)
+        for k in range(K):
+            terms = plant.terms_from(run.x[k], q_d[k], qd_d[k], qdd_d[k])
+            qdd[k, plant.idx_nr] = terms.acceleration(run.tau[k])
+        locked = robot.locked_torques(run.q, run.v, qdd)
+    over = first_overload(jm, robot, run.t, run.q, run.v, U_r, locked, plant.idx_r)
+    violation = run.violation
+    if over is not None and (violation is None or over.time < violation.time):
+        violation = Violation(over.constraint, over.time, over.value, over.limit, over.joint,
+                              over.detail)
+    base_cols, joint_cols = list(jm.base_columns), list(jm.joint_columns)
+    return replace(
+        run,
+        base_forces=U_r[:, base_cols],
+        base_coordinate_names=tuple(plant.redundant[i] for i in base_cols),
+        redundant_joint_torques=U_r[:, joint_cols],
+        redundant_joint_names=tuple(plant.redundant[i] for i in joint_cols),
+        locked_joint_torques=locked,
+        locked_joint_names=robot.locked_names,
+        feasible=violation is None,
+        violation=violation,
+    )
+
+
+__all__ = [
+    "JointMotors",
+    "Overload",
+    "base_coordinates",
+    "check_run",
+    "first_overload",
+    "open_loop_torques",
+]

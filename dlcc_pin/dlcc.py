@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .actuators import check_run, open_loop_torques
 from .constraints import FrameTask
 from .controllers import Controller
 from .errors import ControllerError, DlccError, NoFeasiblePayloadError
@@ -85,9 +86,14 @@ class OpenLoopBound:
 
 
 def open_loop_bound(
-    empty: ReducedModel, motors: MotorEnvelope, times: np.ndarray | None = None
+    empty: ReducedModel,
+    motors: MotorEnvelope,
+    times: np.ndarray | None = None,
+    joint_motors=None,
 ) -> OpenLoopBound:
-    """Exact open-loop DLCC bound (module docstring), from two inverse-dynamics passes."""
+    """Exact open-loop DLCC bound (module docstring), from two inverse-dynamics passes; with
+    ``joint_motors`` (:class:`~dlcc_pin.actuators.JointMotors`) the redundant and locked
+    joints' motors bound it too (their torques are affine in the payload as well)."""
     if empty.robot.payload_mass != 0.0:
         empty = empty.with_robot(empty.robot.with_payload(0.0))
     if times is None:
@@ -102,17 +108,25 @@ def open_loop_bound(
     tau1 = unit.feedforward(t) - tau0
     qd = empty.desired_state(t)[0][:, empty.m :]
     lo, hi = motors.limits(qd)
-    ok0 = bool(np.all(tau0 <= hi + 1e-9) & np.all(tau0 >= lo - 1e-9))
+    names = list(motors.names)
+    a0, a1, alo, ahi = tau0, tau1, lo, hi
+    if joint_motors is not None:  # the redundant and locked joints' motors too
+        for env, e0, e1, rate in open_loop_torques(joint_motors, empty, t):
+            elo, ehi = env.limits(rate)
+            a0, a1 = np.hstack([a0, e0]), np.hstack([a1, e1])
+            alo, ahi = np.hstack([alo, elo]), np.hstack([ahi, ehi])
+            names += list(env.names)
+    ok0 = bool(np.all(a0 <= ahi + 1e-9) & np.all(a0 >= alo - 1e-9))
     with np.errstate(divide="ignore", invalid="ignore"):
-        up = np.where(tau1 > 0, (hi - tau0) / tau1, np.where(tau1 < 0, (lo - tau0) / tau1, np.inf))
+        up = np.where(a1 > 0, (ahi - a0) / a1, np.where(a1 < 0, (alo - a0) / a1, np.inf))
     if not ok0:
-        bad = np.argwhere((tau0 > hi + 1e-9) | (tau0 < lo - 1e-9))[0]
-        return OpenLoopBound(0.0, motors.names[bad[1]], float(t[bad[0]]), False, tau0, tau1, t)
+        bad = np.argwhere((a0 > ahi + 1e-9) | (a0 < alo - 1e-9))[0]
+        return OpenLoopBound(0.0, names[bad[1]], float(t[bad[0]]), False, tau0, tau1, t)
     k, j = np.unravel_index(int(np.argmin(up)), up.shape)
     m = float(max(up[k, j], 0.0))
     if not math.isfinite(m):
         return OpenLoopBound(math.inf, None, None, True, tau0, tau1, t)
-    return OpenLoopBound(m, motors.names[j], float(t[k]), True, tau0, tau1, t)
+    return OpenLoopBound(m, names[j], float(t[k]), True, tau0, tau1, t)
 
 
 @dataclass(frozen=True)
@@ -214,6 +228,9 @@ class DlccProblem:
         strict_torque: a command outside the envelope is a violation too.
         dt: simulation step [s] or ``"auto"`` (see :func:`~dlcc_pin.simulate.stable_step`).
         dt_max: largest step for ``"auto"`` [s].
+        joint_motors: motors of the redundant and locked joints
+            (:class:`~dlcc_pin.actuators.JointMotors`), checked after every run
+            (:func:`~dlcc_pin.actuators.check_run`); None: not checked.
     """
 
     def __init__(
@@ -228,7 +245,9 @@ class DlccProblem:
         strict_torque: bool = False,
         dt: float | str = "auto",
         dt_max: float = 0.0025,
+        joint_motors=None,
     ):
+        self.joint_motors = joint_motors
         if empty.robot.payload_mass != 0.0:
             empty = empty.with_robot(empty.robot.with_payload(0.0))
         self.empty = empty
@@ -253,7 +272,7 @@ class DlccProblem:
         """Closed-loop run with a payload of ``mass`` [kg]."""
         plant = self.empty.with_robot(self.empty.robot.with_payload(mass))
         ctrl = self.controller_for(plant)
-        return simulate(
+        run = simulate(
             plant,
             ctrl,
             self.motors,
@@ -264,9 +283,12 @@ class DlccProblem:
             strict_torque=self.strict_torque,
             stop_on_violation=stop_on_violation,
         )
+        if self.joint_motors is not None:
+            run = check_run(self.joint_motors, plant, run)
+        return run
 
     def open_loop_bound(self) -> OpenLoopBound:
-        return open_loop_bound(self.empty, self.motors)
+        return open_loop_bound(self.empty, self.motors, joint_motors=self.joint_motors)
 
 
 def find_dlcc(

@@ -34,9 +34,10 @@ class Violation:
     """The first constraint a run violates.
 
     Attributes:
-        constraint: ``"tracking"`` (Eq. 31), ``"torque"`` (Eq. 32, strict mode),
-            ``"diverged"``, or ``"design"`` (the controller could not be designed for this
-            payload; no run, ``detail`` says why).
+        constraint: ``"tracking"`` (Eq. 31), ``"torque"`` (Eq. 32: strict mode, or a
+            redundant or locked joint's motor overloaded, see :mod:`dlcc_pin.actuators`),
+            ``"position"`` (a URDF position limit left), ``"diverged"``, or ``"design"`` (the
+            controller could not be designed for this payload; no run, ``detail`` says why).
         time: when [s].
         value: tracking error [m] or torque [N m] at that time.
         limit: the tolerance [m] or torque limit [N m].
@@ -65,7 +66,9 @@ class Violation:
         if self.constraint == "design":
             return f"controller design failed: {self.detail}"
         j = f" ({self.joint})" if self.joint else ""
-        unit = "m" if self.constraint == "tracking" else "N m"
+        unit = {"tracking": "m", "position": "rad or m"}.get(self.constraint, "N m")
+        if self.detail:
+            j += f" [{self.detail}]"
         return (
             f"{self.constraint}{j} at t = {self.time:.3f} s: {self.value:.4g} {unit} "
             f"vs limit {self.limit:.4g} {unit}"
@@ -85,7 +88,14 @@ class SimulationResult:
         tau_min, tau_max: motor envelope at the actual joint rates [N m], (K, m).
         ee, ee_des: actual and desired world position of the end-effector [m], (K, 3).
         tracking_error: ||X_d - X|| over the task coordinates [m], (K,).
-        base_forces: U_r, forces on the redundant coordinates [N, N m], (K, n_r).
+        base_forces: U_r, forces on the redundant coordinates [N, N m], (K, n_r); with the
+            joints' motors checked (:func:`dlcc_pin.actuators.check_run`) only the root base
+            joint's coordinates (``base_coordinate_names``), the redundant joints' torques
+            being in ``redundant_joint_torques``.
+        redundant_joint_torques: torques [N m] of the redundant joints (prescribed by extra
+            constraints, driven by Eq. 11), (K, len(redundant_joint_names)), or None.
+        locked_joint_torques: holding torques [N m] of the joints locked by the reduced model,
+            (K, len(locked_joint_names)), or None.
         payload_kg: payload carried [kg].
         feasible: no violation over the run.
         violation: the first violation (None when feasible).
@@ -116,6 +126,11 @@ class SimulationResult:
     coordinate_names: tuple[str, ...] = ()
     joint_names: tuple[str, ...] = ()
     tolerance_m: float = float("nan")
+    redundant_joint_torques: np.ndarray | None = None
+    locked_joint_torques: np.ndarray | None = None
+    base_coordinate_names: tuple[str, ...] | None = None
+    redundant_joint_names: tuple[str, ...] = ()
+    locked_joint_names: tuple[str, ...] = ()
 
     @property
     def max_tracking_error(self) -> float:
@@ -142,7 +157,20 @@ class SimulationResult:
             "tracking_error": self.tracking_error,
             "base_forces": self.base_forces,
             "x": self.x,
+            **self._joint_arrays(),
         }
+
+    def _joint_arrays(self) -> dict[str, np.ndarray]:
+        """The redundant and locked joints' torques with their names, when recorded."""
+        out: dict[str, np.ndarray] = {}
+        if self.base_coordinate_names is not None:
+            out["base_coordinate_names"] = np.array(self.base_coordinate_names, dtype=str)
+        for key in ("redundant_joint", "locked_joint"):
+            tau = getattr(self, f"{key}_torques")
+            if tau is not None:
+                out[f"{key}_torques"] = tau
+                out[f"{key}_names"] = np.array(getattr(self, f"{key}_names"), dtype=str)
+        return out
 
 
 def simulate(

@@ -1,0 +1,98 @@
+"""A weak locked joint and a weak redundant joint limit the payload (issue 10, item 3).
+
+The hand-written three-link arm in the vertical plane (tests/reference/small_urdf.py) moves its
+hand slowly along a short line; j1, j2 carry the task (strong motors), j3 is either locked by
+Pinocchio's reduced model or prescribed by an extra constraint, and its URDF effort is 3 N m.
+Reference: the static holding torque of link 3 and the payload, (m3 L3 / 2 + m L3) g cos(phi)
+<= 3 N m, written out by hand; the slow motion adds little inertia (checked within 3 %).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from dlcc_pin.actuators import JointMotors
+from dlcc_pin.constraints import ConstraintSet, FrameTask, JointCombination
+from dlcc_pin.controllers import LqrController
+from dlcc_pin.dlcc import DlccProblem, find_dlcc
+from dlcc_pin.motion import solve_desired_motion
+from dlcc_pin.motor import MotorEnvelope
+from dlcc_pin.reduced import ReducedModel
+from dlcc_pin.robot import load_robot
+from dlcc_pin.trajectory import StraightLine
+
+try:  # `python -m pytest` from the repository root, or tests/ as a package
+    from tests.reference.small_urdf import LENGTHS, MASSES, arm_urdf
+except ImportError:  # plain `pytest`: rootdir-less tests/ itself is on sys.path
+    from reference.small_urdf import LENGTHS, MASSES, arm_urdf
+
+G = 9.81
+EFFORTS = (400.0, 300.0, 3.0)
+T = 1.0
+
+
+def _static_bound(phi_max_cos: float) -> float:
+    """Largest payload [kg] link 3's 3 N m can hold where |cos(phi)| is largest."""
+    return (EFFORTS[2] / (G * phi_max_cos) - MASSES[2] * LENGTHS[2] / 2) / LENGTHS[2]
+
+
+def _problem(robot, cset, q0, nonred):
+    motion = solve_desired_motion(cset, q0, T, 0.01)
+    empty = ReducedModel(robot, motion, nonred, cset)
+    motors = MotorEnvelope.from_urdf(robot, nonred)
+    jm = JointMotors.build(robot, empty.redundant)
+    problem = DlccProblem(
+        empty, cset.constraints[0], motors, lambda d: LqrController(d, 1.0, 1e-4),
+        tolerance=0.01, payload_aware=True, joint_motors=jm,
+    )
+    return motion, problem
+
+
+def _line(robot, q0):
+    p = robot.frame_position(q0)
+    return FrameTask(StraightLine((p[0], p[2]), (p[0] - 0.05, p[2] + 0.03), T), ("x", "z"))
+
+
+def test_a_weak_locked_joint_limits_the_payload(tmp_path):
+    robot = load_robot(arm_urdf(tmp_path, efforts=EFFORTS), base="fixed", visuals=False,
+                       locked_joints={"j3": 0.2})
+    q0 = np.array([0.3, -0.6])
+    cset = ConstraintSet(robot, [_line(robot, q0)])
+    motion, problem = _problem(robot, cset, q0, ("j1", "j2"))
+    cos_max = float(np.max(np.abs(np.cos(motion.q.sum(axis=1) + 0.2))))
+    bound = problem.open_loop_bound()
+    assert bound.joint == "j3"
+    assert bound.mass_kg == pytest.approx(_static_bound(cos_max), rel=0.03)
+    result = find_dlcc(problem, precision=0.05, m_max=20.0, progress=False)
+    assert result.limiting.constraint == "torque" and result.limiting.joint == "j3"
+    assert "locked" in result.limiting.detail
+    assert result.dlcc_kg == pytest.approx(_static_bound(cos_max), rel=0.05)
+    assert result.dlcc_kg < 1.0  # without the check: the 300-400 N m joints carry ~100 kg
+    run = result.full_load
+    assert run.locked_joint_names == ("j3",) and run.locked_joint_torques.shape == (len(run.t), 1)
+    assert np.max(np.abs(run.locked_joint_torques)) <= EFFORTS[2] + 1e-9
+    assert "locked_joint_torques" in run.arrays() and "base_coordinate_names" in run.arrays()
+
+
+def test_a_weak_redundant_joint_limits_the_payload(tmp_path):
+    robot = load_robot(arm_urdf(tmp_path, efforts=EFFORTS), base="fixed", visuals=False)
+    q0 = np.array([0.3, -0.6, 0.2])
+    wrist = JointCombination({"j3": 1.0}, StraightLine((0.2,), (0.3,), T), name="j3_path")
+    cset = ConstraintSet(robot, [_line(robot, q0), wrist])
+    motion, problem = _problem(robot, cset, q0, ("j1", "j2"))
+    cos_max = float(np.max(np.abs(np.cos(motion.q.sum(axis=1)))))
+    result = find_dlcc(problem, precision=0.05, m_max=20.0, progress=False)
+    assert result.limiting.constraint == "torque" and result.limiting.joint == "j3"
+    assert "redundant" in result.limiting.detail
+    assert result.dlcc_kg == pytest.approx(_static_bound(cos_max), rel=0.05)
+    run = result.full_load
+    assert run.redundant_joint_names == ("j3",) and run.base_forces.shape == (len(run.t), 0)
+    # the recorded torque is the inverse dynamics of j3 along the run (Eq. 11's redundant row)
+    k = len(run.t) // 2
+    tau = problem.empty.robot.with_payload(run.payload_kg).rnea(
+        run.q[k], run.v[k], motion.sample(run.t[k])[2])
+    assert run.redundant_joint_torques[k, 0] == pytest.approx(tau[2], abs=0.05)
+    assert math.isfinite(result.dlcc_kg)
