@@ -13,7 +13,48 @@ from typing import Any
 
 
 class DlccError(Exception):
-    """Root of every error raised on purpose by dlcc_pin."""
+    """Root of every error raised on purpose by dlcc_pin.
+
+    ``where`` says where the error happened when a caller knows more than the raiser (e.g. the
+    scenario file and field whose value failed deep inside); it is printed in front of the
+    message, which itself (``args``) is never rewritten. Set it with :meth:`located`.
+    """
+
+    where: str = ""
+
+    def located(self, where: str) -> DlccError:
+        """Put ``where`` (e.g. ``"planar.toml: [robot.ee_frame] "``) in front of what ``str``
+        prints, outside any location already given; returns the same exception (type,
+        attributes and message kept) for ``raise``."""
+        self.where = where + self.where
+        return self
+
+    def __str__(self) -> str:
+        return self.where + super().__str__()
+
+    def __reduce__(self):
+        # rebuilt from args and attributes, not by calling __init__ again (whose signature
+        # differs per class): errors cross process boundaries pickled (dask workers)
+        return (_restore_error, (type(self), self.args, self.__dict__))
+
+
+def _restore_error(cls: type, args: tuple, state: dict) -> DlccError:
+    exc = cls.__new__(cls, *args)  # BaseException.__new__ keeps the args
+    exc.__dict__.update(state)
+    return exc
+
+
+class ParameterError(DlccError, ValueError):
+    """A parameter of a library call is out of its range (a tolerance <= 0, a time step <= 0,
+    an empty name); ``field`` names it, ``value`` keeps what was found."""
+
+    field: str | None
+    value: Any
+
+    def __init__(self, message: str, field: str | None = None, value: Any = None):
+        self.field = field
+        self.value = value
+        super().__init__(f"[{field}] {message}" if field else message)
 
 
 # --- input: files, scenarios, shapes -------------------------------------------------------
@@ -77,7 +118,7 @@ class UnknownNameError(ModelError, KeyError):
         super().__init__(f"unknown {kind} {name!r}; valid {kind} names: {', '.join(self.valid)}")
 
     def __str__(self) -> str:  # KeyError would otherwise print the repr of the message
-        return str(self.args[0])
+        return self.where + str(self.args[0])
 
 
 class UrdfError(ModelError):
@@ -159,6 +200,12 @@ class JointLimitError(ConstraintError):
     """A desired motion leaves a joint's URDF position limits: ``joint``, ``limit`` [rad or m]
     (``side`` is "lower" or "upper"), the ``value`` reached and the time ``t`` [s]."""
 
+    joint: str | None
+    side: str | None
+    limit: float | None
+    value: float | None
+    t: float | None
+
     def __init__(
         self,
         message: str,
@@ -194,18 +241,10 @@ class NotStabilizingError(ControllerError, ValueError):
 
 
 
-class ProblemDefinitionError(ControllerError, ValueError):
+class ProblemDefinitionError(ControllerError, ParameterError):
     """A controller design problem is ill-posed: a weight matrix that is not symmetric or not
     (semi)definite, an empty state box, a negative running cost, an origin that is no equilibrium.
-    ``field`` names the input, ``value`` keeps what was found."""
-
-    field: str | None
-    value: Any
-
-    def __init__(self, message: str, field: str | None = None, value: Any = None):
-        self.field = field
-        self.value = value
-        super().__init__(f"[{field}] {message}" if field else message)
+    ``field`` names the input, ``value`` keeps what was found (see :class:`ParameterError`)."""
 
 
 class GalerkinError(ControllerError):
@@ -312,7 +351,7 @@ class OutputError(DlccError, OSError):
         super().__init__(message)
 
     def __str__(self) -> str:  # OSError would print its errno tuple
-        return str(self.args[0])
+        return self.where + str(self.args[0])
 
 
 class MissingExtraError(DlccError, ImportError):
@@ -333,6 +372,7 @@ __all__ = [
     "NoFeasiblePayloadError",
     "NotStabilizingError",
     "OutputError",
+    "ParameterError",
     "ProblemDefinitionError",
     "ReplayInputError",
     "ReplayServerError",

@@ -24,6 +24,7 @@ from .constraints import ConstraintSet
 from .errors import (
     ConstraintError,
     JointLimitError,
+    ShapeError,
     SingularJacobianError,
     UnreachableTargetError,
 )
@@ -379,7 +380,7 @@ def solve_desired_motion(
     robot = cset.robot
     q0 = np.asarray(q0, dtype=float)
     if q0.shape != (robot.n,):
-        raise ConstraintError(f"q0: expected shape ({robot.n},), found {q0.shape}")
+        raise ShapeError("q0", (robot.n,), q0.shape)
     n_steps = max(1, math.ceil(duration / dt - 1e-9))
     dt = duration / n_steps  # a whole number of steps that ends exactly at the end
     times = np.linspace(0.0, n_steps * dt, n_steps + 1)

@@ -40,6 +40,8 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
+from .errors import ParameterError, ShapeError
+
 _FULL = "tab:red"
 _NO = "tab:blue"
 _LIMIT = "tab:purple"
@@ -502,13 +504,17 @@ def plot_map(rows: Sequence[Any], axes: Sequence[Any]) -> Figure:
     """
     full_shape = tuple(len(a.values) for a in axes)
     if len(rows) != int(np.prod(full_shape)):
-        raise ValueError(
-            f"{len(rows)} rows for a grid of {' x '.join(map(str, full_shape))} points"
+        raise ShapeError(
+            f"rows for a grid of {' x '.join(map(str, full_shape))} points",
+            (int(np.prod(full_shape)),),
+            (len(rows),),
         )
     fixed = [f"{a.field}={a.values[0]}" for a in axes if len(a.values) == 1]
     axes = [a for a in axes if len(a.values) > 1]  # a field set to one value is no dimension
     if not 1 <= len(axes) <= 2:
-        raise ValueError(f"a map figure shows one or two varied fields, found {len(axes)}")
+        raise ParameterError(
+            f"a map figure shows one or two varied fields, found {len(axes)}", "axes", len(axes)
+        )
     shape = tuple(len(a.values) for a in axes)
     dlcc = np.array([_finite(r.dlcc_kg) for r in rows]).reshape(shape)
     bound = np.array([_finite(r.open_loop_bound_kg) for r in rows]).reshape(shape)

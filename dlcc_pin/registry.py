@@ -22,7 +22,7 @@ import importlib
 from collections.abc import Callable, Iterator
 from typing import Generic, TypeVar
 
-from .errors import ScenarioError
+from .errors import ParameterError, ScenarioError
 
 T = TypeVar("T")
 
@@ -42,7 +42,9 @@ class Registry(Generic[T]):
         """Register ``cls`` under ``name``; without ``cls`` a class decorator. ``lazy`` is a
         ``"module:Class"`` path imported on first use instead of a class."""
         if not isinstance(name, str) or not name:
-            raise ValueError(f"{self.family} names must be non-empty strings, found {name!r}")
+            raise ParameterError(
+                f"{self.family} names must be non-empty strings, found {name!r}", "name", name
+            )
         if lazy is not None:
             self._entries[name] = lazy
             return None

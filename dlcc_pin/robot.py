@@ -31,6 +31,7 @@ from .errors import (
     MissingExtraError,
     ModelError,
     RobotFileNotFoundError,
+    ShapeError,
     UnknownNameError,
     UrdfError,
 )
@@ -293,7 +294,7 @@ class RobotModel:
         """Paper coordinates -> Pinocchio ``(q_pin, v_pin)`` (``v_pin`` is None without qdot)."""
         q = np.asarray(q, dtype=float)
         if q.shape != (self.n,):
-            raise ModelError(f"q: expected shape ({self.n},), found {q.shape}")
+            raise ShapeError("q", (self.n,), q.shape)
         if self._identity_q:
             q_pin = q.copy()
         else:
@@ -314,7 +315,7 @@ class RobotModel:
         """``v_pin = T(q) qdot``: world-frame base rates -> the planar joint's local rates."""
         v = np.array(qdot, dtype=float)
         if v.shape != (self.n,):
-            raise ModelError(f"qdot: expected shape ({self.n},), found {v.shape}")
+            raise ShapeError("qdot", (self.n,), v.shape)
         for _, _, iv, _ in self._planar:
             c, s = math.cos(q[iv + 2]), math.sin(q[iv + 2])
             vx, vy = v[iv], v[iv + 1]
@@ -334,7 +335,7 @@ class RobotModel:
         """Pinocchio ``(q_pin, v_pin)`` -> paper ``(q, qdot)``; headings by ``atan2(sin, cos)``."""
         q_pin = np.asarray(q_pin, dtype=float)
         if q_pin.shape != (self.model.nq,):
-            raise ModelError(f"q_pin: expected shape ({self.model.nq},), found {q_pin.shape}")
+            raise ShapeError("q_pin", (self.model.nq,), q_pin.shape)
         q = np.empty(self.n)
         for kind, iq, iv, nv in self._segments:
             if kind == "planar":

@@ -337,9 +337,9 @@ _FIELD_NAMES = {
 
 
 def _prefixed(exc: DlccError, prefix: str) -> DlccError:
-    """The same exception (type and attributes kept) with ``prefix`` before its message."""
-    exc.args = (prefix + str(exc), *exc.args[1:])
-    return exc
+    """The same exception (type, attributes and message kept) located at ``prefix`` (printed
+    before its message, :meth:`DlccError.located`)."""
+    return exc.located(prefix)
 
 
 def load_scenario(path: str | Path) -> Scenario:

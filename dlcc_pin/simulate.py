@@ -23,7 +23,7 @@ import numpy as np
 
 from .constraints import FrameTask
 from .controllers import Controller
-from .errors import ShapeError, SimulationError
+from .errors import ParameterError, ShapeError, SimulationError
 from .lqr import central_jacobian
 from .motor import MotorEnvelope
 from .reduced import ReducedModel
@@ -213,13 +213,13 @@ def simulate(
     if motors.size != m:
         raise ShapeError("motor envelope", (m,), (motors.size,))
     if not tolerance > 0:
-        raise ValueError(f"tracking tolerance must be > 0 m, got {tolerance}")
+        raise ParameterError(f"must be > 0 m, got {tolerance}", "tolerance", tolerance)
     T_end = plant.motion.duration if duration is None else float(duration)
     if dt == "auto":
         dt = stable_step(plant, controller, T_end, dt_max=dt_max, safety=safety)
     dt = float(dt)
     if not dt > 0:
-        raise ValueError(f"time step must be > 0 s or 'auto', got {dt}")
+        raise ParameterError(f"time step must be > 0 s or 'auto', got {dt}", "dt", dt)
     n_steps = max(1, math.ceil(T_end / dt - 1e-9))
     dt = T_end / n_steps  # a whole number of steps that ends exactly at the end
     half = np.linspace(0.0, n_steps * dt, 2 * n_steps + 1)  # step and mid-step times
