@@ -849,7 +849,6 @@ class GhjbSolution:
         )
 
 
-
 @dataclass(frozen=True, eq=False)
 class LyapunovCheck:
     """The successive-approximation theory's conditions on Omega, checked at points X.
@@ -884,6 +883,7 @@ class LyapunovCheck:
     def holds(self) -> bool:
         """V > 0 and dV/dt < 0 at every point checked."""
         return self.nonpositive_fraction == 0.0 and self.nondecreasing_fraction == 0.0
+
 
 # --- the solver ----------------------------------------------------------------------------------
 
@@ -1027,6 +1027,60 @@ def _check_arguments(problem: Any, quadrature: Any, options: Any) -> None:
             )
 
 
+def _diagnose(
+    system: GalerkinSystem,
+    it: _Iterates,
+    linearization: tuple[np.ndarray, np.ndarray],
+    K0: np.ndarray | None,
+    options: GhjbOptions,
+    times: tuple[float, float],
+) -> GhjbSolution:
+    """The solution with its diagnostics: HJB residual on the nodes (paper Eq. 18-19) and the
+    eigenvalues of the final controller's linearisation (a GalerkinError if not Hurwitz, unless
+    ``options.raise_on_failure`` is False)."""
+    problem, rule = system.problem, system.rule
+    A_lin, B_lin = linearization
+    t_start, precompute_time = times
+    hist = np.array(it.history)
+    res, scale_l = system.hjb_residual(it.y)
+    res_rms = math.sqrt(float(system.w_abs @ res**2))
+    c = it.history[-1]
+    eig = np.linalg.eigvals(
+        A_lin - B_lin @ _gain_of(lambda Z: _controls_at(problem, c, Z), problem)
+    )
+    if options.raise_on_failure and not np.all(eig.real < 0.0):
+        raise GalerkinError(
+            f"the final controller does not stabilise the linearisation at the origin: "
+            f"eigenvalues of A - B K {eig}; enlarge the basis or shrink the box",
+            problem=problem,
+            iteration=len(it.history) - 1,
+            history=hist,
+        )
+    return GhjbSolution(
+        coefficients=c,
+        basis=problem.basis,
+        problem=problem,
+        rule=rule,
+        iterations=len(it.history) - 1,
+        history=hist,
+        converged=it.converged,
+        step_norms=np.array(it.steps),
+        costs=np.array(it.costs),
+        value_min=np.array(it.value_min),
+        conditions=np.array(it.conditions),
+        residual_rms=res_rms,
+        residual_max=float(np.abs(res).max()),
+        residual_relative=res_rms / scale_l if scale_l > 0 else math.inf,
+        closed_loop_eigenvalues=eig,
+        initial_gain=K0,
+        options=options,
+        message=it.failure or f"converged in {len(it.history) - 1} iterations",
+        precompute_time=precompute_time,
+        iteration_times=np.array(it.times),
+        total_time=time.perf_counter() - t_start,
+    )
+
+
 _DEFAULT_QUADRATURE = QuadratureSpec()
 _DEFAULT_OPTIONS = GhjbOptions()
 
@@ -1086,41 +1140,5 @@ def solve_ghjb(
             iteration=len(it.history) - 1,
             history=hist,
         )
-    # diagnostics on the nodes
-    res, scale_l = system.hjb_residual(it.y)
-    res_rms = math.sqrt(float(system.w_abs @ res**2))
-    c = it.history[-1]
-    eig = np.linalg.eigvals(
-        A_lin - B_lin @ _gain_of(lambda Z: _controls_at(problem, c, Z), problem)
-    )
-    if options.raise_on_failure and not np.all(eig.real < 0.0):
-        raise GalerkinError(
-            f"the final controller does not stabilise the linearisation at the origin: "
-            f"eigenvalues of A - B K {eig}; enlarge the basis or shrink the box",
-            problem=problem,
-            iteration=len(it.history) - 1,
-            history=hist,
-        )
-    return GhjbSolution(
-        coefficients=c,
-        basis=problem.basis,
-        problem=problem,
-        rule=rule,
-        iterations=len(it.history) - 1,
-        history=hist,
-        converged=it.converged,
-        step_norms=np.array(it.steps),
-        costs=np.array(it.costs),
-        value_min=np.array(it.value_min),
-        conditions=np.array(it.conditions),
-        residual_rms=res_rms,
-        residual_max=float(np.abs(res).max()),
-        residual_relative=res_rms / scale_l if scale_l > 0 else math.inf,
-        closed_loop_eigenvalues=eig,
-        initial_gain=K0,
-        options=options,
-        message=it.failure or f"converged in {len(it.history) - 1} iterations",
-        precompute_time=precompute_time,
-        iteration_times=np.array(it.times),
-        total_time=time.perf_counter() - t_start,
-    )
+    linearization = (A_lin, B_lin)
+    return _diagnose(system, it, linearization, K0, options, (t_start, precompute_time))
