@@ -13,7 +13,10 @@ import base64
 import json
 import math
 import re
+import signal
 import socket
+import subprocess
+import sys
 import threading
 import time
 import urllib.request
@@ -334,3 +337,72 @@ def test_names_with_markup_stay_out_of_the_html(tmp_path):
     visual = "/meshcat/full_load/robot/visuals/arm%3C/script%3E%3Cb%3E%22%27%26_0"
     assert visual in paths
     assert not any(set(p.replace("<object>", "")) & set("<>\"'&") for p in paths)
+
+
+@pytest.mark.parametrize(
+    "flags",
+    [
+        ["--seconds", "nan"],
+        ["--seconds", "inf"],
+        ["--seconds", "-1"],
+        ["--port", "0"],
+        ["--port", "65536"],
+        ["--port", "-5"],
+    ],
+)
+def test_cli_serve_options_are_checked(flags, tmp_path, capsys):
+    """Refused before the folder is read (tmp_path is empty) or a server starts: one error line."""
+    from dlcc_pin.cli import main
+
+    assert main(["replay", str(tmp_path), "--serve", *flags]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"error: {flags[0]}: must be"), err
+
+
+def _children(pid: int) -> list:
+    psutil = pytest.importorskip("psutil")
+    try:
+        return psutil.Process(pid).children(recursive=True)
+    except psutil.NoSuchProcess:
+        return []
+
+
+@needs_proc
+@pytest.mark.parametrize("stop", ["SIGINT", "SIGTERM", "SIGHUP", "SIGKILL", "exit"])
+def test_cli_serve_stops_its_server_process(run_dir, stop):
+    """`dlcc replay --serve` in a subprocess: once it serves, stop it (a signal, or the end of
+    --seconds); its meshcat server process must be gone within 10 s (when the parent is SIGKILLed
+    the server notices within 0.5 s) and the port closed."""
+    psutil = pytest.importorskip("psutil")
+    port = free_port()
+    cmd = [sys.executable, "-m", "dlcc_pin.cli", "replay", str(run_dir), "--serve"]
+    cmd += ["--port", str(port)] + (["--seconds", "1"] if stop == "exit" else [])
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+    reader.start()
+    try:
+        children: list = []
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and proc.poll() is None:
+            children = _children(proc.pid) or children
+            if any("meshcat replay at" in line for line in lines):
+                break
+            time.sleep(0.05)
+        assert children and lines, f"never served: {lines}, {proc.stderr.read()}"
+        if stop != "exit":
+            assert listening(port) == {"127.0.0.1"}
+            proc.send_signal(getattr(signal, stop))
+        proc.wait(timeout=30)
+        _gone, alive = psutil.wait_procs(children, timeout=10)
+        assert not alive, f"left running after {stop}: {alive}"
+        assert listening(port) == set()
+        err = proc.stderr.read()
+        assert "Traceback" not in err
+        assert proc.returncode == (-signal.SIGKILL if stop == "SIGKILL" else 0), err
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+        for child in _children(proc.pid):
+            child.kill()

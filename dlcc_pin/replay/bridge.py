@@ -1,13 +1,27 @@
 """The replay server process: meshcat's bridge with its web server bound to one address.
 
 Run by :func:`dlcc_pin.replay.start_server` as ``python -m dlcc_pin.replay.bridge --host HOST
-[--port PORT]``; it prints ``zmq_url=`` and ``web_url=`` lines like ``meshcat-server``.
+[--port PORT] [--parent PID]``; it prints ``zmq_url=`` and ``web_url=`` lines like
+``meshcat-server``. With ``--parent``, it exits when that process is no longer its parent (the
+parent died, even by SIGKILL, without closing it).
 """
 
 from __future__ import annotations
 
+import os
 import sys
+import threading
+import time
 from collections.abc import Sequence
+
+PARENT_CHECK_S = 0.5
+"""How often the server process checks that its parent is alive [s]."""
+
+
+def _exit_with_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(PARENT_CHECK_S)
+    os._exit(0)
 
 
 def main(argv: Sequence[str]) -> int:
@@ -21,7 +35,10 @@ def main(argv: Sequence[str]) -> int:
     p = argparse.ArgumentParser(prog="python -m dlcc_pin.replay.bridge")
     p.add_argument("--host", default="127.0.0.1")
     p.add_argument("--port", type=int, default=None)
+    p.add_argument("--parent", type=int, default=None)
     args = p.parse_args(list(argv))
+    if args.parent is not None:
+        threading.Thread(target=_exit_with_parent, args=(args.parent,), daemon=True).start()
     http_host = args.host
 
     class _BoundBridge(ZMQWebSocketBridge):

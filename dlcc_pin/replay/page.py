@@ -124,6 +124,9 @@ def replay_html(robot, result, *, task=None, **scene_options) -> str:
 def write_replay_html(robot, result, path: str | Path, *, task=None, **scene_options) -> Path:
     """Write the self-contained replay page (opens from disk, no server) and return its path.
 
+    The page is built first, then written to a temporary file beside ``path`` and renamed, so
+    ``path`` holds the previous page or the new one, never a part.
+
     Args:
         robot: the robot of the runs (with its visual model).
         result: a :class:`~dlcc_pin.dlcc.DlccResult` or :class:`~dlcc_pin.replay.RecordedResult`.
@@ -132,10 +135,12 @@ def write_replay_html(robot, result, path: str | Path, *, task=None, **scene_opt
         scene_options: ``fps``, ``no_load_offset``, ``no_load_style``, ``autoplay``,
             ``repetitions`` (see :func:`~dlcc_pin.replay.build_replay_scene`).
     """
+    from ..maps import write_atomic
+
     path = Path(path)
+    page = replay_html(robot, result, task=task, **scene_options)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(replay_html(robot, result, task=task, **scene_options), encoding="utf-8")
-    return path
+    return write_atomic(path, page.encode("utf-8"))  # whole or not at all
 
 
 def replay_iframe(robot, result, *, task=None, height: int = 480, **scene_options):

@@ -4,22 +4,71 @@ Meshcat's own server listens on all interfaces; :func:`start_server` runs meshca
 ``ZMQWebSocketBridge`` in a child process (:mod:`dlcc_pin.replay.bridge`) with its web server bound
 to ``host`` (127.0.0.1 by default) and its ZeroMQ control socket on 127.0.0.1 only, and returns a
 :class:`ReplayServer` that stops it.
+
+The server process is the replay's to stop: :meth:`ReplayServer.close` (also at interpreter exit
+and when leaving a ``with`` block) terminates it, then kills it after 5 s. While
+:meth:`ReplayServer.wait` serves (and while ``dlcc replay --serve`` runs), SIGTERM and SIGHUP end
+the serving like Ctrl-C (SIGINT) does, through the same close. The child also exits on its own
+when its parent process is gone (killed with SIGKILL, say): it checks twice a second.
 """
 
 from __future__ import annotations
 
 import atexit
+import math
 import os
+import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from urllib.parse import urlparse
 
-from ..errors import DlccError, ReplayServerError
+from ..errors import DlccError, ReplayInputError, ReplayServerError
 from .commands import command_data, meshcat_module, pack
 from .scene import ReplayScene, build_replay_scene
+
+
+def check_serve_options(port: int | None = None, seconds: float | None = None) -> None:
+    """Refuse a ``port`` outside 1-65535 and ``seconds`` [s] that is not a finite number >= 0
+    (a NaN would serve forever) with :class:`~dlcc_pin.errors.ReplayInputError`."""
+    if port is not None and not (isinstance(port, int) and 1 <= port <= 65535):
+        raise ReplayInputError(f"--port: must be an integer in 1-65535, got {port!r}")
+    if seconds is not None:
+        try:
+            value = float(seconds)
+        except (TypeError, ValueError):
+            value = math.nan
+        if not (math.isfinite(value) and value >= 0):
+            raise ReplayInputError(f"--seconds: must be a finite number >= 0 [s], got {seconds!r}")
+
+
+def _raise_interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+@contextmanager
+def termination_as_interrupt() -> Iterator[None]:
+    """Inside, SIGTERM and SIGHUP raise ``KeyboardInterrupt`` as Ctrl-C does, so whatever stops
+    the replay on Ctrl-C stops it on them too; the previous handlers come back on exit. Signals
+    are handled by the main thread only: in another thread this does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    names = ("SIGTERM", "SIGHUP")
+    previous = {
+        sig: signal.signal(sig, _raise_interrupt)
+        for sig in (getattr(signal, n) for n in names if hasattr(signal, n))
+    }
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 class _ZmqWindow:
@@ -98,17 +147,22 @@ class ReplayServer:
 
     def wait(self, seconds: float | None = None) -> None:
         """Serve for ``seconds`` [s] (``None``: until Ctrl-C or the server stops), then close."""
+        check_serve_options(seconds=seconds)
         deadline = None if seconds is None else time.monotonic() + float(seconds)
         try:
-            while not self.closed:
-                left = None if deadline is None else deadline - time.monotonic()
-                if left is not None and left <= 0:
-                    break
-                time.sleep(0.2 if left is None else min(0.2, left))
+            with termination_as_interrupt():
+                self._serve_until(deadline)
         except KeyboardInterrupt:
             pass
         finally:
             self.close()
+
+    def _serve_until(self, deadline: float | None) -> None:
+        while not self.closed:
+            left = None if deadline is None else deadline - time.monotonic()
+            if left is not None and left <= 0:
+                break
+            time.sleep(0.2 if left is None else min(0.2, left))
 
     def close(self) -> None:
         """Stop the server (idempotent)."""
@@ -119,9 +173,11 @@ class ReplayServer:
             self.process.terminate()
             try:
                 self.process.wait(timeout=5)
-            except subprocess.TimeoutExpired:
+            except BaseException as exc:  # too slow, or a second Ctrl-C: never leave it running
                 self.process.kill()
                 self.process.wait(timeout=5)
+                if not isinstance(exc, subprocess.TimeoutExpired):
+                    raise
         try:
             self.log_path.unlink()
         except OSError:
@@ -138,55 +194,76 @@ class ReplayServer:
         return f"ReplayServer({self.web_url!r}, {state})"
 
 
-def start_server(host: str = "127.0.0.1", port: int | None = None, timeout_s: float = 30.0):
-    """Start a meshcat server whose web page listens on ``host:port`` (``port=None``: the first
-    free port from 7000) and whose ZeroMQ socket listens on 127.0.0.1; returns a
-    :class:`ReplayServer` with a connected ``visualizer``."""
-    meshcat = meshcat_module()
-    fd, log_name = tempfile.mkstemp(prefix="dlcc_meshcat_", suffix=".log")
-    os.close(fd)
-    log_path = Path(log_name)
+def _spawn_bridge(host: str, port: int | None, log_path: Path) -> subprocess.Popen:
+    """Start the server process (:mod:`dlcc_pin.replay.bridge`), its output into ``log_path``."""
     cmd = [sys.executable, "-u", "-m", "dlcc_pin.replay.bridge", "--host", str(host)]
+    cmd += ["--parent", str(os.getpid())]
     if port is not None:
         cmd += ["--port", str(int(port))]
     env = dict(os.environ)
     root = str(Path(__file__).resolve().parents[2])
     env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     with open(log_path, "wb") as log:
-        proc = subprocess.Popen(
+        return subprocess.Popen(
             cmd,
             stdout=log,
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
             env=env,
-            start_new_session=True,
+            start_new_session=True,  # Ctrl-C in a terminal reaches the parent, which closes it
         )
+
+
+def _bridge_urls(proc, log_path: Path, where: str, timeout_s: float) -> dict[str, str]:
+    """The ``zmq_url`` and ``web_url`` the server process prints once it listens."""
     urls: dict[str, str] = {}
     deadline = time.monotonic() + timeout_s
-    while len(urls) < 2:
+    while True:
         text = log_path.read_text(errors="replace")
         for line in text.splitlines():
             for key in ("zmq_url", "web_url"):
                 if line.startswith(key + "="):
                     urls[key] = line.split("=", 1)[1].strip()
         if len(urls) == 2:
-            break
+            return urls
         if proc.poll() is not None or time.monotonic() > deadline:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait(timeout=5)
-            log_path.unlink(missing_ok=True)
+            last = next((ln for ln in reversed(text.splitlines()) if ln.strip()), "no output")
             raise ReplayServerError(
-                f"the meshcat server did not start on {host}:{port or 'auto'} "
-                f"(exit code {proc.poll()}): {text.strip()[-800:]}",
+                f"the meshcat server did not start on {where} (exit code {proc.poll()}): "
+                f"{last.strip()[-300:]}",
                 text,
             )
         time.sleep(0.05)
+
+
+def start_server(host: str = "127.0.0.1", port: int | None = None, timeout_s: float = 30.0):
+    """Start a meshcat server whose web page listens on ``host:port`` (``port=None``: the first
+    free port from 7000) and whose ZeroMQ socket listens on 127.0.0.1; returns a
+    :class:`ReplayServer` with a connected ``visualizer``.
+
+    Raises:
+        ReplayInputError: ``port`` is not in 1-65535.
+        ReplayServerError: the server did not start within ``timeout_s`` [s].
+    """
+    check_serve_options(port=port)
+    meshcat = meshcat_module()
+    fd, log_name = tempfile.mkstemp(prefix="dlcc_meshcat_", suffix=".log")
+    os.close(fd)
+    log_path = Path(log_name)
+    proc = _spawn_bridge(host, port, log_path)
+    try:
+        urls = _bridge_urls(proc, log_path, f"{host}:{port or 'auto'}", timeout_s)
+    except BaseException:  # failed, or interrupted while starting: stop what was started
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=5)
+        log_path.unlink(missing_ok=True)
+        raise
     server = ReplayServer(proc, str(host), urls["web_url"], urls["zmq_url"], log_path)
     try:
         server._window = _ZmqWindow(urls["zmq_url"], urls["web_url"], timeout_s)
         server.visualizer = meshcat.Visualizer(window=server._window)
-    except Exception:
+    except BaseException:
         server.close()
         raise
     return server
