@@ -19,10 +19,7 @@ feed-forward (paper Eq. 33 literally) the actual-configuration law turns the des
 the path at 0 kg, while the law as designed carries at least the LQR's payload
 (docs/results.md, "The literal GHJB feedback"). Several design times give a schedule: the
 coefficients are interpolated linearly in time (V is linear in them). Each design starts from
-the LQR of its own linearisation (the paper's initial controller); ``warm_start=True`` starts it
-from the previous design instead, falling back to the LQR when that does not stabilise. On the
-planar case every cold-started design converges in 2 iterations, while warm starts made the
-iteration oscillate, so cold starts are the default.
+the LQR of its own linearisation (the paper's initial controller).
 
 Galerkin domain: a box of *errors*, ``domain`` (default :data:`DEFAULT_ERROR_HALF_WIDTHS` per
 position / velocity error), or with ``domain_frame="absolute"`` a box of absolute states (the
@@ -38,7 +35,7 @@ import numpy as np
 
 from .basis import monomial_basis
 from .controllers import Controller, _as_matrix, _interpolate_schedule
-from .errors import ControllerError, NotStabilizingError, ProblemDefinitionError
+from .errors import ControllerError, ProblemDefinitionError
 from .ghjb import GhjbOptions, GhjbProblem, GhjbSolution, solve_ghjb
 from .quadrature import QuadratureSpec
 from .reduced import ReducedModel, small_solve
@@ -65,7 +62,6 @@ class GhjbDesignOptions:
         domain_frame: ``"error"`` or ``"absolute"`` (see the module docstring).
         design_times: times [s] of the designs (several give a schedule).
         feedforward: add the inverse-dynamics feed-forward (False: feedback only, Eq. 19).
-        warm_start: start each scheduled design from the previous one (module docstring).
         input_matrix: where the law's ``g_e = [0; M_nn^-1]`` is evaluated: ``"actual"`` (the
             actual configuration, default) or ``"design"`` (the frozen design model at
             ``x_d(t*) + e``, exactly the designed law; one design time only).
@@ -81,7 +77,6 @@ class GhjbDesignOptions:
     domain_frame: Literal["error", "absolute"] = "error"
     design_times: tuple[float, ...] = (0.0,)
     feedforward: bool = True
-    warm_start: bool = False
     input_matrix: Literal["actual", "design"] = "actual"
     quadrature: QuadratureSpec = field(default_factory=QuadratureSpec)
     solver: GhjbOptions = field(default_factory=lambda: GhjbOptions(tol=1e-2))
@@ -166,12 +161,7 @@ class GhjbController(Controller):
         self.domain_frame = domain_frame
         self.basis = monomial_basis(n, opts.degrees)
         self.design_times = np.array(sorted(opts.design_times), dtype=float)
-        self.solutions: list[GhjbSolution] = []
-        previous = None
-        for ts in self.design_times:
-            sol = self._design_at(float(ts), previous)
-            self.solutions.append(sol)
-            previous = sol
+        self.solutions: list[GhjbSolution] = [self._design_at(float(t)) for t in self.design_times]
         self.coefficients = np.array([s.coefficients for s in self.solutions])
         self._quadratic = self.basis.is_quadratic
         if self._quadratic:
@@ -210,22 +200,14 @@ class GhjbController(Controller):
             )
         return box
 
-    def _design_at(self, ts: float, previous: GhjbSolution | None) -> GhjbSolution:
-        """One design at time ts [s] (paper Fig. 3), from the LQR or the previous design."""
+    def _design_at(self, ts: float) -> GhjbSolution:
+        """One design at time ts [s] (paper Fig. 3), from the LQR of its linearisation."""
         f_e, g_e, f_b, g_b = self.design.error_dynamics(ts)
         problem = GhjbProblem(
             f_e, g_e, self.Q, self.R, self.basis, self._box_at(ts), f_batch=f_b, g_batch=g_b
         )
         opts = self.options
-        kwargs = {"quadrature": opts.quadrature, "options": opts.solver}
-        try:
-            return solve_ghjb(problem, previous if opts.warm_start else None, **kwargs)
-        except NotStabilizingError:
-            if previous is None or not opts.warm_start:
-                raise
-            # the previous design does not stabilise this time's linearisation: restart
-            # from the LQR of the new linearisation (the paper's initial controller)
-            return solve_ghjb(problem, None, **kwargs)
+        return solve_ghjb(problem, None, quadrature=opts.quadrature, options=opts.solver)
 
     def prepare(self, times, plant=None):
         super().prepare(times, plant)

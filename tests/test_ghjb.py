@@ -403,6 +403,11 @@ def test_warm_start_and_callable_u0() -> None:
     warm = np_solve(u0=sol)
     assert warm.iterations == 1
     np.testing.assert_allclose(warm.coefficients, sol.coefficients, atol=1e-10)
+    # continuation: a design on a small box starts the one on a larger box (same optimum)
+    small = np_solve(domain=[(-0.3, 0.3), (-0.2, 0.2)])
+    grown = np_solve(u0=small, domain=[(-1.2, 1.2), (-1.5, 1.5)])
+    assert grown.converged and grown.initial_gain is None
+    np.testing.assert_allclose(grown.coefficients, [0.5, 0.0, 1.0], atol=1e-6)
     calls = {"single": 0}
 
     def u0(x: np.ndarray) -> np.ndarray:
