@@ -522,6 +522,15 @@ class ConstraintSet:
         for c in self.constraints:
             self.row_owner += [c.name] * c.dim
 
+    def free_coordinates(self) -> tuple[int, ...]:
+        """Indices of the coordinates no extra or nonholonomic constraint involves (the arm's):
+        the default non-redundant coordinates q_nr."""
+        used: set[int] = set()
+        for c in self.constraints:
+            if c.kind != "task":
+                used |= set(c.coordinates(self.robot) or ())
+        return tuple(i for i in range(self.robot.n) if i not in used)
+
     @property
     def holonomic(self) -> tuple[Constraint, ...]:
         return tuple(c for c in self.constraints if c.holonomic)

@@ -186,11 +186,7 @@ def project(
 
 def _arm_coordinates(cset: ConstraintSet) -> list[int]:
     """Coordinates no extra or nonholonomic constraint prescribes (the arm's)."""
-    used: set[int] = set()
-    for c in cset.constraints:
-        if c.kind != "task":
-            used |= set(c.coordinates(cset.robot) or ())
-    return [i for i in range(cset.robot.n) if i not in used]
+    return list(cset.free_coordinates())
 
 
 def reach_diagnosis(cset: ConstraintSet, times, q: np.ndarray) -> str | None:

@@ -39,7 +39,8 @@ from .text import quote, terminal_line
 from .urdf_check import UrdfCheck, check_bodies, check_urdf
 
 BASE_TYPES = ("planar", "prismatic", "fixed")
-_AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+#: named directions of a prismatic base (``axis = "x"``)
+AXIS_VECTORS = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 
 
 # --- locating robot files -----------------------------------------------------------------------
@@ -727,9 +728,9 @@ def load_robot(
     """
     path, default_dirs = resolve_robot_source(source)
     if isinstance(axis, str):
-        if axis not in _AXES:
+        if axis not in AXIS_VECTORS:
             raise ModelError(f"prismatic axis {axis!r} unknown; valid: x, y, z or a 3-vector")
-        axis = _AXES[axis]
+        axis = AXIS_VECTORS[axis]
     spec = (
         base if isinstance(base, BaseSpec) else BaseSpec(str(base), tuple(float(a) for a in axis))
     )
@@ -905,6 +906,7 @@ def _lock_joints(model, visual_model, locked: dict[str, float]):
 
 
 __all__ = [
+    "AXIS_VECTORS",
     "BASE_TYPES",
     "BaseSpec",
     "RobotModel",

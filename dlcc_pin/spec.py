@@ -1,0 +1,760 @@
+"""Scenario specs: one frozen dataclass per TOML table, its fields named as the table's keys.
+
+``[scenario]`` -> :class:`MetaSpec`, ``[robot]`` -> :class:`RobotSpec`, ``[task]`` (with
+``[task.trajectory]``) -> :class:`TaskSpec`, ``[redundancy]`` (with ``base_path``) ->
+:class:`RedundancySpec`, ``[motors]`` -> :class:`MotorsSpec`, ``[controller]`` ->
+:class:`ControllerSpec`, ``[dlcc]`` -> :class:`DlccSpec`, ``[paper]`` -> a :class:`Table`; the
+whole file -> :class:`ScenarioSpec`. Each spec reads and validates its own table in
+``from_table`` (every error names the field: ``[dlcc.tolerance] must be > 0 [m], found -1``), so
+each rule lives once, and :meth:`Spec.to_table` writes it back (overrides are applied to that
+table and parsed again, with the same rules and messages).
+
+Specs compare by value and hash; :meth:`Spec.content_hash` is the sha256 of a canonical JSON of
+the table (keys sorted, integers written as floats), stable across runs and machines.
+:class:`MotionSpec` is the part of a scenario that shapes the desired motion.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .constraints import nonholonomic_kinds
+from .controllers import CONTROLLERS
+from .dlcc import SEARCH_METHODS
+from .errors import DlccError, ScenarioError, ShapeError
+from .ghjb_controller import INPUT_MATRIX_MODES
+from .orientation import TASK_AXES
+from .robot import AXIS_VECTORS, BASE_TYPES
+from .trajectory import TRAJECTORY_KINDS
+
+#: world axes a position task can follow (``[task] axes``)
+POSITION_AXES = TASK_AXES[:3]
+
+
+# --- plain values: canonical JSON and a frozen table ----------------------------------------
+
+
+def plain(value: Any) -> Any:
+    """``value`` as plain TOML-like data: specs and tables as dicts, tuples as lists."""
+    if isinstance(value, Spec):
+        return value.to_table()
+    if isinstance(value, Mapping):
+        return {str(k): plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return plain(value.tolist())
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def _canonical(value: Any) -> Any:
+    value = plain(value)
+    if isinstance(value, dict):
+        return {k: _canonical(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_canonical(v) for v in value]
+    if isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    return value
+
+
+def canonical_json(value: Any) -> str:
+    """A canonical JSON text of ``value`` (keys sorted, no spaces, integers as floats): equal
+    values give equal texts."""
+    return json.dumps(_canonical(value), sort_keys=True, separators=(",", ":"))
+
+
+def content_hash(value: Any) -> str:
+    """sha256 (hex) of :func:`canonical_json`: a stable name for a value's content."""
+    return hashlib.sha256(canonical_json(value).encode()).hexdigest()
+
+
+class Table(Mapping):
+    """A read-only, hashable table (``locked_joints``, trajectory parameters, ``[paper]``);
+    equal when their canonical JSON is."""
+
+    __slots__ = ("_data", "_key")
+
+    def __init__(self, data: Mapping | None = None):
+        self._data = {str(k): plain(v) for k, v in (data or {}).items()}
+        self._key = canonical_json(self._data)
+
+    def __getitem__(self, key: str) -> Any:
+        return self._data[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._data)
+
+    def __len__(self) -> int:
+        return len(self._data)
+
+    def __hash__(self) -> int:
+        return hash(self._key)
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, Table):
+            return self._key == other._key
+        return isinstance(other, Mapping) and self._key == canonical_json(other)
+
+    def __repr__(self) -> str:
+        return f"Table({self._data!r})"
+
+
+# --- a small validating reader --------------------------------------------------------------
+
+
+def _unit(unit: str) -> str:
+    return f" [{unit}]" if unit else ""
+
+
+class TableReader:
+    """A TOML table with its dotted path, for messages; tracks which keys were read so that
+    :meth:`finish` refuses the others (typos)."""
+
+    def __init__(self, data: Any, path: str, source: str | None):
+        if not isinstance(data, Mapping):
+            raise ScenarioError(f"must be a table, found {type(data).__name__}", path, source)
+        self.data = dict(data)
+        self.path = path
+        self.source = source
+        self.used: set[str] = set()
+
+    def _field(self, key: str) -> str:
+        return f"{self.path}.{key}" if self.path else key
+
+    def error(self, key: str, message: str) -> ScenarioError:
+        return ScenarioError(message, self._field(key), self.source)
+
+    def has(self, key: str) -> bool:
+        return key in self.data
+
+    def raw(self, key: str, default: Any = None) -> Any:
+        self.used.add(key)
+        return self.data.get(key, default)
+
+    def _absent(self, key: str, required: bool, what: str) -> bool:
+        """True (and the key marked as read) when ``key`` is absent and not required."""
+        if key in self.data:
+            return False
+        if required:
+            raise self.error(key, what)
+        self.used.add(key)
+        return True
+
+    def table(self, key: str, required: bool = False) -> TableReader:
+        if self._absent(key, required, "missing table"):
+            return TableReader({}, self._field(key), self.source)
+        self.used.add(key)
+        return TableReader(self.data[key], self._field(key), self.source)
+
+    def string(self, key: str, default: str | None = None, choices=None, required=False):
+        if self._absent(key, required, "missing"):
+            return default
+        value = self.raw(key)
+        if not isinstance(value, str):
+            raise self.error(key, f"must be a string, found {value!r}")
+        if choices is not None and value not in choices:
+            raise self.error(key, f"must be one of {', '.join(choices)}; found {value!r}")
+        return value
+
+    def number(self, key, default=None, *, required=False, positive=False, nonneg=False, unit=""):
+        u = _unit(unit)
+        if self._absent(key, required, f"missing (a number{u})"):
+            return default
+        value = self.raw(key)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(key, f"must be a number{u}, found {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise self.error(key, f"must be finite{u}, found {value}")
+        if positive and not value > 0:
+            raise self.error(key, f"must be > 0{u}, found {value:g}")
+        if nonneg and value < 0:
+            raise self.error(key, f"must be >= 0{u}, found {value:g}")
+        return value
+
+    def integer(self, key: str, default: int, *, minimum: int = 0) -> int:
+        if self._absent(key, False, ""):
+            return default
+        value = self.raw(key)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.error(key, f"must be an integer, found {value!r}")
+        if value < minimum:
+            raise self.error(key, f"must be >= {minimum}, found {value}")
+        return value
+
+    def boolean(self, key: str, default: bool) -> bool:
+        if self._absent(key, False, ""):
+            return default
+        value = self.raw(key)
+        if not isinstance(value, bool):
+            raise self.error(key, f"must be true or false, found {value!r}")
+        return value
+
+    def numbers(self, key, default=None, *, length=None, required=False, positive=False):
+        if self._absent(key, required, "missing (a list of numbers)"):
+            return default
+        value = self.raw(key)
+        if not isinstance(value, (list, tuple)) or not all(_is_number(v) for v in value):
+            raise self.error(key, f"must be a list of numbers, found {value!r}")
+        if length is not None and len(value) != length:
+            raise self.error(key, f"must have {length} entries, found {len(value)}")
+        out = tuple(float(v) for v in value)
+        if not all(math.isfinite(v) for v in out):
+            raise self.error(key, f"must be finite, found {value!r}")
+        if positive and not all(v > 0 for v in out):
+            raise self.error(key, f"entries must be > 0, found {value!r}")
+        return out
+
+    def strings(self, key: str, default=(), *, required: bool = False) -> tuple[str, ...]:
+        if self._absent(key, required, "missing (a list of strings)"):
+            return tuple(default)
+        value = self.raw(key)
+        if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+            raise self.error(key, f"must be a list of strings, found {value!r}")
+        return tuple(value)
+
+    def number_table(self, key: str) -> Table:
+        """A table of numbers (``locked_joints``, ``initial_configuration``, ``lock``)."""
+        sub = self.table(key)
+        out = {k: sub.number(k) for k in list(sub.data)}
+        sub.finish()
+        return Table(out)
+
+    def finish(self, optional: tuple[str, ...] = ()) -> None:
+        """Reject keys that were never read (typos); ``optional`` names keys that are only read
+        when present, so that the hint lists them too."""
+        unknown = sorted(set(self.data) - self.used)
+        if unknown:
+            valid = sorted(self.used | set(optional))
+            raise self.error(
+                unknown[0], f"unknown key; valid keys here: {', '.join(valid) or '(none)'}"
+            )
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+# --- specs ----------------------------------------------------------------------------------
+
+
+class Spec:
+    """Base of the table specs: :meth:`to_table` (the TOML table again, defaults written out),
+    :meth:`canonical_json` and :meth:`content_hash`."""
+
+    def to_table(self) -> dict[str, Any]:
+        """The spec as a TOML-like table (``None`` values left out)."""
+        out = {}
+        for f in fields(self):  # type: ignore[arg-type]
+            value = getattr(self, f.name)
+            if value is not None and f.metadata.get("table", True):
+                out[f.name] = plain(value)
+        return out
+
+    def canonical_json(self) -> str:
+        return canonical_json(self.to_table())
+
+    def content_hash(self) -> str:
+        """sha256 (hex) of the canonical JSON of :meth:`to_table`."""
+        return content_hash(self.to_table())
+
+
+@dataclass(frozen=True)
+class TrajectorySpec(Spec):
+    """A trajectory table: ``type`` (a registered kind, :data:`TRAJECTORY_KINDS`) and its
+    parameters, checked when built; ``field`` is where it sits (``task.trajectory``)."""
+
+    type: str
+    params: Table
+    field: str = field(default="", compare=False, metadata={"table": False})
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.params, Table):
+            object.__setattr__(self, "params", Table(self.params))
+
+    @classmethod
+    def from_table(cls, t: TableReader) -> TrajectorySpec:
+        kind = t.string("type", required=True, choices=TRAJECTORY_KINDS.names())
+        return cls(kind, Table({k: v for k, v in t.data.items() if k != "type"}), t.path)
+
+    def to_table(self) -> dict[str, Any]:
+        return {"type": self.type, **plain(self.params)}
+
+
+@dataclass(frozen=True)
+class MetaSpec(Spec):
+    """``[scenario]``: ``name`` (default: the file name) and a free ``description``."""
+
+    name: str
+    description: str = ""
+
+    @classmethod
+    def from_table(cls, t: TableReader, default_name: str) -> MetaSpec:
+        out = cls(t.string("name", default_name), t.string("description", ""))
+        t.finish()
+        return out
+
+
+@dataclass(frozen=True)
+class RobotSpec(Spec):
+    """``[robot]``: the model source, its base and end-effector frame, locked joints and the
+    initial guess of the desired motion (values in rad or m)."""
+
+    urdf: str
+    base: str = "planar"
+    axis: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    ee_frame: str = "ee"
+    locked_joints: Table = field(default_factory=Table)
+    initial_configuration: Table = field(default_factory=Table)
+
+    @classmethod
+    def from_table(cls, t: TableReader, base_dir: str | Path | None = None) -> RobotSpec:
+        urdf = t.string("urdf", required=True)
+        urdf = str(Path(urdf).expanduser()) if urdf.startswith("~") else urdf
+        if base_dir is not None and not urdf.startswith("erd:"):
+            candidate = Path(base_dir) / urdf
+            if candidate.exists() or "/" in urdf or urdf.endswith((".urdf", ".xacro")):
+                urdf = str(candidate)
+        base = t.string("base", "planar", choices=BASE_TYPES)
+        axis_raw = t.raw("axis", "x")
+        if isinstance(axis_raw, str):
+            if axis_raw not in AXIS_VECTORS:
+                valid = ", ".join(AXIS_VECTORS)
+                raise t.error("axis", f"must be {valid} or a 3-vector, found {axis_raw!r}")
+            axis = AXIS_VECTORS[axis_raw]
+        else:
+            axis = t.numbers("axis", length=3)
+        out = cls(
+            urdf,
+            base,
+            tuple(axis),
+            t.string("ee_frame", "ee"),
+            t.number_table("locked_joints"),
+            t.number_table("initial_configuration"),
+        )
+        t.finish()
+        return out
+
+    def load(self):
+        """The :class:`~dlcc_pin.robot.RobotModel` this table describes."""
+        from .robot import load_robot
+
+        return load_robot(
+            self.urdf,
+            base=self.base,
+            axis=self.axis,
+            ee_frame=self.ee_frame,
+            locked_joints=dict(self.locked_joints) or None,
+        )
+
+
+@dataclass(frozen=True)
+class TaskSpec(Spec):
+    """``[task]``: the world axes of the end-effector task, the non-redundant joints ``q_nr``
+    (empty: the default) and the task trajectory X_d(t)."""
+
+    axes: tuple[str, ...]
+    trajectory: TrajectorySpec
+    joints: tuple[str, ...] = ()
+
+    @classmethod
+    def from_table(cls, t: TableReader) -> TaskSpec:
+        axes = t.strings("axes", POSITION_AXES)
+        bad = [a for a in axes if a not in POSITION_AXES] if axes else ["(empty)"]
+        if bad or len(set(axes)) != len(axes):
+            valid = ", ".join(POSITION_AXES)
+            raise t.error("axes", f"must be distinct names among {valid}; found {list(axes)}")
+        trajectory = TrajectorySpec.from_table(t.table("trajectory", required=True))
+        out = cls(axes, trajectory, t.strings("joints", ()))
+        t.finish()
+        return out
+
+
+@dataclass(frozen=True)
+class RedundancySpec(Spec):
+    """``[redundancy]``: the constraints beyond the task (paper Eq. 4-5): a nonholonomic kind
+    with its ``L0`` [m], coordinates driven along ``base_path``, coordinates held by ``lock``."""
+
+    nonholonomic: str = "none"
+    L0: float = 0.0
+    base_coordinates: tuple[str, ...] = ()
+    base_path: TrajectorySpec | None = None
+    lock: Table = field(default_factory=Table)
+
+    @classmethod
+    def from_table(cls, t: TableReader) -> RedundancySpec:
+        nonhol = t.string("nonholonomic", "none", choices=("none", *nonholonomic_kinds()))
+        L0 = t.number("L0", 0.0, unit="m")
+        if nonhol != "none" and t.has("L0") and L0 == 0.0:
+            raise t.error(
+                "L0",
+                "must be non-zero: with the axle at F the no-slip row cannot "
+                "fix the heading (J_a would be singular)",
+            )
+        if nonhol != "none" and not t.has("L0"):
+            raise t.error("L0", "missing: the differential drive needs L0 [m] (axle to point F)")
+        coords = t.strings("base_coordinates", ())
+        path = TrajectorySpec.from_table(t.table("base_path")) if t.has("base_path") else None
+        if path is not None and not coords:
+            raise t.error("base_coordinates", "missing: which coordinates the base_path drives")
+        if coords and path is None:
+            raise t.error("base_path", "missing: base_coordinates are given but no base_path")
+        out = cls(nonhol, L0, coords, path, t.number_table("lock"))
+        t.finish(optional=("base_path",))
+        return out
+
+
+@dataclass(frozen=True)
+class MotorsSpec(Spec):
+    """``[motors]``: DC-motor data of the ``q_nr`` joints (paper Eq. 32), or none (the URDF's
+    limits); ``gear_ratio`` N turns motor-side data into joint-side ones."""
+
+    stall_torque: tuple[float, ...] | None = None
+    no_load_speed: tuple[float, ...] | None = None
+    gear_ratio: float = 1.0
+
+    @classmethod
+    def from_table(cls, t: TableReader) -> MotorsSpec:
+        stall = t.numbers("stall_torque", positive=True)
+        speed = t.numbers("no_load_speed", positive=True)
+        gear = t.number("gear_ratio", 1.0, positive=True)
+        t.finish()
+        if (stall is None) != (speed is None):
+            raise ScenarioError(
+                "give both stall_torque and no_load_speed, or neither (URDF limits)",
+                t.path,
+                t.source,
+            )
+        if stall is not None and len(stall) != len(speed):
+            raise ScenarioError(
+                f"stall_torque has {len(stall)} entries, no_load_speed {len(speed)}",
+                t.path,
+                t.source,
+            )
+        return cls(stall, speed, gear)
+
+
+def _weight(t: TableReader, key: str, default: float):
+    """Q or R: a number > 0, a list (the diagonal) or a matrix (rows as tuples)."""
+    if not t.has(key):
+        t.used.add(key)
+        return default
+    value = t.raw(key)
+    if _is_number(value):
+        if not (math.isfinite(value) and value > 0):
+            raise t.error(key, f"must be > 0, found {value}")
+        return float(value)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        arr = None
+    if arr is None or arr.ndim not in (1, 2) or not np.all(np.isfinite(arr)):
+        raise t.error(key, f"must be a number, a list (diagonal) or a matrix, found {value!r}")
+    return tuple(float(v) for v in arr) if arr.ndim == 1 else tuple(map(tuple, arr.tolist()))
+
+
+def _domain(t: TableReader):
+    if not t.has("domain"):
+        return None
+    raw = t.raw("domain")
+    if not isinstance(raw, (list, tuple)) or not all(
+        isinstance(r, (list, tuple)) and len(r) == 2 and all(_is_number(v) for v in r)
+        for r in raw
+    ):
+        raise t.error("domain", f"must be a list of [low, high] pairs, found {raw!r}")
+    domain = tuple((float(a), float(b)) for a, b in raw)
+    if not all(math.isfinite(v) for pair in domain for v in pair):
+        raise t.error("domain", f"must be finite, found {raw!r}")
+    if any(not a < b for a, b in domain):
+        raise t.error("domain", f"each pair needs low < high, found {raw!r}")
+    return domain
+
+
+@dataclass(frozen=True)
+class ControllerSpec(Spec):
+    """``[controller]``: the type (a registered controller, :data:`CONTROLLERS`) and the keys
+    of every type (each registered class reads the ones it uses in ``from_spec``)."""
+
+    type: str = "ghjb"
+    Q: Any = 1.0
+    R: Any = 1e-4
+    basis_degrees: tuple[int, ...] = (2,)
+    domain: tuple[tuple[float, float], ...] | None = None
+    domain_frame: str = "error"
+    tol: float = 1e-2
+    max_iter: int = 50
+    quadrature: str = "auto"
+    design_times: tuple[float, ...] = (0.0,)
+    payload_aware: bool = True
+    feedforward: bool = True
+    input_matrix: str = "actual"
+    kp: float = 400.0
+    kd: float | None = None
+
+    @classmethod
+    def from_table(cls, t: TableReader) -> ControllerSpec:
+        kind = t.string("type", "ghjb", choices=CONTROLLERS.names())
+        Q, R = _weight(t, "Q", 1.0), _weight(t, "R", 1e-4)
+        raw_degrees = t.numbers("basis_degrees", (2.0,))
+        if any(d != int(d) for d in raw_degrees):
+            raise t.error("basis_degrees", f"must be integers, found {list(raw_degrees)}")
+        degrees = tuple(int(d) for d in raw_degrees)
+        if not degrees or any(d < 1 for d in degrees):
+            raise t.error("basis_degrees", f"must be positive integers, found {list(degrees)}")
+        out = cls(
+            kind,
+            Q,
+            R,
+            degrees,
+            _domain(t),
+            t.string("domain_frame", "error", choices=("error", "absolute")),
+            t.number("tol", 1e-2, positive=True),
+            t.integer("max_iter", 50, minimum=1),
+            t.string("quadrature", "auto", choices=("auto", "gauss", "sobol")),
+            t.numbers("design_times", (0.0,)),
+            t.boolean("payload_aware", True),
+            t.boolean("feedforward", True),
+            t.string("input_matrix", "actual", choices=INPUT_MATRIX_MODES),
+            t.number("kp", 400.0, positive=True, unit="1/s^2"),
+            t.number("kd", None, positive=True, unit="1/s"),
+        )
+        t.finish(optional=("domain",))
+        out._check(t)
+        return out
+
+    def _check(self, t: TableReader) -> None:
+        """The rules between keys of the table."""
+        if not self.design_times:
+            raise t.error("design_times", "must list at least one time [s]")
+        if not self.feedforward and not CONTROLLERS.get(self.type).optional_feedforward:
+            uses = ", ".join(CONTROLLERS.names(lambda c: c.optional_feedforward))
+            raise t.error(
+                "feedforward",
+                f"{self.type} always includes the inverse dynamics; feedforward = false "
+                f"applies to {uses}",
+            )
+        if self.input_matrix == "design" and len(self.design_times) != 1:
+            raise t.error(
+                "input_matrix",
+                "'design' evaluates the GHJB law on the frozen model of one design time; "
+                f"design_times lists {len(self.design_times)}",
+            )
+        if self.domain_frame == "absolute" and self.domain is None:
+            raise t.error(
+                "domain_frame",
+                "'absolute' needs an explicit domain (the default box is a box of errors)",
+            )
+
+
+@dataclass(frozen=True)
+class DlccSpec(Spec):
+    """``[dlcc]``: the tolerance alpha [m] (paper Eq. 31), the payload search [kg] and the time
+    grids [s] of the simulation and of the desired motion."""
+
+    tolerance: float
+    precision: float = 0.01
+    method: str = "bisection"
+    m_min: float = 0.0
+    m_max: float = 200.0
+    strict_torque: bool = False
+    dt: float | str = "auto"
+    dt_max: float = 0.0025
+    motion_dt: float = 0.005
+    monotone_check: int = 0
+
+    @classmethod
+    def from_table(cls, t: TableReader) -> DlccSpec:
+        tolerance = t.number("tolerance", required=True, positive=True, unit="m")
+        precision = t.number("precision", 0.01, positive=True, unit="kg")
+        method = t.string("method", "bisection", choices=SEARCH_METHODS)
+        m_min = t.number("m_min", 0.0, nonneg=True, unit="kg")
+        m_max = t.number("m_max", 200.0, positive=True, unit="kg")
+        if m_max <= m_min:
+            raise t.error("m_max", f"must exceed m_min = {m_min:g} kg, found {m_max:g}")
+        strict = t.boolean("strict_torque", False)
+        if t.has("dt") and t.data["dt"] == "auto":
+            t.used.add("dt")
+            dt = "auto"
+        else:
+            dt = t.number("dt", None, positive=True, unit="s") or "auto"
+        out = cls(
+            tolerance,
+            precision,
+            method,
+            m_min,
+            m_max,
+            strict,
+            dt,
+            t.number("dt_max", 0.0025, positive=True, unit="s"),
+            t.number("motion_dt", 0.005, positive=True, unit="s"),
+            t.integer("monotone_check", 0, minimum=0),
+        )
+        t.finish(optional=("dt",))
+        return out
+
+
+def _paper(top: TableReader) -> Table:
+    paper = top.raw("paper", {})
+    if not isinstance(paper, Mapping):
+        raise top.error("paper", "must be a table of reference values")
+    if "dlcc_kg" in paper and not _is_number(paper["dlcc_kg"]):
+        found = paper["dlcc_kg"]
+        raise top.error("paper.dlcc_kg", f"must be a number [kg], found {found!r}")
+    return Table(paper)
+
+
+@dataclass(frozen=True)
+class MotionSpec(Spec):
+    """Everything that shapes the desired motion (paper Eq. 3-8): the robot table (model,
+    base, frame, locked joints, initial guess), the task table (axes, trajectory), the
+    redundancy table (base path, locks, nonholonomic kind and L0) and the grid step
+    ``motion_dt`` [s]. A key added to one of these tables is part of it automatically. Two
+    scenarios with equal motion specs have the same desired motion."""
+
+    robot: RobotSpec
+    task: TaskSpec
+    redundancy: RedundancySpec
+    motion_dt: float
+
+
+@dataclass(frozen=True)
+class ScenarioSpec(Spec):
+    """A whole scenario file: one spec per table (see the module docstring)."""
+
+    scenario: MetaSpec
+    robot: RobotSpec
+    task: TaskSpec
+    redundancy: RedundancySpec
+    motors: MotorsSpec
+    controller: ControllerSpec
+    dlcc: DlccSpec
+    paper: Table = field(default_factory=Table)
+
+    @classmethod
+    def from_table(
+        cls, data: Mapping, source: str | None = None, base_dir: str | Path | None = None
+    ) -> ScenarioSpec:
+        """Validate a scenario given as a dictionary (the TOML's content); relative robot
+        files are relative to ``base_dir``."""
+        top = TableReader(data, "", source)
+        name = Path(source).stem if source else "scenario"
+        out = cls(
+            MetaSpec.from_table(top.table("scenario"), name),
+            RobotSpec.from_table(top.table("robot", required=True), base_dir),
+            TaskSpec.from_table(top.table("task", required=True)),
+            RedundancySpec.from_table(top.table("redundancy")),
+            MotorsSpec.from_table(top.table("motors")),
+            ControllerSpec.from_table(top.table("controller")),
+            DlccSpec.from_table(top.table("dlcc")),
+            _paper(top),
+        )
+        top.finish()
+        return out
+
+    def motion_spec(self) -> MotionSpec:
+        """The part of the scenario that shapes the desired motion (:class:`MotionSpec`)."""
+        return MotionSpec(self.robot, self.task, self.redundancy, self.dlcc.motion_dt)
+
+
+# --- building a trajectory from its spec ----------------------------------------------------
+
+_NUMBER_PARAMS = {"duration", "side", "base_travel", "ee_corner_radius", "corner_radius"}
+_POINT_PARAMS = {"start", "end", "E0", "Ef", "base_goal"}
+_LIST_PARAMS = {"durations"}
+
+
+def _check_parameter_types(spec: TrajectorySpec, source: str | None) -> None:
+    """Name the parameter when a trajectory parameter has the wrong type."""
+    for key, value in spec.params.items():
+        where = f"{spec.field}.{key}"
+        if key in _NUMBER_PARAMS and not _is_number(value):
+            raise ScenarioError(f"must be a number, found {value!r}", where, source)
+        if key in _POINT_PARAMS | _LIST_PARAMS and not (
+            isinstance(value, list) and value and all(_is_number(v) for v in value)
+        ):
+            raise ScenarioError(f"must be a list of numbers, found {value!r}", where, source)
+        if key == "waypoints" and not (
+            isinstance(value, list)
+            and len(value) >= 2
+            and all(isinstance(w, list) and all(_is_number(v) for v in w) for w in value)
+        ):
+            raise ScenarioError(
+                f"must be a list of at least two points (lists of numbers), found {value!r}",
+                where,
+                source,
+            )
+
+
+def build_trajectory(
+    spec: TrajectorySpec, source: str | None, dim: int | None = None, part: str = "ee"
+):
+    """Build a trajectory from its spec (the registered kind's ``from_spec``); wraps every
+    parameter error with the field name (the scenario's key, not the class's argument)."""
+    kind = TRAJECTORY_KINDS.get(spec.type, f"{spec.field}.type", source)
+    keys = {arg: key for key, arg in getattr(kind, "scenario_keys", {}).items()}
+    _check_parameter_types(spec, source)
+    bad = f"bad parameters for a {spec.type} trajectory"
+    try:
+        traj = kind.from_spec(dict(spec.params), part)
+    except KeyError as exc:
+        raise ScenarioError(
+            f"missing parameter {exc.args[0]!r} for a {spec.type} trajectory", spec.field, source
+        ) from exc
+    except (TypeError, ValueError) as exc:
+        if isinstance(exc, DlccError):
+            raise _trajectory_error(exc, spec, keys, source) from exc
+        raise ScenarioError(f"{bad}: {exc}", spec.field, source) from exc
+    except DlccError as exc:
+        raise _trajectory_error(exc, spec, keys, source) from exc
+    if dim is not None and traj.dim != dim:
+        raise ScenarioError(
+            f"trajectory has {traj.dim} coordinates, expected {dim}", spec.field, source
+        )
+    return traj
+
+
+def _trajectory_error(exc: DlccError, spec: TrajectorySpec, keys: dict, source) -> ScenarioError:
+    """A package error of a trajectory class, placed at the scenario key it comes from."""
+    if isinstance(exc, ScenarioError):
+        inner = keys.get(exc.field, exc.field)
+        where = f"{spec.field}.{inner}" if inner else spec.field
+        return ScenarioError(exc.message, where, source)
+    if isinstance(exc, ShapeError):
+        inner = keys.get(exc.name, exc.name)
+        return ScenarioError(
+            f"expected shape {exc.expected}, found {exc.found}", f"{spec.field}.{inner}", source
+        )
+    return ScenarioError(str(exc), spec.field, source)
+
+
+__all__ = [
+    "POSITION_AXES",
+    "ControllerSpec",
+    "DlccSpec",
+    "MetaSpec",
+    "MotionSpec",
+    "MotorsSpec",
+    "RedundancySpec",
+    "RobotSpec",
+    "ScenarioSpec",
+    "Spec",
+    "Table",
+    "TableReader",
+    "TaskSpec",
+    "TrajectorySpec",
+    "build_trajectory",
+    "canonical_json",
+    "content_hash",
+    "plain",
+]
