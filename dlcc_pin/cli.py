@@ -1,4 +1,4 @@
-"""Command line: ``dlcc run``, ``dlcc check``, ``dlcc replay``, ``dlcc info``.
+"""Command line: ``dlcc run``, ``dlcc check``, ``dlcc sweep``, ``dlcc replay``, ``dlcc info``.
 
 Every package error is printed as one line ``error: ...`` (exit status 2); nothing here does
 any computation of its own, it only calls the library.

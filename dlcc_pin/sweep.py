@@ -1,21 +1,26 @@
 """Sweeps: the DLCC of a scenario under several variants of its open choices.
 
-A variant is a mapping of :class:`~dlcc_pin.scenario.Scenario` fields to new values, plus two
-shortcuts: ``trajectory`` (parameters merged into the task trajectory and, when it has the same
-type, the base path: e.g. ``{"direction": "ccw"}`` for the planar square) and ``robot`` (another
-URDF). Variants that keep the robot and the trajectory reuse the desired motion. A variant whose
-search fails (no feasible payload, a controller that cannot be designed) gives a row with the
-error instead of stopping the sweep.
+A variant is a mapping of :class:`~dlcc_pin.scenario.Scenario` fields (the flat names of
+:data:`~dlcc_pin.scenario.FLAT_FIELDS`, or ``"table.key"``) to new values, plus the shortcut
+``trajectory`` (parameters merged into the task trajectory and, when it has the same type, the
+base path: e.g. ``{"direction": "ccw"}`` for the planar square). A variant reuses a desired
+motion already solved in the sweep exactly when its :meth:`~dlcc_pin.scenario.Scenario.motion_spec`
+is equal (same robot, task, redundancy resolution and motion grid), so a variant of ``L0``, the
+ee frame or the base path gets its own motion while one of the tolerance or the controller does
+not pay for it again. A variant whose search fails (no feasible payload, a controller that
+cannot be designed) gives a row with the error instead of stopping the sweep.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from collections.abc import Mapping, MutableMapping
+from dataclasses import dataclass
 
 from .errors import DlccError
+from .motion import DesiredMotion
 from .scenario import Scenario, build_study
+from .spec import MotionSpec, TrajectorySpec
 
 
 @dataclass(frozen=True)
@@ -43,19 +48,28 @@ def apply_variant(sc: Scenario, overrides: Mapping) -> Scenario:
     changes = dict(overrides)
     traj = changes.pop("trajectory", None)
     if traj:
-        task = replace(sc.task_trajectory, params={**sc.task_trajectory.params, **traj})
-        changes["task_trajectory"] = task
-        if sc.base_path is not None and sc.base_path.type == sc.task_trajectory.type:
-            changes["base_path"] = replace(sc.base_path, params={**sc.base_path.params, **traj})
+        task = sc.task_trajectory
+        changes["task_trajectory"] = TrajectorySpec(task.type, {**task.params, **traj})
+        if sc.base_path is not None and sc.base_path.type == task.type:
+            changes["base_path"] = TrajectorySpec(task.type, {**sc.base_path.params, **traj})
     return sc.with_overrides(**changes)
 
 
 def sweep(
-    sc: Scenario, variants: Mapping[str, Mapping], *, progress: bool = True
+    sc: Scenario,
+    variants: Mapping[str, Mapping],
+    *,
+    progress: bool = True,
+    motions: MutableMapping[MotionSpec, DesiredMotion] | None = None,
 ) -> list[SweepRow]:
-    """Run the DLCC search for every variant; returns one row each, in order."""
+    """Run the DLCC search for every variant; returns one row each, in order.
+
+    ``motions`` holds the desired motions solved so far by motion spec (pass a dict to share
+    them between sweeps or to look at them afterwards); a variant reuses one only when its
+    motion spec is equal.
+    """
     rows: list[SweepRow] = []
-    base_motion = None
+    motions = {} if motions is None else motions
     items = list(variants.items())
     bar = None
     if progress:
@@ -65,12 +79,11 @@ def sweep(
     try:
         for name, overrides in items:
             t0 = time.perf_counter()
-            same_motion = not ({"trajectory", "robot", "motion_dt", "q0"} & set(overrides))
             try:
                 variant = apply_variant(sc, overrides)
-                study = build_study(variant, motion=base_motion if same_motion else None)
-                if same_motion and base_motion is None:
-                    base_motion = study.motion
+                key = variant.motion_spec()
+                study = build_study(variant, motion=motions.get(key))
+                motions.setdefault(key, study.motion)
                 res = study.search(progress=False)
                 rows.append(
                     SweepRow(

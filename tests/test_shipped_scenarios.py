@@ -28,3 +28,13 @@ def test_shipped_scenario_checks(path):
     else:
         assert report.ok, report.error
         assert any(line.startswith("ok  controller") for line in report.lines)
+
+
+def test_docs_list_every_shipped_scenario():
+    """docs/scenario.md's table of shipped scenarios names exactly the files in scenarios/."""
+    import re
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "scenario.md").read_text()
+    table = doc.split("The shipped\nscenarios are in `scenarios/`:", 1)[1].split("\n\n", 2)[1]
+    listed = re.findall(r"^\| `([a-z0-9_]+)\.toml` \|", table, re.MULTILINE)
+    assert sorted(listed) == [p.stem for p in SCENARIOS]
