@@ -96,7 +96,7 @@ class MotorEnvelope:
                     f"joint {n!r} has no usable URDF limits (effort {e}, velocity {v}); give "
                     "[motors] stall_torque and no_load_speed"
                 )
-        return cls(eff * gear_ratio, vel / gear_ratio, tuple(names))
+        return cls.from_gear(eff, vel, gear_ratio, names=names)
 
     @property
     def size(self) -> int:

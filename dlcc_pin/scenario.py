@@ -12,7 +12,6 @@ Data flow: :func:`load_scenario` -> :class:`Scenario` (the nested, validated spe
 
 from __future__ import annotations
 
-import math
 import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -22,7 +21,7 @@ from typing import Any
 from .constraints import CONSTRAINT_KINDS, ConstraintSet, FrameTask
 from .controllers import CONTROLLERS, Controller
 from .dlcc import DlccProblem, DlccResult, find_dlcc
-from .errors import DlccError, RobotFileNotFoundError, ScenarioError
+from .errors import DlccError, ModelError, RobotFileNotFoundError, ScenarioError
 from .motion import DesiredMotion, solve_desired_motion
 from .motor import MotorEnvelope
 from .reduced import ReducedModel
@@ -338,27 +337,18 @@ def _motors(sc: Scenario, robot: RobotModel, empty: ReducedModel) -> MotorEnvelo
     """The motor envelope of the q_nr joints: the [motors] data or the URDF limits, through
     the gear ratio (paper Eq. 32)."""
     names, mot = empty.nonredundant, sc.spec.motors
-    if mot.stall_torque is not None:
-        if len(mot.stall_torque) != len(names):
-            raise ScenarioError(
-                f"{len(mot.stall_torque)} motors given for {len(names)} joints "
-                f"({', '.join(names)})",
-                "motors.stall_torque",
-                sc.source,
-            )
-        stall, speed = mot.stall_torque, mot.no_load_speed
-    else:
-        stall = robot.effort_limits()[empty.idx_nr]
-        speed = robot.velocity_limits()[empty.idx_nr]
-        for n, e, v in zip(names, stall, speed, strict=True):
-            if not (math.isfinite(e) and e > 0 and math.isfinite(v) and v > 0):
-                raise ScenarioError(
-                    f"joint {n!r} has no usable URDF limits (effort {e}, velocity "
-                    f"{v}); give [motors] stall_torque and no_load_speed",
-                    "motors",
-                    sc.source,
-                )
-    return MotorEnvelope.from_gear(stall, speed, mot.gear_ratio, names=names)
+    if mot.stall_torque is None:
+        try:
+            return MotorEnvelope.from_urdf(robot, names, mot.gear_ratio)
+        except ModelError as exc:
+            raise ScenarioError(str(exc), "motors", sc.source) from exc
+    if len(mot.stall_torque) != len(names):
+        raise ScenarioError(
+            f"{len(mot.stall_torque)} motors given for {len(names)} joints ({', '.join(names)})",
+            "motors.stall_torque",
+            sc.source,
+        )
+    return MotorEnvelope.from_gear(mot.stall_torque, mot.no_load_speed, mot.gear_ratio, names=names)
 
 
 @dataclass

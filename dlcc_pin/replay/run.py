@@ -147,7 +147,6 @@ def load_replay_dir(directory: str | Path):
         ReplayInputError: the folder, ``result.json``, the scenario file or a run file is missing
             or does not match the robot.
     """
-    from ..robot import load_robot
     from ..scenario import load_scenario
 
     d = Path(directory)
@@ -171,13 +170,7 @@ def load_replay_dir(directory: str | Path):
         if not (d / f"{name}.npz").is_file():
             raise ReplayInputError(f"{d} has no {name}.npz (written by `dlcc run`)", d / name)
     sc = load_scenario(sc_file)
-    robot = load_robot(
-        sc.robot,
-        base=sc.base,
-        axis=sc.axis,
-        ee_frame=sc.ee_frame,
-        locked_joints=sc.locked_joints or None,
-    )
+    robot = sc.spec.robot.load()
     full = RecordedRun.from_npz(d / "full_load.npz")
     no = RecordedRun.from_npz(d / "no_load.npz")
     lim_path = d / "limiting_run.npz"
