@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -51,6 +52,33 @@ def linearize_error_dynamics(model: ReducedModel, t_star: float) -> tuple[np.nda
     _f_e, g_e, f_batch, _g_batch = model.error_dynamics(t_star)
     n = model.n_x
     return central_jacobian(f_batch, np.zeros(n)), g_e(np.zeros(n))
+
+
+@dataclass(frozen=True)
+class FeedbackLaw:
+    """A prepared controller in one of the forms the fast simulator evaluates without calling
+    :meth:`Controller.command`, per time index k of :meth:`Controller.prepare` and with
+    ``e = x - x_d[k]``:
+
+    * ``"gain"``: ``u = u_ff[k] - gain[k] e``;
+    * ``"inertia_gain"``: ``u = u_ff[k] - Rinv M_nn^-1 (gain[k] e)`` with M_nn of the design
+      model at the actual state (the GHJB law with a quadratic value function, paper Eq. 22);
+    * ``"computed_torque"``: ``u = M_nn (qddot_d[k] - kp e_q - kd e_v) + h_n`` (design model);
+    * ``"generic"``: anything else; the simulator calls :meth:`Controller.command`.
+
+    ``needs`` says which design-model terms at the actual state the law uses: ``""``, ``"M"``
+    or ``"Mh"``. Arrays are the controller's own (read-only by convention).
+    """
+
+    kind: str
+    needs: str = ""
+    u_ff: np.ndarray | None = None
+    x_d: np.ndarray | None = None
+    gain: np.ndarray | None = None
+    Rinv: np.ndarray | None = None
+    qdd_d: np.ndarray | None = None
+    kp: np.ndarray | None = None
+    kd: np.ndarray | None = None
 
 
 class Controller(ABC):
@@ -106,6 +134,11 @@ class Controller(ABC):
     def command(self, k: int, x: np.ndarray, plant: ReducedTerms | None = None) -> np.ndarray:
         """Commanded torques u (m,) at time index k and state x (2m,)."""
 
+    def feedback_law(self) -> FeedbackLaw:
+        """The prepared law in a form the fast simulator evaluates itself (call after
+        :meth:`prepare`); ``"generic"`` unless a subclass says more."""
+        return FeedbackLaw("generic", "Mh")
+
     def describe(self) -> dict:
         """What a report needs to say about this controller."""
         return {
@@ -158,6 +191,9 @@ class LqrController(Controller):
     def command(self, k, x, plant=None):
         return self._u_ff[k] - self._K[k] @ (x - self._x_d[k])
 
+    def feedback_law(self) -> FeedbackLaw:
+        return FeedbackLaw("gain", "", u_ff=self._u_ff, x_d=self._x_d, gain=self._K)
+
     def describe(self):
         return {
             **super().describe(),
@@ -198,6 +234,11 @@ class ComputedTorqueController(Controller):
         a = self._qdd_d[k] - self.kp * e[:m] - self.kd * e[m:]
         return T.M_nn @ a + T.h_n
 
+    def feedback_law(self) -> FeedbackLaw:
+        return FeedbackLaw(
+            "computed_torque", "Mh", x_d=self._x_d, qdd_d=self._qdd_d, kp=self.kp, kd=self.kd
+        )
+
     def describe(self):
         return {**super().describe(), "kp": self.kp.tolist(), "kd": self.kd.tolist()}
 
@@ -225,6 +266,7 @@ __all__ = [
     "CONTROLLERS",
     "ComputedTorqueController",
     "Controller",
+    "FeedbackLaw",
     "LqrController",
     "linearize_error_dynamics",
     "lqr_gain",

@@ -34,7 +34,7 @@ from typing import Literal
 import numpy as np
 
 from .basis import monomial_basis
-from .controllers import Controller, _as_matrix, _interpolate_schedule
+from .controllers import Controller, FeedbackLaw, _as_matrix, _interpolate_schedule
 from .errors import ControllerError, ProblemDefinitionError
 from .ghjb import GhjbOptions, GhjbProblem, GhjbSolution, solve_ghjb
 from .quadrature import QuadratureSpec
@@ -231,6 +231,17 @@ class GhjbController(Controller):
             T = self.design.terms_from(x_s + e, q_s, qd_s, qdd_s)
         du = -0.5 * (self.Rinv @ small_solve(T.M_nn, grad_v))
         return self._u_ff[k] + du
+
+    def feedback_law(self) -> FeedbackLaw:
+        """Quadratic V with M_nn at the actual state: ``du = -1/2 R^-1 M_nn^-1 (2 P[k][m:] e)``,
+        i.e. ``gain[k] = P[k][m:]``; other laws (a higher-degree V, the frozen design model's
+        input matrix) go through :meth:`command`."""
+        if not self._quadratic or self._frozen is not None:
+            return FeedbackLaw("generic", "M")
+        m = self.design.m
+        gain = self._sched[:, m:, :]
+        return FeedbackLaw("inertia_gain", "M", u_ff=self._u_ff, x_d=self._x_d, gain=gain,
+                           Rinv=self.Rinv)
 
     def describe(self):
         sols = self.solutions

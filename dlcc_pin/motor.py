@@ -99,6 +99,11 @@ class MotorEnvelope:
         return cls.from_gear(eff, vel, gear_ratio, names=names)
 
     @property
+    def slope(self) -> np.ndarray:
+        """tau_s / omega_nl per joint [N m s / rad]: how fast the envelope shifts with the rate."""
+        return self._slope
+
+    @property
     def size(self) -> int:
         return int(self.stall_torque.size)
 

@@ -125,6 +125,8 @@ class ReducedModel:
         # feed-forward of the empty robot and per kg of payload, by time grid (shared by the
         # with_robot() copies): inverse dynamics is affine in the point payload's mass
         self._ff_cache: dict = {}
+        # samples of the motion at the simulator's stage times, by step count (simulate.StageGrid)
+        self._grid_cache: dict = {}
 
     def _check_partition(self, cset: ConstraintSet) -> None:
         task_dim = sum(c.dim for c in cset.constraints if c.kind == "task")
@@ -161,6 +163,7 @@ class ReducedModel:
         other = ReducedModel(robot, self.motion, self.nonredundant)
         if robot._empty_model is self.robot._empty_model:
             other._ff_cache = self._ff_cache
+            other._grid_cache = self._grid_cache
         return other
 
     # -- desired quantities -------------------------------------------------------------------

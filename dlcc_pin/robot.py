@@ -43,6 +43,23 @@ BASE_TYPES = ("planar", "prismatic", "fixed")
 AXIS_VECTORS = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 
 
+def symmetric_crba(model: pin.Model, data: pin.Data, q_pin: np.ndarray) -> np.ndarray:
+    """Joint-space inertia M(q) in Pinocchio's coordinates, both triangles filled (paper Eq. 9).
+
+    ``pin.crba`` fills only the upper triangle; the lower one is copied from it here. The
+    returned array is a fresh copy (``data.M`` keeps its own triangle).
+    """
+    M = pin.crba(model, data, q_pin)
+    lower = _LOWER.get(model.nv)
+    if lower is None:
+        lower = _LOWER.setdefault(model.nv, np.tril_indices(model.nv, -1))
+    M[lower] = M.T[lower]
+    return M
+
+
+_LOWER: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # strict lower-triangle indices by size
+
+
 # --- locating robot files -----------------------------------------------------------------------
 
 
@@ -262,7 +279,6 @@ class RobotModel:
         self._root_planar = (
             len(self._planar) == 1 and segments[0][0] == "planar" and not self._angles
         )
-        self._lower = np.tril_indices(model.nv, -1)
         self._zero_v = np.zeros(model.nv)
 
     @property
@@ -377,6 +393,40 @@ class RobotModel:
         """``a_pin = T qddot + Tdot qdot``."""
         return self.velocity_to_pinocchio(q, qddot) + self._acc_bias(q, qdot)
 
+    def to_pinocchio_batch(self, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray):
+        """Rows of paper ``(q, qdot, qddot)``, shape (N, n) each -> Pinocchio
+        ``(q_pin (N, nq), v_pin (N, nv), a_pin (N, nv))`` with ``v_pin = T qdot`` and
+        ``a_pin = T qddot + Tdot qdot`` (the row-by-row methods above, vectorised)."""
+        q, qdot, qddot = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (q, qdot, qddot))
+        q_pin = np.empty((len(q), self.model.nq))
+        v_pin = qdot.copy()
+        a_pin = qddot.copy()
+        for kind, iq, iv, nv in self._segments:
+            if kind == "planar":
+                th, w = q[:, iv + 2], qdot[:, iv + 2]
+                c, s = np.cos(th), np.sin(th)
+                q_pin[:, iq], q_pin[:, iq + 1] = q[:, iv], q[:, iv + 1]
+                q_pin[:, iq + 2], q_pin[:, iq + 3] = c, s
+                vx, vy = qdot[:, iv], qdot[:, iv + 1]
+                ax, ay = qddot[:, iv], qddot[:, iv + 1]
+                v_pin[:, iv], v_pin[:, iv + 1] = c * vx + s * vy, -s * vx + c * vy
+                a_pin[:, iv] = (c * ax + s * ay) + w * (-s * vx + c * vy)
+                a_pin[:, iv + 1] = (-s * ax + c * ay) + w * (-c * vx - s * vy)
+            elif kind == "angle":
+                q_pin[:, iq], q_pin[:, iq + 1] = np.cos(q[:, iv]), np.sin(q[:, iv])
+            else:
+                q_pin[:, iq : iq + nv] = q[:, iv : iv + nv]
+        return q_pin, v_pin, a_pin
+
+    def pinocchio_slots(self, index: int) -> tuple[str, int]:
+        """Where paper coordinate ``index`` sits in Pinocchio's ``q``: ``("same", iq)`` (the
+        value itself), ``("angle", iq)`` (cos at iq, sin at iq + 1, a continuous joint) or
+        ``("planar", iq)`` (part of a planar joint, whose chart mixes coordinates)."""
+        for kind, iq, iv, nv in self._segments:
+            if iv <= index < iv + nv:
+                return kind, (iq + index - iv if kind == "same" else iq)
+        raise ModelError(f"coordinate index {index} out of range 0..{self.n - 1}")
+
     # -- dynamics (paper Eq. 9) --------------------------------------------------------------------
 
     def _torque_from_pinocchio(self, q: np.ndarray, tau_pin: np.ndarray) -> np.ndarray:
@@ -385,8 +435,7 @@ class RobotModel:
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia M(q) in paper coordinates [kg, kg m, kg m^2], shape (n, n)."""
         q_pin, _ = self.to_pinocchio(q)
-        M = pin.crba(self.model, self.data, q_pin)
-        M = np.triu(M) + np.triu(M, 1).T
+        M = symmetric_crba(self.model, self.data, q_pin)
         if self._planar:
             T = self.velocity_map(q)
             M = T.T @ M @ T
@@ -417,8 +466,7 @@ class RobotModel:
         """
         model, data = self.model, self.data
         if self._identity_q:
-            M = pin.crba(model, data, q)
-            M[self._lower] = M.T[self._lower]
+            M = symmetric_crba(model, data, q)
             b = pin.rnea(model, data, q, qdot, self._zero_v)
             return M, b
         if self._root_planar:  # planar root, one coordinate per other joint: inline T(q)
@@ -432,8 +480,7 @@ class RobotModel:
             v_pin[0], v_pin[1] = c * vx + s * vy, -s * vx + c * vy
             a_pin = np.zeros(model.nv)
             a_pin[0], a_pin[1] = w * (-s * vx + c * vy), w * (-c * vx - s * vy)
-            M = pin.crba(model, data, q_pin)
-            M[self._lower] = M.T[self._lower]
+            M = symmetric_crba(model, data, q_pin)
             b = pin.rnea(model, data, q_pin, v_pin, a_pin)
             Rot = np.array(((c, -s), (s, c)))  # T' = blockdiag(R, I), T = blockdiag(R', I)
             M[:2] = Rot @ M[:2]
@@ -441,8 +488,7 @@ class RobotModel:
             b[:2] = Rot @ b[:2]
             return M, b
         q_pin, v_pin = self.to_pinocchio(q, qdot)
-        M = pin.crba(model, data, q_pin)
-        M[self._lower] = M.T[self._lower]
+        M = symmetric_crba(model, data, q_pin)
         b = pin.rnea(model, data, q_pin, v_pin, self._acc_bias(q, qdot))
         if self._planar:
             T = self.velocity_map(q)

@@ -11,18 +11,33 @@ At every step the run is checked against
 * optionally (``strict_torque``) the commanded torque staying inside the envelope (Eq. 32).
 
 ``stop_on_violation`` ends the run at the first violation (what a payload search needs);
-a non-finite state raises :class:`SimulationError` with the time and state.
+a non-finite state raises :class:`SimulationError` with the time and state. Each run also reports
+continuous *margins* (largest ratio of each checked quantity to its limit), which the DLCC search
+root-finds on.
+
+**How the loop stays cheap.** What depends neither on the payload nor on the state is computed
+once per motion and step size (:class:`StageGrid`, cached on the reduced model and shared by its
+payload copies): the desired motion at every stage time, in Pinocchio's coordinates, with the
+redundant accelerations folded into the acceleration handed to RNEA, so that one ``crba`` and
+one ``rnea`` per stage give M_nn and h_n of paper Eq. 12 directly. The controller hands over its
+prepared law (:class:`~dlcc_pin.controllers.FeedbackLaw`: feed-forward, gain schedule), and the
+stage works on Python floats (a closed form for two joints, the paper's planar case). A law
+without explicit form, or non-redundant coordinates inside a planar joint, take the numpy path
+through ``ReducedModel.terms_from`` and ``Controller.command`` (same results, slower). The plain
+loop the fast one is tested against lives in tests/reference/closed_loop.py.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from operator import add, mul, sub
 
 import numpy as np
+import pinocchio as pin
 
 from .constraints import FrameTask
-from .controllers import Controller
+from .controllers import Controller, FeedbackLaw
 from .errors import ParameterError, ShapeError, SimulationError
 from .lqr import central_jacobian
 from .motor import MotorEnvelope
@@ -101,6 +116,12 @@ class SimulationResult:
         violation: the first violation (None when feasible).
         completed: the run reached the final time (False when stopped at a violation).
         saturated: fraction of steps with at least one torque clipped.
+        margins: each checked constraint's largest ratio to its limit over the simulated time
+            (<= 1 when it holds): ``"tracking"`` max ||X_d - X|| / alpha, and in strict-torque
+            mode ``"torque"`` 1 + max (distance of the command outside the envelope - 1e-12) /
+            tau_s (negative distances inside). Continuous in the payload, unlike ``feasible``:
+            what the DLCC root-finder searches on. Over the simulated part only (a run stopped
+            at its violation gives a lower bound; see ``margin_cap``).
     """
 
     t: np.ndarray
@@ -131,6 +152,12 @@ class SimulationResult:
     base_coordinate_names: tuple[str, ...] | None = None
     redundant_joint_names: tuple[str, ...] = ()
     locked_joint_names: tuple[str, ...] = ()
+    margins: dict = field(default_factory=dict)
+
+    @property
+    def margin(self) -> float:
+        """The largest of :attr:`margins` (<= 1 when feasible), nan when none was measured."""
+        return max(self.margins.values()) if self.margins else math.nan
 
     @property
     def max_tracking_error(self) -> float:
@@ -188,6 +215,7 @@ def simulate(
     strict_torque: bool = False,
     stop_on_violation: bool = True,
     divergence_error: float = 1.0,
+    margin_cap: float | None = None,
 ) -> SimulationResult:
     """Simulate the closed loop along the plant's desired motion.
 
@@ -208,6 +236,10 @@ def simulate(
         stop_on_violation: stop at the first violation.
         divergence_error: a tracking error above this [m] stops the run even when
             ``stop_on_violation`` is False (the run is meaningless past it).
+        margin_cap: with ``stop_on_violation``, go on past the first violation to measure the
+            margins (:attr:`SimulationResult.margins`) until one reaches ``margin_cap`` or the
+            run ends; the recorded arrays still end at the first violation, exactly as a run
+            that stopped there (what the DLCC root-finder needs).
     """
     m = plant.m
     if motors.size != m:
@@ -221,124 +253,129 @@ def simulate(
     if not dt > 0:
         raise ParameterError(f"time step must be > 0 s or 'auto', got {dt}", "dt", dt)
     n_steps = max(1, math.ceil(T_end / dt - 1e-9))
-    dt = T_end / n_steps  # a whole number of steps that ends exactly at the end
-    half = np.linspace(0.0, n_steps * dt, 2 * n_steps + 1)  # step and mid-step times
-    # the last stage of a step samples the desired motion just before the step's end, so that a
-    # jump of the desired acceleration at a grid time (a corner) is seen from the left there
-    n_half = len(half)
-    stage_times = np.concatenate([half, half[2::2] - 1e-10])
-    q_d_all, qd_d_all, qdd_d_all = plant.motion.sample(stage_times)
-    controller.prepare(stage_times, plant)
-    idx_nr = plant.idx_nr
-    robot = plant.robot
-    rows = task.rows
-    ee_des_all = task.target_batch(half[::2])[0]
+    grid = stage_grid(plant, n_steps, T_end)
+    dt = grid.dt
+    controller.prepare(grid.stage_times, plant)
+    targets = grid.task_targets(task)
 
-    x = plant.desired_state(0.0)[0] if x0 is None else np.array(x0, dtype=float)
-    if x.shape != (2 * m,):
-        raise ShapeError("x0", (2 * m,), x.shape)
+    if x0 is None:
+        x = grid.x_d0.copy()
+    else:
+        x0 = np.array(x0, dtype=float)
+        if x0.shape != (2 * m,):
+            raise ShapeError("x0", (2 * m,), x0.shape)
+        x = x0.tolist()
 
+    law = controller.feedback_law()
+    fast = grid.fast and law.kind != "generic"
+    stage = _stage_function(plant, controller, law, motors, grid, fast)
+    step_record = _step_recorder(plant, task, grid, targets, fast)
+    ts, slope = motors.stall_torque.tolist(), motors.slope.tolist()
+    names = motors.names
+    half = grid.half
+    n_half = grid.n_half
     K = n_steps + 1
-    rec_x = np.empty((K, 2 * m))
-    rec_tau = np.empty((K, m))
-    rec_cmd = np.empty((K, m))
-    rec_q = np.empty((K, robot.n))
-    rec_v = np.empty((K, robot.n))
-    rec_ee = np.empty((K, 3))
-    rec_err = np.empty(K)
-    rec_base = np.empty((K, len(plant.idx_r)))
-    sat_steps = 0
+    h2, h6 = 0.5 * dt, dt / 6.0
+    alpha = float(tolerance)
+    cap = math.inf if margin_cap is None or not stop_on_violation else float(margin_cap)
+    rec_x, rec_u, rec_tau, rec_ee, rec_err, rec_base, rec_sat = [], [], [], [], [], [], []
     violation: Violation | None = None
+    k_cut: int | None = None  # recorded steps kept when the run goes on for its margins
     last_saturated_joint: str | None = None
+    max_err = 0.0
+    max_torque = -math.inf  # largest (excess over the envelope - 1e-12) / tau_s, strict mode
 
-    def stage(j: int, xs: np.ndarray):
-        """Derivative at half-grid index j; also returns command, applied torque and terms."""
-        terms = plant.terms_from(xs, q_d_all[j], qd_d_all[j], qdd_d_all[j])
-        u = controller.command(j, xs, terms)
-        tau = motors.clip(u, xs[m:])
-        acc = terms.acceleration(tau)
-        return np.concatenate([xs[m:], acc]), u, tau, terms, acc
+    def torque_excess(u, xs) -> float:
+        worst = -math.inf
+        for i in range(m):
+            shift = slope[i] * xs[m + i]
+            lo, hi = -ts[i] - shift, ts[i] - shift
+            worst = max(worst, (max(u[i] - hi, lo - u[i]) - _CLIP_TOL) / ts[i])
+        return worst
 
-    k_done = 0
     for k in range(K):
         j = 2 * k
         t = half[j]
-        if not np.all(np.isfinite(x)):
+        if not math.isfinite(sum(x)):
             raise SimulationError(
-                f"non-finite state at t = {t:.4f} s: x = {x}", t=float(t), state=x.copy()
+                f"non-finite state at t = {t:.4f} s: x = {np.array(x)}",
+                t=float(t),
+                state=np.array(x),
             )
-        k1, u, tau, terms, acc = stage(j, x)
-        q, qd = terms.q, terms.qdot
-        ee = robot.frame_position(q, task.frame)
-        err = float(np.linalg.norm(ee[rows] - ee_des_all[k]))
-        rec_x[k], rec_cmd[k], rec_tau[k] = x, u, tau
-        rec_q[k], rec_v[k], rec_ee[k], rec_err[k] = q, qd, ee, err
-        rec_base[k] = terms.base_forces(acc)
-        clipped = np.abs(u - tau) > 1e-12
-        if np.any(clipped):
-            sat_steps += 1
-            last_saturated_joint = motors.names[int(np.argmax(np.abs(u - tau)))]
-        k_done = k + 1
+        k1, u, tau, acc, ctx = stage(j, x)
+        ee, err, base = step_record(k, ctx, acc)
+        rec_x.append(x)
+        rec_u.append(u)
+        rec_tau.append(tau)
+        rec_ee.append(ee)
+        rec_err.append(err)
+        rec_base.append(base)
+        clipped = False
+        if u != tau:
+            gaps = [abs(a - b) for a, b in zip(u, tau, strict=True)]
+            worst = max(gaps)
+            if worst > _CLIP_TOL:
+                clipped = True
+                last_saturated_joint = names[gaps.index(worst)]
+        rec_sat.append(clipped)
+        if err > max_err:
+            max_err = err
+        if strict_torque:
+            max_torque = max(max_torque, torque_excess(u, x))
         if violation is None:
-            if err > tolerance:
-                violation = Violation(
-                    "tracking", float(t), err, float(tolerance), last_saturated_joint
-                )
-            elif strict_torque and np.any(clipped):
-                violation = _torque_violation(motors, u, tau, x[m:], float(t))
+            if err > alpha:
+                violation = Violation("tracking", float(t), err, alpha, last_saturated_joint)
+            elif strict_torque and clipped:
+                violation = _torque_violation(motors, np.array(u), np.array(tau), x[m:], float(t))
+            if violation is not None:
+                k_cut = k + 1
         if violation is not None and stop_on_violation:
-            break
+            if max(max_err / alpha, 1.0 + max_torque) >= cap or cap == math.inf:
+                break
         if err > divergence_error:
             violation = violation or Violation("diverged", float(t), err, divergence_error)
+            k_cut = k_cut or k + 1
             break
         if k == K - 1:
             break
-        k2 = stage(j + 1, x + 0.5 * dt * k1)[0]
-        k3 = stage(j + 1, x + 0.5 * dt * k2)[0]
-        k4 = stage(n_half + k, x + dt * k3)[0]
-        x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        if strict_torque and violation is None and np.all(np.isfinite(x)):
+        k2 = stage(j + 1, [a + h2 * b for a, b in zip(x, k1, strict=True)])[0]
+        k3 = stage(j + 1, [a + h2 * b for a, b in zip(x, k2, strict=True)])[0]
+        k4 = stage(n_half + k, [a + dt * b for a, b in zip(x, k3, strict=True)])[0]
+        x = [
+            a + h6 * (b + 2.0 * c + 2.0 * d + e)
+            for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)
+        ]
+        if strict_torque and math.isfinite(sum(x)):
             # the command just before t_k+1 too: where the desired acceleration jumps at a grid
             # time (a corner), the left-hand limit is the one that can leave the envelope
             _, u_l, tau_l, _, _ = stage(n_half + k, x)
-            if np.any(np.abs(u_l - tau_l) > 1e-12):
-                violation = _torque_violation(motors, u_l, tau_l, x[m:], float(half[j + 2]))
-                if stop_on_violation:
-                    k_done = k + 1
-                    break
+            max_torque = max(max_torque, torque_excess(u_l, x))
+            if violation is None and u_l != tau_l:
+                if max(abs(a - b) for a, b in zip(u_l, tau_l, strict=True)) > _CLIP_TOL:
+                    violation = _torque_violation(
+                        motors, np.array(u_l), np.array(tau_l), x[m:], float(half[j + 2])
+                    )
+                    k_cut = k + 1
+                    if stop_on_violation and (1.0 + max_torque >= cap or cap == math.inf):
+                        break
 
-    sl = slice(0, k_done)
-    t_rec = half[::2][sl]
-    lo, hi = motors.limits(rec_x[sl, m:])
-    return SimulationResult(
-        t=t_rec,
-        x=rec_x[sl],
-        q=rec_q[sl],
-        v=rec_v[sl],
-        q_des=q_d_all[:n_half:2][sl],
-        v_des=qd_d_all[:n_half:2][sl],
-        tau=rec_tau[sl],
-        tau_cmd=rec_cmd[sl],
-        tau_min=lo,
-        tau_max=hi,
-        ee=rec_ee[sl],
-        ee_des=_desired_ee(robot, task, q_d_all[:n_half:2][sl], ee_des_all[sl]),
-        tracking_error=rec_err[sl],
-        base_forces=rec_base[sl],
-        payload_kg=robot.payload_mass,
-        feasible=violation is None,
-        violation=violation,
-        completed=k_done == K,
-        saturated=sat_steps / max(k_done, 1),
-        controller=controller.describe(),
-        coordinate_names=robot.coordinate_names,
-        joint_names=tuple(robot.coordinate_names[i] for i in idx_nr),
-        tolerance_m=float(tolerance),
+    k_done = len(rec_x)
+    k_keep = k_cut if (violation is not None and stop_on_violation and k_cut) else k_done
+    margins = {"tracking": max_err / alpha}
+    if strict_torque:
+        margins["torque"] = 1.0 + max_torque
+    return _result(
+        plant, controller, motors, grid, targets, fast, alpha, violation, margins,
+        rec_x[:k_keep], rec_u[:k_keep], rec_tau[:k_keep], rec_ee[:k_keep], rec_err[:k_keep],
+        rec_base[:k_keep], rec_sat[:k_keep], completed=k_keep == K,
     )
 
 
+_CLIP_TOL = 1e-12  # [N m]: a command farther than this from the envelope counts as clipped
+
+
 def _torque_violation(
-    motors: MotorEnvelope, u: np.ndarray, tau: np.ndarray, qdot: np.ndarray, t: float
+    motors: MotorEnvelope, u: np.ndarray, tau: np.ndarray, qdot, t: float
 ) -> Violation:
     """The strict-torque violation of a clipped command: the joint clipped most, its command and
     the limit it crossed [N m] at time t [s]."""
@@ -346,6 +383,425 @@ def _torque_violation(
     lo, hi = motors.limits(qdot)
     lim = hi[i] if u[i] > hi[i] else lo[i]
     return Violation("torque", t, float(u[i]), float(lim), motors.names[i])
+
+
+def _result(
+    plant, controller, motors, grid, targets, fast, alpha, violation, margins,
+    xs, us, taus, ees, errs, bases, sats, *, completed,
+) -> SimulationResult:
+    """Assemble the recorded lists of the first ``len(xs)`` steps into a SimulationResult."""
+    m = plant.m
+    K = len(xs)
+    idx_nr = plant.idx_nr
+    robot = plant.robot
+    X = np.array(xs, dtype=float).reshape(K, 2 * m)
+    steps = slice(0, 2 * K, 2)
+    q_des, v_des = grid.q_d[steps], grid.qd_d[steps]
+    q, v = q_des.copy(), v_des.copy()
+    q[:, idx_nr] = X[:, :m]
+    v[:, idx_nr] = X[:, m:]
+    lo, hi = motors.limits(X[:, m:])
+    base = np.array(bases, dtype=float).reshape(K, len(plant.idx_r))
+    if fast:
+        base = grid.base_forces_to_paper(base, K)
+    return SimulationResult(
+        t=grid.half[steps],
+        x=X,
+        q=q,
+        v=v,
+        q_des=q_des,
+        v_des=v_des,
+        tau=np.array(taus, dtype=float).reshape(K, m),
+        tau_cmd=np.array(us, dtype=float).reshape(K, m),
+        tau_min=lo,
+        tau_max=hi,
+        ee=np.array(ees, dtype=float).reshape(K, 3),
+        ee_des=targets.desired_ee[:K],
+        tracking_error=np.array(errs, dtype=float),
+        base_forces=base,
+        payload_kg=robot.payload_mass,
+        feasible=violation is None,
+        violation=violation,
+        completed=completed,
+        saturated=sum(sats) / max(K, 1),
+        controller=controller.describe(),
+        coordinate_names=robot.coordinate_names,
+        joint_names=tuple(robot.coordinate_names[i] for i in idx_nr),
+        tolerance_m=float(alpha),
+        margins=margins,
+    )
+
+
+# --- what does not depend on the payload or the state, once per motion and step -----------------
+
+
+class StageGrid:
+    """The desired motion at every Runge-Kutta stage time of a run with ``n_steps`` steps,
+    computed once per motion and step (it depends neither on the payload nor on the state).
+
+    Stage times (index j): the step and mid-step times ``half`` (``2 n_steps + 1``), then, for
+    the last stage of each step, the step's end approached from the left (``t_k+1 - 1e-10``: a
+    desired acceleration that jumps at a corner is seen from the left there).
+
+    Attributes:
+        dt: step [s]; n_steps; half: step and mid-step times [s]; n_half = len(half).
+        stage_times: all stage times [s]; q_d, qd_d, qdd_d: desired motion there, (S, n_s).
+        fast: the non-redundant coordinates are plain Pinocchio coordinates (not part of a
+            planar joint), so a stage only writes them into the precomputed Pinocchio vectors:
+        qp_rows, vp_rows: Pinocchio q and v at each stage time (non-redundant entries to be
+            overwritten by the state);
+        w_rows: ``T qddot_r + Tdot qdot``: the Pinocchio acceleration whose RNEA gives
+            ``h_n = M_nr qddot_r + C_n + G_n`` (paper Eq. 12) on the non-redundant rows.
+    """
+
+    def __init__(self, plant: ReducedModel, n_steps: int, duration: float):
+        self.n_steps = n_steps
+        self.dt = duration / n_steps  # a whole number of steps that ends exactly at the end
+        self.half = np.linspace(0.0, n_steps * self.dt, 2 * n_steps + 1)
+        self.n_half = len(self.half)
+        self.stage_times = np.concatenate([self.half, self.half[2::2] - 1e-10])
+        self.q_d, self.qd_d, self.qdd_d = plant.motion.sample(self.stage_times)
+        robot = plant.robot
+        idx_nr = plant.idx_nr
+        x_d = np.concatenate([self.q_d[0, idx_nr], self.qd_d[0, idx_nr]])
+        self.x_d0 = x_d.tolist()
+        self.slots = [robot.pinocchio_slots(int(i)) for i in idx_nr]
+        self.fast = all(kind != "planar" for kind, _ in self.slots)
+        if self.fast:
+            qdd_r = self.qdd_d.copy()
+            qdd_r[:, idx_nr] = 0.0
+            qp, vp, w = robot.to_pinocchio_batch(self.q_d, self.qd_d, qdd_r)
+            self.qp_rows, self.vp_rows, self.w_rows = list(qp), list(vp), list(w)
+        self._robot = robot
+        self._idx_r = plant.idx_r
+        self._targets: dict[int, tuple[FrameTask, StepTargets]] = {}
+
+    def task_targets(self, task: FrameTask) -> StepTargets:
+        """The task's targets at the step times (cached per task object)."""
+        hit = self._targets.get(id(task))
+        if hit is None or hit[0] is not task:
+            steps = slice(0, self.n_half, 2)
+            hit = (task, StepTargets(self._robot, task, self.half[steps], self.q_d[steps]))
+            self._targets[id(task)] = hit
+        return hit[1]
+
+    def base_forces_to_paper(self, base_pin: np.ndarray, K: int) -> np.ndarray:
+        """U_r from Pinocchio's joint torques (rows of the redundant coordinates, first K steps)
+        to paper coordinates: ``tau = T' tau_pin`` on the planar joints' rows."""
+        robot = self._robot
+        if not robot._planar:
+            return base_pin
+        full = np.zeros((K, robot.n))
+        full[:, self._idx_r] = base_pin
+        q = self.q_d[0 : 2 * K : 2]
+        for _, _, iv, _ in robot._planar:
+            c, s = np.cos(q[:, iv + 2]), np.sin(q[:, iv + 2])
+            vx, vy = full[:, iv].copy(), full[:, iv + 1].copy()
+            full[:, iv], full[:, iv + 1] = c * vx - s * vy, s * vx + c * vy
+        return full[:, self._idx_r]
+
+
+class StepTargets:
+    """A task's targets at the step times: the task rows (lists, for the loop) and the desired
+    end-effector position (forward kinematics of the desired motion with the task rows set to
+    the target; they agree to the desired motion's residual, < 1e-9 m)."""
+
+    def __init__(self, robot, task: FrameTask, times: np.ndarray, q_des: np.ndarray):
+        target = task.target_batch(times)[0]
+        self.rows = list(task.rows)
+        self.rows_target = target.tolist()
+        ee = np.array([robot.frame_position(q, task.frame) for q in q_des])
+        ee[:, task.rows] = target
+        self.desired_ee = ee
+
+
+def stage_grid(plant: ReducedModel, n_steps: int, duration: float) -> StageGrid:
+    """The :class:`StageGrid` of ``plant``'s motion for ``n_steps`` steps over ``duration`` [s],
+    cached on the reduced model (shared by its payload copies, see ``with_robot``)."""
+    key = (n_steps, float(duration))
+    cache = plant._grid_cache
+    grid = cache.get(key)
+    if grid is None:
+        if len(cache) >= 8:  # a few step sizes per study; keep memory bounded
+            cache.clear()
+        grid = cache[key] = StageGrid(plant, n_steps, duration)
+    return grid
+
+
+# --- one Runge-Kutta stage ----------------------------------------------------------------------
+
+
+def _stage_function(
+    plant: ReducedModel,
+    controller: Controller,
+    law: FeedbackLaw,
+    motors: MotorEnvelope,
+    grid: StageGrid,
+    fast: bool,
+):
+    """``stage(j, x) -> (xdot, u, tau, qddot_nr, ctx)`` at stage index j and state x (lists of
+    floats): the command u of the controller, the applied torque tau (Eq. 33) and the
+    derivative (Eq. 14-15). ``ctx`` is what the step's recording needs (Pinocchio q and v).
+
+    On the fast path (``grid.fast``) a stage makes one ``crba`` and one ``rnea`` on the plant
+    (plus the design model's, when the controller's differs and its law needs them) and
+    otherwise works on Python floats: with m <= 7 that is cheaper than numpy's per-call cost.
+    """
+    m = plant.m
+    n = 2 * m
+    ts, slope = motors.stall_torque.tolist(), motors.slope.tolist()
+    rng_m = range(m)
+    shared = controller.design.robot is plant.robot
+    needs = "" if shared else law.needs
+
+    if not fast:
+        return _generic_stage(plant, controller, motors, grid)
+
+    model, data = plant.robot.model, plant.robot.data
+    dmodel, ddata = controller.design.robot.model, controller.design.robot.data
+    QP, VP, W = grid.qp_rows, grid.vp_rows, grid.w_rows
+    pv = [int(i) for i in plant.idx_nr]  # Pinocchio v index = paper index off planar joints
+    same = [(i, iq) for i, (kind, iq) in enumerate(grid.slots) if kind == "same"]
+    angle = [(i, iq) for i, (kind, iq) in enumerate(grid.slots) if kind == "angle"]
+    vel = [(m + i, p) for i, p in enumerate(pv)]
+    nv = plant.robot.model.nv  # crba fills the upper triangle: M_nn read from there, flat
+    flat = np.array([min(a, b) * nv + max(a, b) for a in pv for b in pv], dtype=int)
+    crba, rnea = pin.crba, pin.rnea
+    cos, sin = math.cos, math.sin
+    solve = _solver(m)
+
+    XD = law.x_d.tolist()
+    kind = law.kind
+    if kind in ("gain", "inertia_gain"):
+        UFF = law.u_ff.tolist()
+        gain = law.gain
+        const = bool(np.all(gain == gain[:1]))
+        G0 = gain[0].tolist()
+        G = None if const else gain.tolist()
+        Rinv = None if law.Rinv is None else law.Rinv.tolist()
+    else:  # computed torque
+        QDD = law.qdd_d.tolist()
+        kp, kd = law.kp.tolist(), law.kd.tolist()
+
+    if m == 2 and not angle:
+        return _stage_two(locals())
+
+    def stage(j, x):
+        qp = QP[j].copy()
+        for i, iq in same:
+            qp[iq] = x[i]
+        for i, iq in angle:
+            qp[iq], qp[iq + 1] = cos(x[i]), sin(x[i])
+        vp = VP[j].copy()
+        for i, p in vel:
+            vp[p] = x[i]
+        Mp = crba(model, data, qp)
+        hp = rnea(model, data, qp, vp, W[j])
+        M = Mp.take(flat).tolist()
+        h = hp.take(pv).tolist()
+        e = list(map(sub, x, XD[j]))
+        if kind == "gain":
+            u = list(map(sub, UFF[j], _matvec(G0 if G is None else G[j], e)))
+        elif kind == "inertia_gain":
+            Md = crba(dmodel, ddata, qp).take(flat).tolist() if needs else M
+            s = solve(Md, _matvec(G0 if G is None else G[j], e))
+            u = list(map(sub, UFF[j], _matvec(Rinv, s)))
+        else:
+            if needs:
+                Md = crba(dmodel, ddata, qp).take(flat).tolist()
+                hd = rnea(dmodel, ddata, qp, vp, W[j]).take(pv).tolist()
+            else:
+                Md, hd = M, h
+            qdd = QDD[j]
+            a = [qdd[i] - kp[i] * e[i] - kd[i] * e[m + i] for i in rng_m]
+            u = list(map(add, _matvec(Md, a, m), hd))
+        tau = []
+        for i in rng_m:
+            shift = slope[i] * x[m + i]
+            lo, hi = -ts[i] - shift, ts[i] - shift
+            ui = u[i]
+            tau.append(hi if ui > hi else (lo if ui < lo else ui))
+        acc = solve(M, list(map(sub, tau, h)))
+        return x[m:] + acc, u, tau, acc, (qp, vp, j)
+
+    return stage
+
+
+def _matvec(A, v, m: int | None = None) -> list[float]:
+    """A v for A as rows (nested lists) or, with m, as a flat row-major m x len(v) list."""
+    if m is None:
+        return [sum(map(mul, row, v)) for row in A]
+    n = len(v)
+    return [sum(map(mul, A[i * n : (i + 1) * n], v)) for i in range(m)]
+
+
+def _stage_two(env: dict):
+    """The stage of :func:`_stage_function` written out for two non-redundant joints (the
+    paper's planar case), on scalars: the same arithmetic in the same order."""
+    QP, VP, W, XD = env["QP"], env["VP"], env["W"], env["XD"]
+    model, data, dmodel, ddata = env["model"], env["data"], env["dmodel"], env["ddata"]
+    crba, rnea = env["crba"], env["rnea"]
+    (_, s0), (_, s1) = env["same"]
+    p0, p1 = env["pv"]
+    a00, a01, a11 = (min(p0, p0), p0), (min(p0, p1), max(p0, p1)), (p1, p1)
+    ts0, ts1 = env["ts"]
+    sl0, sl1 = env["slope"]
+    kind, needs = env["kind"], env["needs"]
+    if kind in ("gain", "inertia_gain"):
+        UFF, G0, G = env["UFF"], env["G0"], env["G"]
+        Rinv = env["Rinv"]
+        (r00, r01), (r10, r11) = Rinv if Rinv is not None else ((1.0, 0.0), (0.0, 1.0))
+    else:
+        QDD, (kp0, kp1), (kd0, kd1) = env["QDD"], env["kp"], env["kd"]
+
+    def stage(j, x):
+        x0, x1, x2, x3 = x
+        qp = QP[j].copy()
+        qp[s0] = x0
+        qp[s1] = x1
+        vp = VP[j].copy()
+        vp[p0] = x2
+        vp[p1] = x3
+        Mp = crba(model, data, qp)
+        hp = rnea(model, data, qp, vp, W[j])
+        m00, m01, m11 = Mp.item(a00), Mp.item(a01), Mp.item(a11)
+        h0, h1 = hp.item(p0), hp.item(p1)
+        xd = XD[j]
+        e0, e1, e2, e3 = x0 - xd[0], x1 - xd[1], x2 - xd[2], x3 - xd[3]
+        if kind == "computed_torque":
+            if needs:
+                Md = crba(dmodel, ddata, qp)
+                d00, d01, d11 = Md.item(a00), Md.item(a01), Md.item(a11)
+                hd = rnea(dmodel, ddata, qp, vp, W[j])
+                g0, g1 = hd.item(p0), hd.item(p1)
+            else:
+                d00, d01, d11, g0, g1 = m00, m01, m11, h0, h1
+            qdd = QDD[j]
+            b0 = qdd[0] - kp0 * e0 - kd0 * e2
+            b1 = qdd[1] - kp1 * e1 - kd1 * e3
+            u0 = d00 * b0 + d01 * b1 + g0
+            u1 = d01 * b0 + d11 * b1 + g1
+        else:
+            k0, k1 = G0 if G is None else G[j]
+            c0 = k0[0] * e0 + k0[1] * e1 + k0[2] * e2 + k0[3] * e3
+            c1 = k1[0] * e0 + k1[1] * e1 + k1[2] * e2 + k1[3] * e3
+            uff = UFF[j]
+            if kind == "gain":
+                u0, u1 = uff[0] - c0, uff[1] - c1
+            else:
+                if needs:
+                    Md = crba(dmodel, ddata, qp)
+                    d00, d01, d11 = Md.item(a00), Md.item(a01), Md.item(a11)
+                else:
+                    d00, d01, d11 = m00, m01, m11
+                det = d00 * d11 - d01 * d01
+                y0 = (d11 * c0 - d01 * c1) / det
+                y1 = (d00 * c1 - d01 * c0) / det
+                u0 = uff[0] - (r00 * y0 + r01 * y1)
+                u1 = uff[1] - (r10 * y0 + r11 * y1)
+        sh = sl0 * x2
+        hi = ts0 - sh
+        lo = -ts0 - sh
+        t0 = hi if u0 > hi else (lo if u0 < lo else u0)
+        sh = sl1 * x3
+        hi = ts1 - sh
+        lo = -ts1 - sh
+        t1 = hi if u1 > hi else (lo if u1 < lo else u1)
+        b0, b1 = t0 - h0, t1 - h1
+        det = m00 * m11 - m01 * m01
+        acc = [(m11 * b0 - m01 * b1) / det, (m00 * b1 - m01 * b0) / det]
+        return [x2, x3, *acc], [u0, u1], [t0, t1], acc, (qp, vp, j)
+
+    return stage
+
+
+def _generic_stage(plant, controller, motors, grid):
+    """The stage through :meth:`ReducedModel.terms_from` and :meth:`Controller.command` (numpy):
+    for non-redundant coordinates inside a planar joint and for laws with no explicit form."""
+    m = plant.m
+    q_d, qd_d, qdd_d = grid.q_d, grid.qd_d, grid.qdd_d
+
+    def stage(j, x):
+        xs = np.array(x)
+        terms = plant.terms_from(xs, q_d[j], qd_d[j], qdd_d[j])
+        u = controller.command(j, xs, terms)
+        tau = motors.clip(u, xs[m:])
+        acc = terms.acceleration(tau)
+        return x[m:] + acc.tolist(), u.tolist(), tau.tolist(), acc, terms
+
+    return stage
+
+
+def _solver(m: int):
+    """``solve(A, b)`` for an m x m system, A a flat row-major list: closed forms up to 3 x 3
+    (the 2 x 2 one is :func:`~dlcc_pin.reduced.small_solve`'s), numpy above."""
+    if m == 1:
+        return lambda A, b: [b[0] / A[0]]
+    if m == 2:
+
+        def solve2(A, b):
+            a, c, d, e = A
+            det = a * e - c * d
+            return [(e * b[0] - c * b[1]) / det, (a * b[1] - d * b[0]) / det]
+
+        return solve2
+    if m == 3:
+
+        def solve3(A, b):  # Cramer's rule with the cofactors of the first row
+            a, bb, c, d, e, f, g, h, i = A
+            A0, A1, A2 = e * i - f * h, f * g - d * i, d * h - e * g
+            det = a * A0 + bb * A1 + c * A2
+            r0, r1, r2 = b
+            return [
+                (r0 * A0 + r1 * (c * h - bb * i) + r2 * (bb * f - c * e)) / det,
+                (r0 * A1 + r1 * (a * i - c * g) + r2 * (c * d - a * f)) / det,
+                (r0 * A2 + r1 * (bb * g - a * h) + r2 * (a * e - bb * d)) / det,
+            ]
+
+        return solve3
+    return lambda A, b: np.linalg.solve(np.reshape(A, (m, m)), b).tolist()
+
+
+def _step_recorder(
+    plant: ReducedModel, task: FrameTask, grid: StageGrid, targets: StepTargets, fast: bool
+):
+    """``record(k, ctx, qddot_nr) -> (ee, error, U_r)`` at step k from its first stage: the
+    frame position [m], the tracking error ||X_d - X|| over the task rows (Eq. 31) [m] and the
+    forces on the redundant coordinates (Pinocchio's frame on the fast path; see
+    :meth:`StageGrid.base_forces_to_paper`)."""
+    robot = plant.robot
+    rows, target = targets.rows, targets.rows_target
+    sqrt = math.sqrt
+    if not fast:
+
+        def record_generic(k, terms, acc):
+            ee = robot.frame_position(terms.q, task.frame)
+            tk = target[k]
+            err = sqrt(sum((ee.item(r) - tk[i]) ** 2 for i, r in enumerate(rows)))
+            return ee.tolist(), err, terms.base_forces(acc).tolist()
+
+        return record_generic
+
+    model, data = robot.model, robot.data
+    fid = robot.frame_id(task.frame)
+    W = grid.w_rows
+    pv = [int(i) for i in plant.idx_nr]
+    pr = [int(i) for i in plant.idx_r]
+    fk, place, rnea = pin.forwardKinematics, pin.updateFramePlacement, pin.rnea
+
+    def record(k, ctx, acc):
+        qp, vp, j = ctx
+        fk(model, data, qp)
+        ee = place(model, data, fid).translation.tolist()
+        tk = target[k]
+        err = sqrt(sum((ee[r] - tk[i]) ** 2 for i, r in enumerate(rows)))
+        a = W[j].copy()
+        for i, p in enumerate(pv):
+            a[p] = acc[i]
+        U = rnea(model, data, qp, vp, a)
+        return ee, err, [U.item(p) for p in pr]
+
+    return record
 
 
 def closed_loop_eigenvalues(plant: ReducedModel, controller: Controller, times) -> np.ndarray:
@@ -405,12 +861,4 @@ def stable_step(
     return duration / n
 
 
-def _desired_ee(robot, task: FrameTask, q_des: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """World positions of the desired end-effector: forward kinematics of q_des, with the task
-    rows set to the task's target (they agree to the desired motion's residual, < 1e-9 m)."""
-    out = np.array([robot.frame_position(q, task.frame) for q in q_des])
-    out[:, task.rows] = target
-    return out
-
-
-__all__ = ["SimulationResult", "Violation", "simulate"]
+__all__ = ["SimulationResult", "StageGrid", "Violation", "simulate", "stable_step", "stage_grid"]

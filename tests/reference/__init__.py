@@ -2,6 +2,8 @@
 
 - :mod:`tests.reference.planar_lagrangian`: a sympy Lagrangian of the planar mobile manipulator
   (paper Table 1, Eq. 34-38) in the paper's coordinates q = [x_f, y_f, theta0, theta1, theta2].
+- :mod:`tests.reference.closed_loop`: the plain closed loop (numpy at every Runge-Kutta stage,
+  nothing cached) that the fast simulator is checked against.
 - :mod:`tests.reference.puma_dh`: the standard DH product formula of the three-joint Puma on a
   linear track (paper Table 2), its mass matrix from geometric Jacobians, and a hand-derived
   gravity torque formula.

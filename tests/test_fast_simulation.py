@@ -1,0 +1,170 @@
+"""The fast closed loop (dlcc_pin.simulate) against the plain one (tests/reference/closed_loop.py).
+
+The plain loop evaluates paper Eq. 14-15 and 31-33 with numpy at every Runge-Kutta stage through
+``ReducedModel.terms_from`` and ``Controller.command``; the fast one caches the desired motion in
+Pinocchio's coordinates per step size, reads M_nn and h_n from one crba and one rnea, and does the
+rest on Python floats. Same step, same payload: the recorded state, configurations, end-effector
+and tracking error agree to 1e-12 (m, rad, m/s), torques and base forces to 1e-9 N m (1e-12
+relative to their ~100 N m), and the verdict (feasible, violation, saturation) is the same, on
+every shipped scenario (the literal Puma one is refused by `dlcc check`), in both controller modes
+(payload-aware and designed once), with and without strict torques, for every controller kind.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dlcc_pin.controllers import FeedbackLaw, LqrController
+from dlcc_pin.dlcc import DlccProblem
+from dlcc_pin.scenario import build_study, load_scenario
+from dlcc_pin.simulate import simulate, stable_step
+
+try:  # `python -m pytest` from the repository root, or tests/ as a package
+    from tests.reference.closed_loop import reference_simulate
+except ImportError:  # plain `pytest`: tests/ itself is on sys.path
+    from reference.closed_loop import reference_simulate
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+SHIPPED = sorted(p.stem for p in SCENARIOS.glob("*.toml") if p.stem != "puma_track_paper")
+TRAJ_TOL = 1e-12  # x, q, v [rad, m, rad/s, m/s], ee and tracking error [m]
+TORQUE_TOL = 1e-9  # tau, tau_cmd, base forces [N m, N]
+HORIZON = 0.6  # [s] of each comparison run
+
+
+@pytest.fixture(scope="module")
+def studies(planar_study):
+    """One built study per shipped scenario (the planar one from conftest)."""
+    out = {"planar_square": planar_study}
+    for name in SHIPPED:
+        if name not in out:
+            out[name] = build_study(load_scenario(SCENARIOS / f"{name}.toml"))
+    return out
+
+
+def assert_same_run(fast, ref):
+    assert len(fast.t) == len(ref.t)
+    assert fast.feasible == ref.feasible and fast.completed == ref.completed
+    assert fast.saturated == ref.saturated
+    if ref.violation is None:
+        assert fast.violation is None
+    else:
+        v, w = fast.violation, ref.violation
+        assert (v.constraint, v.time, v.joint) == (w.constraint, w.time, w.joint)
+        assert v.value == pytest.approx(w.value, rel=1e-12, abs=1e-12)
+    a, b = fast.arrays(), ref.arrays()
+    for key in ("t", "x", "q", "v", "q_des", "v_des", "ee", "ee_des", "tracking_error"):
+        np.testing.assert_allclose(a[key], b[key], rtol=0, atol=TRAJ_TOL, err_msg=key)
+    for key in ("tau", "tau_cmd", "tau_min", "tau_max", "base_forces"):
+        np.testing.assert_allclose(a[key], b[key], rtol=0, atol=TORQUE_TOL, err_msg=key)
+
+
+def variant(study, *, aware, strict=False):
+    """The study's DLCC problem in another controller mode (no rebuild of the robot)."""
+    sc = study.scenario
+    return DlccProblem(
+        study.empty,
+        study.task,
+        study.motors,
+        study.controller_factory,
+        tolerance=sc.tolerance,
+        payload_aware=aware,
+        strict_torque=strict,
+        dt=sc.dt,
+        dt_max=sc.dt_max,
+    )
+
+
+def both(problem, mass, *, horizon=HORIZON, controller=None, strict=None):
+    """The fast and the plain run of ``problem`` at ``mass`` [kg], same step."""
+    plant = problem.empty.with_robot(problem.empty.robot.with_payload(mass))
+    ctrl = controller(plant) if controller else problem.controller_for(plant)
+    dt = stable_step(plant, ctrl, horizon, dt_max=problem.dt_max)
+    kw = dict(
+        tolerance=problem.tolerance,
+        dt=dt,
+        duration=horizon,
+        strict_torque=problem.strict_torque if strict is None else strict,
+    )
+    return (
+        simulate(plant, ctrl, problem.motors, problem.task, **kw),
+        reference_simulate(plant, ctrl, problem.motors, problem.task, **kw),
+    )
+
+
+@pytest.mark.parametrize("strict", [False, True], ids=["clipped", "strict"])
+@pytest.mark.parametrize("aware", [True, False], ids=["payload_aware", "designed_once"])
+@pytest.mark.parametrize("name", SHIPPED)
+def test_fast_loop_equals_plain_loop(studies, name, aware, strict):
+    """Every shipped scenario at half its open-loop bound (feasible or not, as it comes)."""
+    problem = variant(studies[name], aware=aware, strict=strict)
+    mass = round(0.5 * min(problem.open_loop_bound().mass_kg, 50.0), 2)
+    assert_same_run(*both(problem, mass))
+
+
+@pytest.mark.parametrize("aware", [True, False], ids=["payload_aware", "designed_once"])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {"controller": "lqr"},
+        {"controller": "computed_torque"},
+        {"controller": "lqr", "feedforward": False},
+        {"feedforward": False},
+        {"design_times": [0.0, 6.0, 12.0]},
+    ],
+    ids=["lqr", "computed_torque", "lqr_feedback_only", "ghjb_feedback_only", "ghjb_schedule"],
+)
+def test_every_controller_kind(planar_study, overrides, aware):
+    """Planar case, 2 s, at a payload where the motors saturate (30 kg > the 27 kg bound)."""
+    sc = planar_study.scenario.with_overrides(payload_aware=aware, **overrides)
+    problem = build_study(sc, motion=planar_study.motion).problem
+    fast, ref = both(problem, 30.0, horizon=2.0)
+    assert_same_run(fast, ref)
+
+
+def test_a_law_without_explicit_form_goes_through_command(planar_study):
+    """A controller whose feedback_law() is "generic" is evaluated through its command() (the
+    numpy path), still equal to the plain loop; so is a designed-once one."""
+
+    calls = []
+
+    class Opaque(LqrController):
+        def feedback_law(self):
+            return FeedbackLaw("generic", "Mh")
+
+        def command(self, k, x, plant=None):
+            calls.append(k)
+            return super().command(k, x, plant)
+
+    problem = planar_study.problem
+    factory = lambda design: Opaque(design, 1.0, 1e-4)  # noqa: E731
+    fast, ref = both(problem, 30.0, horizon=1.0, controller=factory)
+    assert_same_run(fast, ref)
+    assert len(calls) > 2 * 4 * len(fast.t)  # eigenvalue probes, then 4 stages a step, twice
+
+
+def test_margins_are_continuous_and_match_the_verdict(planar_study):
+    """margins["tracking"] = max error / alpha (recomputed from the recorded errors), <= 1 iff
+    feasible; margin_cap runs on past the violation for the margin but records exactly the
+    stopped run."""
+    problem = variant(planar_study, aware=False)
+    plant = problem.empty.with_robot(problem.empty.robot.with_payload(8.0))
+    ctrl = problem.controller_for(plant)
+    kw = dict(tolerance=problem.tolerance, dt=0.0025, duration=3.0)
+    stopped = simulate(plant, ctrl, problem.motors, problem.task, **kw)
+    assert not stopped.feasible and not stopped.completed
+    assert stopped.margins["tracking"] == pytest.approx(
+        stopped.tracking_error.max() / problem.tolerance, rel=1e-15
+    )
+    on = simulate(plant, ctrl, problem.motors, problem.task, margin_cap=3.0, **kw)
+    assert on.margin > stopped.margin > 1.0
+    assert_same_run(on, stopped)
+    full = simulate(plant, ctrl, problem.motors, problem.task, stop_on_violation=False, **kw)
+    assert full.margins["tracking"] == pytest.approx(full.tracking_error.max() / 0.01)
+    assert math.isclose(on.margin, min(full.margin, on.margin))
+    light = simulate(plant.with_robot(plant.robot.with_payload(1.0)), ctrl, problem.motors,
+                     problem.task, **kw)
+    assert light.feasible and light.margin <= 1.0
