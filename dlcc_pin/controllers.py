@@ -121,6 +121,13 @@ class Controller(ABC):
         self._x_d = np.concatenate([q_d[:, nr], qd_d[:, nr]], axis=1)
         self._qdd_d = qdd_d[:, nr]
 
+    def is_prepared(self, times: np.ndarray, plant: ReducedModel | None = None) -> bool:
+        """Whether the last :meth:`prepare` was for this very ``times`` array and a plant that
+        shares (or not) the design robot as this one does (then preparing again changes
+        nothing)."""
+        shared = plant is not None and plant.robot is self.design.robot
+        return self._times is times and shared == self.design_is_plant
+
     def _design_terms(self, k: int, x: np.ndarray, plant: ReducedTerms | None) -> ReducedTerms:
         """Terms of the design model at the actual state (shared with the plant if the same)."""
         if plant is not None and self.design_is_plant:

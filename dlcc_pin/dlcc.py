@@ -14,6 +14,20 @@ command never leaves the envelope. The DLCC is the largest feasible payload, fou
 * ``method="scan"``: the paper's fixed increment: m_min, m_min + precision, ... until the first
   infeasible payload.
 
+**Fewer simulations (root finding).** Feasibility is a yes/no answer, but every run also reports
+its *margin* (:attr:`SimulationResult.margin`: the largest ratio of a checked quantity to its
+limit, max ||X_d - X|| / alpha and, in strict-torque mode, the command against the envelope),
+which is continuous in the payload and crosses 1 where feasibility is lost. With
+``root_finding=True`` (the default) the bisection brackets and narrows on ``margin - 1`` with the
+Illinois variant of regula falsi on the payload grid (infeasible trials run on past their
+violation, up to a margin of ``MARGIN_CAP``, so that their margin is measured too), with a
+bisection step whenever an interval fails to halve in two steps; it ends, like the bisection, with
+a verified feasible grid point and a verified infeasible one a grid step above. Where the margins
+are ill-behaved (a trial whose margin disagrees with its verdict, a design failure, margins that
+do not increase with the payload) it falls back to plain bisection for the rest of the search.
+``DlccResult.found_by`` says which method found the answer and ``simulations`` how many runs it
+took. On a monotone problem both give the same grid point: the largest feasible one.
+
 A payload for which the controller cannot be designed (the successive Galerkin iteration
 diverges, say) is infeasible for the method: its trial records a ``"design"`` violation with the
 reason, and the search goes on.
@@ -139,6 +153,7 @@ class Trial:
     max_tracking_error_m: float
     min_torque_margin_Nm: float
     elapsed_s: float
+    margin: float = math.nan
 
     def to_dict(self) -> dict:
         return {
@@ -147,6 +162,7 @@ class Trial:
             "violation": None if self.violation is None else self.violation.to_dict(),
             "max_tracking_error_m": self.max_tracking_error_m,
             "min_torque_margin_Nm": self.min_torque_margin_Nm,
+            "margin": self.margin,
             "elapsed_s": self.elapsed_s,
         }
 
@@ -164,9 +180,11 @@ class DlccResult:
         trials: every simulated payload, in order.
         full_load, no_load: the runs at ``dlcc_kg`` and at ``m_min``.
         limiting_run: the run at ``next_infeasible_kg`` (stopped at its violation).
-        method: ``"bisection"`` or ``"scan"``.
+        method: ``"bisection"`` or ``"scan"`` (what was asked for).
         elapsed_s: wall time of the search [s].
         non_monotone: payloads below the DLCC found infeasible by ``monotone_check``.
+        found_by: ``"illinois"`` (root finding on the margin), ``"bisection"`` or ``"scan"``.
+        fallback: why root finding gave way to bisection, if it did.
     """
 
     dlcc_kg: float
@@ -184,6 +202,8 @@ class DlccResult:
     controller: dict = field(default_factory=dict)
     non_monotone: tuple[float, ...] = ()
     capped: bool = False
+    found_by: str = ""
+    fallback: str | None = None
 
     @property
     def simulations(self) -> int:
@@ -204,6 +224,11 @@ class DlccResult:
             "tracking_tolerance_m": self.tracking_tolerance_m,
             "controller": self.controller,
             "method": self.method,
+            "search": {
+                "found_by": self.found_by or self.method,
+                "simulations": self.simulations,
+                "fallback": self.fallback,
+            },
             "non_monotone_kg": list(self.non_monotone),
             "capped": self.capped,
             "full_load": {
@@ -268,8 +293,11 @@ class DlccProblem:
             self._empty_controller = self.controller_factory(self.empty)
         return self._empty_controller
 
-    def simulate(self, mass: float, *, stop_on_violation: bool = True) -> SimulationResult:
-        """Closed-loop run with a payload of ``mass`` [kg]."""
+    def simulate(
+        self, mass: float, *, stop_on_violation: bool = True, margin_cap: float | None = None
+    ) -> SimulationResult:
+        """Closed-loop run with a payload of ``mass`` [kg] (``margin_cap``: see
+        :func:`~dlcc_pin.simulate.simulate`)."""
         plant = self.empty.with_robot(self.empty.robot.with_payload(mass))
         ctrl = self.controller_for(plant)
         run = simulate(
@@ -282,6 +310,7 @@ class DlccProblem:
             dt_max=self.dt_max,
             strict_torque=self.strict_torque,
             stop_on_violation=stop_on_violation,
+            margin_cap=margin_cap,
         )
         if self.joint_motors is not None:
             run = check_run(self.joint_motors, plant, run)
@@ -289,6 +318,9 @@ class DlccProblem:
 
     def open_loop_bound(self) -> OpenLoopBound:
         return open_loop_bound(self.empty, self.motors, joint_motors=self.joint_motors)
+
+
+MARGIN_CAP = 2.0  # infeasible root-finding trials run on until their margin reaches this
 
 
 def find_dlcc(
@@ -300,8 +332,14 @@ def find_dlcc(
     m_max: float = 1000.0,
     monotone_check: int = 0,
     progress: bool = True,
+    root_finding: bool = True,
 ) -> DlccResult:
     """Largest feasible payload to ``precision`` [kg] (see the module docstring).
+
+    Args:
+        root_finding: with ``method="bisection"``, narrow the bracket by root finding on the
+            trials' margins (Illinois), falling back to bisection where they are ill-behaved;
+            False: plain bisection.
 
     Raises:
         NoFeasiblePayloadError: ``m_min`` itself is infeasible (the message says why).
@@ -315,6 +353,8 @@ def find_dlcc(
     trials: list[Trial] = []
     runs: dict[int, SimulationResult] = {}
     bar = _progress(progress, method)
+    use_margins = root_finding and method == "bisection"
+    cap = MARGIN_CAP if use_margins else None
 
     def grid(k: int) -> float:
         return round(m_min + k * precision, 10)
@@ -328,7 +368,7 @@ def find_dlcc(
             return False
         t0 = time.perf_counter()
         try:
-            res = problem.simulate(grid(k))
+            res = problem.simulate(grid(k), margin_cap=cap)
         except ControllerError as exc:
             # the method cannot carry a payload its controller cannot be designed for
             v = Violation("design", 0.0, math.nan, math.nan, None, str(exc))
@@ -347,6 +387,7 @@ def find_dlcc(
                 res.max_tracking_error,
                 float(res.torque_margin().min()),
                 time.perf_counter() - t0,
+                res.margin,
             )
         )
         if bar is not None:
@@ -356,6 +397,7 @@ def find_dlcc(
 
     k_cap = math.floor((m_max - m_min) / precision + 1e-9)
     capped = False
+    found_by, fallback = method, None
     try:
         if not run(0):
             v = runs[0].violation if 0 in runs else failed_designs[0]
@@ -369,14 +411,12 @@ def find_dlcc(
             lo, hi = k, (k + 1 if k < k_cap else None)
         else:
             guess = bound.mass_kg if math.isfinite(bound.mass_kg) else 1.0
-            hi = min(max(1, math.ceil((guess * 1.02 - m_min) / precision)), k_cap)
-            lo = 0
-            while run(hi):
-                lo = hi
-                if hi >= k_cap:
-                    hi = None
-                    break
-                hi = min(2 * hi, k_cap)
+            first = min(max(1, math.ceil((guess * 1.02 - m_min) / precision)), k_cap)
+            if use_margins:
+                lo, hi, fallback = _root_search(run, runs, first, k_cap)
+                found_by = "illinois" if fallback is None else "bisection"
+            else:
+                lo, hi = _bracket(run, 0, first, k_cap)
             if hi is not None:
                 if bar is not None:
                     bar.total = len(trials) + max(1, math.ceil(math.log2(max(hi - lo, 1))))
@@ -420,7 +460,98 @@ def find_dlcc(
         controller=full.controller,
         non_monotone=tuple(non_mono),
         capped=capped,
+        found_by=found_by,
+        fallback=fallback,
     )
+
+
+def _bracket(run, lo: int, hi: int, k_cap: int) -> tuple[int, int | None]:
+    """From a feasible grid index lo, double hi until it is infeasible (None: capped at k_cap)."""
+    while run(hi):
+        lo = hi
+        if hi >= k_cap:
+            return lo, None
+        hi = min(2 * hi, k_cap)
+    return lo, hi
+
+
+def _root_search(run, runs, first: int, k_cap: int) -> tuple[int, int | None, str | None]:
+    """Bracket and narrow on ``f(k) = margin(k) - 1`` over grid indices (module docstring).
+
+    ``run(k)`` simulates grid index k (its verdict); ``runs[k]`` its result (absent after a
+    design failure). Index 0 is feasible. Returns ``(lo, hi, fallback)``: lo feasible and hi
+    infeasible (None when capped at k_cap), one apart unless ``fallback`` says why the rest is
+    left to bisection.
+    """
+
+    def f(k: int) -> tuple[bool, float | None, str | None]:
+        """(feasible, margin - 1, why the margin cannot be used)."""
+        ok = run(k)
+        res = runs.get(k)
+        if res is None:
+            return ok, None, f"no margin at trial {k} (controller design failed)"
+        phi = min(res.margin, MARGIN_CAP) - 1.0  # a run stopped at the cap: censored there
+        if not math.isfinite(phi) or (phi <= 0.0) != ok:
+            return ok, None, (
+                f"the margin at trial {k} ({res.margin:.6g}) disagrees with its verdict "
+                f"({'feasible' if ok else res.violation})"
+            )
+        return ok, phi, None
+
+    lo, f_lo = 0, f(0)[1]
+    if f_lo is None:
+        return (*_bracket(run, 0, first, k_cap), "no usable margin at the smallest payload")
+    k = first
+    prev: tuple[int, float] | None = None
+    while True:  # bracket: secant extrapolation of the margin, at most doubling
+        ok, phi, why = f(k)
+        if why is not None:
+            return (*(_bracket(run, k, min(2 * k, k_cap), k_cap) if ok else (lo, k)), why)
+        if not ok:
+            hi, f_hi = k, phi
+            break
+        if phi < f_lo:
+            return (*_bracket(run, k, min(2 * k, k_cap), k_cap),
+                    f"margins do not increase with the payload ({lo} -> {k})")
+        prev, lo, f_lo = (lo, f_lo), k, phi
+        if lo >= k_cap:
+            return lo, None, None
+        slope = (f_lo - prev[1]) / (lo - prev[0])
+        reach = lo + (-f_lo / slope if slope > 0 else math.inf)
+        k = min(max(math.ceil(reach), lo + 1), 2 * lo, k_cap)
+    side = 0
+    w_lo, w_hi = f_lo, f_hi  # Illinois-weighted end values
+    window, width = 0, hi - lo
+    while hi - lo > 1:
+        bisect = False
+        if window == 3:  # three steps since the last look: bisect once if it did not halve
+            bisect, window, width = hi - lo > width / 2, 0, hi - lo
+        window += 1
+        if bisect:
+            k = (lo + hi) // 2
+        else:  # the grid point at or below the interpolated root: the answer if it is right
+            r = lo + (hi - lo) * (-w_lo) / (w_hi - w_lo)
+            k = min(max(math.floor(r), lo + 1), hi - 1)
+        ok, phi, why = f(k)
+        if why is not None:
+            if ok:
+                lo = k
+            else:
+                hi = k
+            return lo, hi, why
+        if ok:
+            if phi < f_lo:
+                return k, hi, f"margins do not increase with the payload (trial {k})"
+            lo, f_lo, w_lo = k, phi, phi
+            w_hi = w_hi / 2 if side == -1 else f_hi  # lo moved twice in a row: Illinois
+            side = -1
+        else:
+            if phi > f_hi:
+                return lo, k, f"margins do not increase with the payload (trial {k})"
+            hi, f_hi, w_hi = k, phi, phi
+            w_lo = w_lo / 2 if side == 1 else f_lo
+            side = 1
+    return lo, hi, None
 
 
 def _progress(enabled: bool, method: str):

@@ -68,6 +68,8 @@ class DesiredMotion:
     q_guess: np.ndarray | None = None
     start_offset_m: float = 0.0
     start_offset_rad: float = 0.0
+    # the last few samplings of read-only time arrays (the simulator's stage grids), by identity
+    _memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.qddot_left is None:
@@ -92,8 +94,25 @@ class DesiredMotion:
         """Quintic Hermite interpolation of (q, qdot, qddot) at ``times`` [s].
 
         Returns arrays of shape (len(times), n_s) (or (n_s,) for a scalar time). Times outside
-        the grid are clamped to its ends.
+        the grid are clamped to its ends. A read-only ``times`` array (the simulator's stage
+        times) is sampled once: later calls with the same array return the same read-only
+        arrays.
         """
+        frozen = isinstance(times, np.ndarray) and not times.flags.writeable and times.ndim == 1
+        if frozen:
+            hit = self._memo.get(id(times))
+            if hit is not None and hit[0] is times:
+                return hit[1]
+            out = self._sample(times)
+            for a in out:
+                a.setflags(write=False)
+            if len(self._memo) >= 4:
+                self._memo.clear()
+            self._memo[id(times)] = (times, out)
+            return out
+        return self._sample(times)
+
+    def _sample(self, times):
         scalar = np.ndim(times) == 0
         ts = np.clip(np.atleast_1d(np.asarray(times, dtype=float)), self.t[0], self.t[-1])
         h = self.dt

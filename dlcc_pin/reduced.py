@@ -233,13 +233,8 @@ class ReducedModel:
             q, qd, qdd = self.motion.sample(times)
             empty = self.robot.with_payload(0.0)
             unit = self.robot.with_payload(1.0)
-            tau0 = np.array(
-                [empty.rnea(q[k], qd[k], qdd[k])[self.idx_nr] for k in range(len(times))]
-            )
-            tau1 = (
-                np.array([unit.rnea(q[k], qd[k], qdd[k])[self.idx_nr] for k in range(len(times))])
-                - tau0
-            )
+            tau0 = empty.inverse_dynamics_batch(q, qd, qdd)[:, self.idx_nr]
+            tau1 = unit.inverse_dynamics_batch(q, qd, qdd)[:, self.idx_nr] - tau0
             if len(self._ff_cache) > 16:  # a few grids per study; keep memory bounded
                 self._ff_cache.clear()
             self._ff_cache[key] = (tau0, tau1)

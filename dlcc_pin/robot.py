@@ -418,6 +418,23 @@ class RobotModel:
                 q_pin[:, iq : iq + nv] = q[:, iv : iv + nv]
         return q_pin, v_pin, a_pin
 
+    def inverse_dynamics_batch(
+        self, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray
+    ) -> np.ndarray:
+        """:meth:`rnea` at every row of ``(q, qdot, qddot)`` (N, n) [N, N m], shape (N, n): one
+        vectorised coordinate conversion and one ``pin.rnea`` per row (same numbers)."""
+        q_pin, v_pin, a_pin = self.to_pinocchio_batch(q, qdot, qddot)
+        model, data = self.model, self.data
+        rows = zip(q_pin, v_pin, a_pin, strict=True)
+        tau = np.array([pin.rnea(model, data, *row) for row in rows])
+        tau = tau.reshape(len(q_pin), self.n)
+        q = np.atleast_2d(q)
+        for _, _, iv, _ in self._planar:  # tau = T' tau_pin
+            c, s = np.cos(q[:, iv + 2]), np.sin(q[:, iv + 2])
+            tx, ty = tau[:, iv].copy(), tau[:, iv + 1].copy()
+            tau[:, iv], tau[:, iv + 1] = c * tx - s * ty, s * tx + c * ty
+        return tau
+
     def pinocchio_slots(self, index: int) -> tuple[str, int]:
         """Where paper coordinate ``index`` sits in Pinocchio's ``q``: ``("same", iq)`` (the
         value itself), ``("angle", iq)`` (cos at iq, sin at iq + 1, a continuous joint) or

@@ -255,7 +255,8 @@ def simulate(
     n_steps = max(1, math.ceil(T_end / dt - 1e-9))
     grid = stage_grid(plant, n_steps, T_end)
     dt = grid.dt
-    controller.prepare(grid.stage_times, plant)
+    if not controller.is_prepared(grid.stage_times, plant):
+        controller.prepare(grid.stage_times, plant)
     targets = grid.task_targets(task)
 
     if x0 is None:
@@ -396,7 +397,7 @@ def _result(
     robot = plant.robot
     X = np.array(xs, dtype=float).reshape(K, 2 * m)
     steps = slice(0, 2 * K, 2)
-    q_des, v_des = grid.q_d[steps], grid.qd_d[steps]
+    q_des, v_des = grid.q_d[steps].copy(), grid.qd_d[steps].copy()
     q, v = q_des.copy(), v_des.copy()
     q[:, idx_nr] = X[:, :m]
     v[:, idx_nr] = X[:, m:]
@@ -460,6 +461,7 @@ class StageGrid:
         self.half = np.linspace(0.0, n_steps * self.dt, 2 * n_steps + 1)
         self.n_half = len(self.half)
         self.stage_times = np.concatenate([self.half, self.half[2::2] - 1e-10])
+        self.stage_times.setflags(write=False)  # sampled once (DesiredMotion.sample's memo)
         self.q_d, self.qd_d, self.qdd_d = plant.motion.sample(self.stage_times)
         robot = plant.robot
         idx_nr = plant.idx_nr

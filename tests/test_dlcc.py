@@ -16,7 +16,7 @@ import math
 import numpy as np
 import pytest
 
-from dlcc_pin.dlcc import DlccProblem, find_dlcc, open_loop_bound
+from dlcc_pin.dlcc import DlccProblem, OpenLoopBound, find_dlcc, open_loop_bound
 from dlcc_pin.errors import DlccError, NoFeasiblePayloadError
 from dlcc_pin.motor import MotorEnvelope
 from dlcc_pin.reduced import ReducedModel
@@ -341,3 +341,107 @@ def test_open_loop_bound_holds_at_the_corners(planar_result, planar_study, plana
         tau = robot.rnea(q, v, a)[NR]
         assert np.all(tau <= stall - slope * v[NR] + 1e-7)
         assert np.all(tau >= -stall - slope * v[NR] - 1e-7)
+
+
+# --- root finding on the margin -------------------------------------------------------------------
+
+
+def test_root_finding_equals_bisection_on_the_short_motion(short_problem, short_bisection):
+    """Root finding (the default) and plain bisection give the same grid point at 0.1 kg, both
+    ends verified, root finding with fewer simulations; every trial's margin is <= 1 exactly
+    when it is feasible, and grows with the payload."""
+    fast = find_dlcc(short_problem, precision=0.1, progress=False)
+    plain = find_dlcc(short_problem, precision=0.1, progress=False, root_finding=False)
+    assert fast.found_by == "illinois" and fast.fallback is None
+    assert plain.found_by == "bisection"
+    assert fast.dlcc_kg == pytest.approx(plain.dlcc_kg, abs=1e-9)
+    assert fast.next_infeasible_kg == pytest.approx(plain.next_infeasible_kg, abs=1e-9)
+    assert fast.full_load.feasible and not fast.limiting_run.feasible
+    assert fast.simulations < plain.simulations
+    trials = sorted(fast.trials, key=lambda t: t.payload_kg)
+    for t in trials:
+        assert (t.margin <= 1.0) == t.feasible, t
+    margins = [t.margin for t in trials if t.feasible]
+    assert margins == sorted(margins)
+    d = fast.to_dict()["search"]
+    assert d == {"found_by": "illinois", "simulations": fast.simulations, "fallback": None}
+    # the limiting run is recorded up to its first violation, as a stopped run would be
+    run = fast.limiting_run
+    assert run.tracking_error[-1] > run.tolerance_m and not run.completed
+    assert np.all(run.tracking_error[:-1] <= run.tolerance_m)
+
+
+class _SyntheticRun:
+    """What find_dlcc reads from a run, for a margin given as a function of the payload."""
+
+    def __init__(self, mass, margin, feasible):
+        self.payload_kg = mass
+        self.feasible = feasible
+        self.margin = margin
+        self.violation = None if feasible else Violation("tracking", 1.0, margin, 1.0)
+        self.max_tracking_error = margin
+        self.controller = {}
+        self.saturated = 0.0
+
+    def torque_margin(self):
+        return np.array([1.0])
+
+
+class _SyntheticProblem:
+    """A DLCC problem with a known margin curve: feasible iff margin(m) <= 1 (or ``verdict``)."""
+
+    tolerance = 1.0
+
+    def __init__(self, margin, verdict=None, bound=10.0):
+        self.margin, self.verdict, self.bound, self.calls = margin, verdict, bound, []
+
+    def open_loop_bound(self):
+        return OpenLoopBound(self.bound, "j", 0.0, True, np.zeros((1, 1)), np.zeros((1, 1)),
+                             np.zeros(1))
+
+    def simulate(self, mass, *, stop_on_violation=True, margin_cap=None):
+        self.calls.append(mass)
+        g = self.margin(mass)
+        ok = g <= 1.0 if self.verdict is None else self.verdict(mass)
+        return _SyntheticRun(mass, min(g, margin_cap) if (margin_cap and not ok) else g, ok)
+
+
+@pytest.mark.parametrize(
+    "margin",
+    [
+        lambda m: 0.2 + 0.05 * m,  # linear, root 16 kg
+        lambda m: 0.1 + 1e-3 * m**3,  # convex, root 9.655 kg
+        lambda m: 0.9 * math.tanh(m / 20.0) + 0.5 * (m > 12.34),  # a jump at 12.34 kg
+    ],
+    ids=["linear", "convex", "jump"],
+)
+def test_root_finding_finds_the_largest_feasible_grid_point(margin):
+    """On monotone margins root finding ends on the same (largest feasible) grid point as a
+    brute-force scan of the grid, with the next point verified infeasible."""
+    prob = _SyntheticProblem(margin)
+    res = find_dlcc(prob, precision=0.01, progress=False)
+    grid = np.round(np.arange(0, 100, 0.01), 10)
+    best = max(m for m in grid if margin(m) <= 1.0)
+    assert res.dlcc_kg == pytest.approx(best, abs=1e-9)
+    assert res.next_infeasible_kg == pytest.approx(best + 0.01, abs=1e-9)
+    assert res.found_by == "illinois"
+    plain = find_dlcc(_SyntheticProblem(margin), precision=0.01, progress=False,
+                      root_finding=False)
+    assert plain.dlcc_kg == pytest.approx(best, abs=1e-9)
+    assert res.simulations <= plain.simulations
+
+
+def test_root_finding_falls_back_to_bisection_on_ill_behaved_margins():
+    """Margins that fall with the payload, or disagree with the verdict, hand the rest of the
+    search to bisection (said in found_by / fallback), which still brackets the answer."""
+    falling = _SyntheticProblem(lambda m: 0.5 - 0.02 * m if m < 25.0 else 1.5)
+    res = find_dlcc(falling, precision=0.01, progress=False)
+    assert res.found_by == "bisection" and "do not increase" in res.fallback
+    assert res.to_dict()["search"]["fallback"] == res.fallback
+    assert res.dlcc_kg == pytest.approx(24.99, abs=1e-9)
+    assert res.next_infeasible_kg == pytest.approx(25.0, abs=1e-9)
+    liar = _SyntheticProblem(lambda m: 0.1 * m, verdict=lambda m: m <= 7.0)
+    res = find_dlcc(liar, precision=0.01, progress=False)
+    assert res.found_by == "bisection" and "disagrees with its verdict" in res.fallback
+    assert res.dlcc_kg == pytest.approx(7.0, abs=1e-9)
+    assert res.next_infeasible_kg == pytest.approx(7.01, abs=1e-9)

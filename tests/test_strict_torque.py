@@ -19,3 +19,7 @@ def test_strict_dlcc_matches_the_open_loop_bound(planar_scenario, planar_study):
     assert result.dlcc_kg == pytest.approx(math.floor(bound / 0.5 + 1e-6) * 0.5)
     assert result.limiting is not None and result.limiting.constraint == "torque"
     assert result.limiting.joint == result.open_loop.joint
+    # found by root finding on the torque margin (1 + command's excess over the envelope / tau_s)
+    assert result.found_by == "illinois", result.fallback
+    for t in result.trials:
+        assert (t.margin <= 1.0) == t.feasible
