@@ -1,8 +1,8 @@
 """Reach study of the paper's planar case over the choices the paper leaves open.
 
-Runs :func:`dlcc_pin.paper_paths.check_planar_reach` on every combination of direction, end-
-effector timing and law, base timing and law (1152 variants, about 35 s on one core) and prints
-markdown (pasted into docs/trajectories.md). Only calls the public library.
+Runs :func:`tests.reference.paper_paths.check_planar_reach` (a study tool kept outside the
+package) on every combination of direction, end-effector timing and law, base timing and law
+(1152 variants, about 35 s on one core) and prints markdown (pasted into docs/trajectories.md).
 
     /work/venv/bin/python docs/planar_reach_study.py          # grids, passing variants, Puma
     /work/venv/bin/python docs/planar_reach_study.py --all    # one row per variant
