@@ -83,8 +83,9 @@ def _parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="FIELD=V1,V2,...",
-        help="vary a scenario field (repeat for a grid), e.g. tolerance=0.005,0.01 "
-        "or controller=ghjb,lqr; trajectory.KEY=... varies a trajectory parameter",
+        help="vary a scenario field (repeat for a grid), e.g. tolerance=0.005,0.01, "
+        "controller=ghjb,lqr or redundancy.L0=0.3,0.5 (a flat name or TABLE.KEY, see "
+        "docs/scenario.md); trajectory.KEY=... varies a trajectory parameter",
     )
     swp.add_argument("--out", default="out_sweep", help="folder for sweep.json and sweep.md")
     swp.add_argument("--no-progress", action="store_true")

@@ -792,7 +792,9 @@ def load_robot(
     path, default_dirs = resolve_robot_source(source)
     if isinstance(axis, str):
         if axis not in AXIS_VECTORS:
-            raise ModelError(f"prismatic axis {axis!r} unknown; valid: x, y, z or a 3-vector")
+            raise ModelError(
+                f"prismatic axis {axis!r} unknown; valid: {', '.join(AXIS_VECTORS)} or a 3-vector"
+            )
         axis = AXIS_VECTORS[axis]
     spec = (
         base if isinstance(base, BaseSpec) else BaseSpec(str(base), tuple(float(a) for a in axis))

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import copy
 import re
+import sys
+import types
 from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar
@@ -168,3 +170,28 @@ def test_docs_list_the_registered_names():
     assert re.findall(r'`"([a-z_]+)"`', row.split("|")[5]) == ["none", *nonholonomic_kinds()]
     kinds = re.findall(r'^### `type = "([a-z_]+)"`$', doc, re.MULTILINE)
     assert len(kinds) == len(set(kinds)) and set(kinds) == set(TRAJECTORY_KINDS.names())
+
+
+def test_extending_doc_examples_register_their_parts():
+    """The Python blocks of docs/extending.md run as written and register what they say."""
+    text = (ROOT / "docs" / "extending.md").read_text()
+    blocks = re.findall(r"^```python\n(.*?)^```$", text, re.MULTILINE | re.DOTALL)
+    assert len(blocks) == 3
+    added = {CONTROLLERS: "feedforward_only", TRAJECTORY_KINDS: "hold_here",
+             CONSTRAINT_KINDS: "my_drive"}
+    module = types.ModuleType("extending_doc")  # dataclasses look their module up
+    sys.modules[module.__name__] = module
+    try:
+        for block in blocks:
+            exec(compile(block, "docs/extending.md", "exec"), module.__dict__)
+        for registry, name in added.items():
+            assert name in registry
+        assert "my_drive" in nonholonomic_kinds()
+        sc = parse_scenario(_with(task={"trajectory": {"type": "hold_here", "point": [0.5, 0.5],
+                                                         "duration": 1.0}},
+                                  controller={"type": "feedforward_only"}))
+        assert sc.controller == "feedforward_only" and sc.task_trajectory.type == "hold_here"
+    finally:
+        del sys.modules[module.__name__]
+        for registry, name in added.items():
+            registry.unregister(name)

@@ -87,7 +87,7 @@ def test_overrides_by_flat_or_dotted_name(planar_scenario):
     assert sc.L0 == 0.5 and sc.spec.dlcc.precision == 0.5 and sc.kd == 3.0
     assert sc.with_overrides(kd=None).kd is None  # None: back to the default
     assert planar_scenario.L0 == 0.4
-    with pytest.raises(ScenarioError, match="unknown scenario field.*precison.*valid: name"):
+    with pytest.raises(ScenarioError, match=r"unknown scenario field.*precison.*valid: name"):
         planar_scenario.with_overrides(precison=0.5)
     with pytest.raises(ScenarioError, match="unknown key; valid keys here"):
         planar_scenario.with_overrides(**{"dlcc.precison": 0.5})
