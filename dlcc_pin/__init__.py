@@ -12,7 +12,10 @@ The modules follow the data (paper section in brackets):
 * :mod:`~dlcc_pin.controllers`, :mod:`~dlcc_pin.ghjb_controller` — tracking controllers
 * :mod:`~dlcc_pin.motor`, :mod:`~dlcc_pin.simulate`, :mod:`~dlcc_pin.dlcc` — motor envelope,
   closed loop, payload search (Eq. 31-33, Figure 3)
-* :mod:`~dlcc_pin.scenario`, :mod:`~dlcc_pin.report`, :mod:`~dlcc_pin.cli` — TOML scenarios,
+* :mod:`~dlcc_pin.spec`, :mod:`~dlcc_pin.scenario` — one frozen spec per TOML table, the
+  scenario and its study; :mod:`~dlcc_pin.registry` — name -> class for controllers, trajectory
+  and constraint kinds
+* :mod:`~dlcc_pin.report`, :mod:`~dlcc_pin.cli` —
   outputs, command line; :mod:`~dlcc_pin.plots` and :mod:`~dlcc_pin.replay` (matplotlib,
   Meshcat) are imported on demand.
 """

@@ -26,7 +26,14 @@ from .motion import DesiredMotion, solve_desired_motion
 from .motor import MotorEnvelope
 from .reduced import ReducedModel
 from .robot import RobotModel
-from .spec import MotionSpec, ScenarioSpec, TrajectorySpec, build_trajectory, plain
+from .spec import (
+    MotionSpec,
+    ScenarioSpec,
+    TrajectorySpec,
+    build_trajectory,
+    content_hash,
+    plain,
+)
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -135,9 +142,15 @@ class Scenario:
         return self.spec.motion_spec()
 
     def content_hash(self) -> str:
-        """sha256 (hex) of the scenario's canonical JSON (every table, the file name left
-        out): equal contents, equal hashes, on any machine."""
-        return self.spec.content_hash()
+        """sha256 (hex) of the canonical JSON of the tables that shape the results: every
+        table but ``[scenario]`` (name, description) and ``[paper]`` (reference values), and
+        not the file's name or place. Equal contents, equal hashes, on any machine."""
+        shaping = {k: v for k, v in self.to_table().items() if k not in _NOT_RESULTS}
+        return content_hash(shaping)
+
+
+#: the tables that do not change a result (left out of :meth:`Scenario.content_hash`)
+_NOT_RESULTS = ("scenario", "paper")
 
 
 def _flat_accessor(table: str, key: str) -> property:

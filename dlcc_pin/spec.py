@@ -19,7 +19,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -157,7 +157,14 @@ class TableReader:
         self.used.add(key)
         return TableReader(self.data[key], self._field(key), self.source)
 
-    def string(self, key: str, default: str | None = None, choices=None, required=False):
+    def string(
+        self,
+        key: str,
+        default: str | None = None,
+        choices: Sequence[str] | None = None,
+        required: bool = False,
+    ) -> str | None:
+        """A string, one of ``choices`` when given."""
         if self._absent(key, required, "missing"):
             return default
         value = self.raw(key)
@@ -167,7 +174,17 @@ class TableReader:
             raise self.error(key, f"must be one of {', '.join(choices)}; found {value!r}")
         return value
 
-    def number(self, key, default=None, *, required=False, positive=False, nonneg=False, unit=""):
+    def number(
+        self,
+        key: str,
+        default: float | None = None,
+        *,
+        required: bool = False,
+        positive: bool = False,
+        nonneg: bool = False,
+        unit: str = "",
+    ) -> float | None:
+        """A finite number (not a boolean) in ``unit``, > 0 or >= 0 when asked."""
         u = _unit(unit)
         if self._absent(key, required, f"missing (a number{u})"):
             return default
@@ -201,7 +218,16 @@ class TableReader:
             raise self.error(key, f"must be true or false, found {value!r}")
         return value
 
-    def numbers(self, key, default=None, *, length=None, required=False, positive=False):
+    def numbers(
+        self,
+        key: str,
+        default: tuple[float, ...] | None = None,
+        *,
+        length: int | None = None,
+        required: bool = False,
+        positive: bool = False,
+    ) -> tuple[float, ...] | None:
+        """A list of finite numbers (of ``length`` entries, each > 0 when asked)."""
         if self._absent(key, required, "missing (a list of numbers)"):
             return default
         value = self.raw(key)

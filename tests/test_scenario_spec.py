@@ -95,9 +95,14 @@ def test_overrides_by_flat_or_dotted_name(planar_scenario):
 
 def test_content_hash_is_the_sha256_of_the_canonical_table(planar_scenario):
     sc = planar_scenario
-    text = json.dumps(json.loads(canonical_json(sc.to_table())), sort_keys=True,
+    shaping = {k: v for k, v in sc.to_table().items() if k not in ("scenario", "paper")}
+    text = json.dumps(json.loads(canonical_json(shaping)), sort_keys=True,
                       separators=(",", ":"))
+    assert "1.0" in text and ": " not in text and '"dlcc":{"dt":"auto"' in text
     assert sc.content_hash() == hashlib.sha256(text.encode()).hexdigest()
+    # the name, the description and the paper's values do not change a result
+    same = sc.with_overrides(name="other", description="x", paper={"dlcc_kg": 1.0})
+    assert same.content_hash() == sc.content_hash() and same.spec != sc.spec
     # integers and floats are one value; a changed value is another content
     assert content_hash({"a": [1, 2]}) == content_hash({"a": [1.0, 2.0]})
     assert content_hash({"a": True}) != content_hash({"a": 1})
