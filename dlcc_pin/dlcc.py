@@ -58,6 +58,7 @@ from .actuators import check_run, open_loop_torques
 from .constraints import FrameTask
 from .controllers import Controller
 from .errors import ControllerError, DlccError, NoFeasiblePayloadError
+from .limits import check_search_size
 from .motor import MotorEnvelope
 from .reduced import ReducedModel
 from .simulate import SimulationResult, Violation, simulate
@@ -348,6 +349,7 @@ def find_dlcc(
         raise DlccError(f"unknown search method {method!r}; valid: {', '.join(SEARCH_METHODS)}")
     if not precision > 0:
         raise DlccError(f"precision must be > 0 kg, got {precision}")
+    check_search_size(precision, m_min, m_max, method, monotone_check)
     start = time.perf_counter()
     bound = problem.open_loop_bound()
     trials: list[Trial] = []

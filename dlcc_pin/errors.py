@@ -302,6 +302,21 @@ class SimulationError(DlccError, RuntimeError):
         super().__init__(message)
 
 
+class SizeLimitError(DlccError, ValueError):
+    """A setting asks for more work than the stated limits allow (``dlcc_pin.limits``);
+    ``field`` names the setting, ``count`` the estimated size, ``limit`` the limit."""
+
+    field: str
+    count: float
+    limit: float
+
+    def __init__(self, message: str, field: str, count: float, limit: float):
+        self.field = field
+        self.count = count
+        self.limit = limit
+        super().__init__(message)
+
+
 class NoFeasiblePayloadError(DlccError, RuntimeError):
     """Even the smallest payload tried is infeasible: ``reason`` says which constraint fails."""
 
@@ -382,6 +397,7 @@ __all__ = [
     "SimulationError",
     "SingularGalerkinError",
     "SingularJacobianError",
+    "SizeLimitError",
     "SweepError",
     "UnknownNameError",
     "UnreachableTargetError",

@@ -28,6 +28,17 @@ from .errors import (
     SingularJacobianError,
     UnreachableTargetError,
 )
+from .limits import check_motion_size
+
+#: integration budget of the desired motion: right-hand-side evaluations per stored sample up
+#: to the time reached, plus 2000 (DOP853 needs about 1.2 per sample on the shipped
+#: scenarios); past it the motion is refused instead of hanging
+RHS_EVALUATIONS_PER_SAMPLE = 20
+
+
+class _OverBudget(Exception):
+    def __init__(self, t: float, q: np.ndarray, evaluations: int):
+        self.t, self.q, self.evaluations = float(t), np.array(q), evaluations
 
 
 @dataclass(frozen=True)
@@ -396,6 +407,7 @@ def solve_desired_motion(
     q0 = np.asarray(q0, dtype=float)
     if q0.shape != (robot.n,):
         raise ShapeError("q0", (robot.n,), q0.shape)
+    check_motion_size(duration, dt)
     n_steps = max(1, math.ceil(duration / dt - 1e-9))
     dt = duration / n_steps  # a whole number of steps that ends exactly at the end
     times = np.linspace(0.0, n_steps * dt, n_steps + 1)
@@ -406,8 +418,14 @@ def solve_desired_motion(
     q_start = project(cset, q0, 0.0, tol=tol)
 
     log_max_cond = float(np.log(cset.max_condition))
+    evaluations = 0
 
     def rhs(t, q):
+        nonlocal evaluations
+        evaluations += 1
+        # DOP853 shrinking its steps without end (a motion too fast): refuse, do not hang
+        if evaluations > RHS_EVALUATIONS_PER_SAMPLE * (t / dt + 1.0) + 2000:
+            raise _OverBudget(t, q, evaluations)
         return np.linalg.solve(cset.jacobian(q), cset.targets(t)[1])
 
     def singular(t, q):  # crosses zero where cond(J_a) reaches max_condition
@@ -428,6 +446,14 @@ def solve_desired_motion(
         )
     except np.linalg.LinAlgError:
         sol = None
+    except _OverBudget as stop:
+        raise ConstraintError(
+            f"the desired motion took {stop.evaluations} integration steps to reach "
+            f"t = {stop.t:.6g} s of {duration:g} s, more than {RHS_EVALUATIONS_PER_SAMPLE} per "
+            f"{dt:g} s sample: it is too fast to follow (coordinates moving "
+            "without bound, e.g. a heading driven through a tiny axle offset L0); "
+            f"q = {np.round(stop.q, 6).tolist()}"
+        ) from None
     if sol is None or sol.status != 0 or sol.y.shape[1] != len(times):
         if sol is not None and len(sol.t_events[0]):
             t_bad, q_bad = float(sol.t_events[0][0]), sol.y_events[0][0]

@@ -39,6 +39,7 @@ import pinocchio as pin
 from .constraints import FrameTask
 from .controllers import Controller, FeedbackLaw
 from .errors import ParameterError, ShapeError, SimulationError
+from .limits import check_step_count
 from .lqr import central_jacobian
 from .motor import MotorEnvelope
 from .reduced import ReducedModel
@@ -252,6 +253,7 @@ def simulate(
     dt = float(dt)
     if not dt > 0:
         raise ParameterError(f"time step must be > 0 s or 'auto', got {dt}", "dt", dt)
+    check_step_count(T_end, dt)
     n_steps = max(1, math.ceil(T_end / dt - 1e-9))
     grid = stage_grid(plant, n_steps, T_end)
     dt = grid.dt
