@@ -191,11 +191,24 @@ def first_overload(
             of the locked joints (K, n_locked).
         idx_r: indices of the redundant coordinates in q.
     """
+    over, _ = _scan_run(jm, robot, t, q, qdot, U_r, tau_locked, idx_r)
+    return over
+
+
+def _scan_run(jm, robot, t, q, qdot, U_r, tau_locked, idx_r):
+    """:func:`first_overload` and the margins: per kind ("joint_motors", "position") the
+    largest ``1 + excess / scale`` over the run (1 exactly at a limit, < 1 inside), with the
+    excess beyond the envelope over the stall torque, beyond a position limit over the range."""
     found: list[Overload] = []
+    margins: dict[str, float] = {}
     tol = 1e-9
 
     def scan(env, tau, rate, role):
         lo, hi = env.limits(rate)
+        if tau.size:
+            excess = np.maximum(tau - hi, lo - tau) / env.stall_torque
+            margins["joint_motors"] = max(margins.get("joint_motors", -np.inf),
+                                          1.0 + float(np.max(excess)))
         bad = (tau > hi + tol) | (tau < lo - tol)
         if not bad.any():
             return
@@ -216,6 +229,11 @@ def first_overload(
         scan(jm.locked, tau, np.zeros_like(tau), "locked joint holding torque")
     if jm.position_limits:
         lo, hi = robot.position_limits()
+        finite = np.isfinite(lo) & np.isfinite(hi) & (hi > lo)
+        if finite.any() and len(q):
+            qf = np.asarray(q)[:, finite]
+            excess = np.maximum(lo[finite] - qf, qf - hi[finite]) / (hi - lo)[finite]
+            margins["position"] = 1.0 + float(np.max(excess))
         bad = (q < lo - tol) | (q > hi + tol)
         if bad.any():
             k = int(np.argmax(bad.any(axis=1)))
@@ -223,7 +241,7 @@ def first_overload(
             limit = lo[i] if q[k, i] < lo[i] else hi[i]
             found.append(Overload("position", float(t[k]), float(q[k, i]), float(limit),
                                   robot.coordinate_names[i], "URDF position limit"))
-    return min(found, key=lambda o: o.time) if found else None
+    return (min(found, key=lambda o: o.time) if found else None), margins
 
 
 def open_loop_torques(jm: JointMotors, empty, t: np.ndarray):
@@ -247,7 +265,9 @@ def open_loop_torques(jm: JointMotors, empty, t: np.ndarray):
 
 
 def check_run(jm: JointMotors, plant, run):
-    """A run with its redundant and locked joints' torques recorded and checked.
+    """A run with its redundant and locked joints' torques recorded and checked, and their
+    margins (``"joint_motors"``, ``"position"``: 1 at a limit) added to ``run.margins`` for the
+    DLCC search's root finding.
 
     The forces on the redundant coordinates (``run.base_forces`` as the loop records them, all
     of U_r) are split into ``base_forces`` (the root base joint's coordinates) and
@@ -278,7 +298,7 @@ def check_run(jm: JointMotors, plant, run):
             terms = plant.terms_from(run.x[k], q_d[k], qd_d[k], qdd_d[k])
             qdd[k, plant.idx_nr] = terms.acceleration(run.tau[k])
         locked = robot.locked_torques(run.q, run.v, qdd)
-    over = first_overload(jm, robot, run.t, run.q, run.v, U_r, locked, plant.idx_r)
+    over, margins = _scan_run(jm, robot, run.t, run.q, run.v, U_r, locked, plant.idx_r)
     violation = run.violation
     if over is not None and (violation is None or over.time < violation.time):
         violation = Violation(over.constraint, over.time, over.value, over.limit, over.joint,
@@ -294,6 +314,7 @@ def check_run(jm: JointMotors, plant, run):
         locked_joint_names=robot.locked_names,
         feasible=violation is None,
         violation=violation,
+        margins={**run.margins, **margins},
     )
 
 

@@ -69,6 +69,7 @@ def test_a_weak_locked_joint_limits_the_payload(tmp_path):
     result = find_dlcc(problem, precision=0.05, m_max=20.0, progress=False)
     assert result.limiting.constraint == "torque" and result.limiting.joint == "j3"
     assert "locked" in result.limiting.detail
+    assert result.fallback is None  # the joint-motor margin guided the root finding
     assert result.dlcc_kg == pytest.approx(_static_bound(cos_max), rel=0.05)
     assert result.dlcc_kg < 1.0  # without the check: the 300-400 N m joints carry ~100 kg
     run = result.full_load
