@@ -315,6 +315,8 @@ def _build(sc: Scenario, robot: RobotModel, motion: DesiredMotion | None) -> Stu
         q0[robot.index(k)] = v
     if motion is None:
         motion = solve_desired_motion(cset, q0, task.duration, sc.spec.dlcc.motion_dt)
+    else:
+        _check_given_motion(motion, robot, task.duration, sc.spec.dlcc.motion_dt)
     free = tuple(robot.coordinate_names[i] for i in cset.free_coordinates())
     nonred = sc.spec.task.joints or free
     _check_names(robot, nonred, "task.joints", src)
@@ -334,6 +336,21 @@ def _build(sc: Scenario, robot: RobotModel, motion: DesiredMotion | None) -> Stu
         dt_max=dl.dt_max,
     )
     return Study(sc, robot, cset, task, motion, empty, motors, factory, problem)
+
+
+def _check_given_motion(motion: DesiredMotion, robot: RobotModel, duration: float, dt: float):
+    """A desired motion passed to :func:`build_study` must fit the scenario's robot and task."""
+    names = tuple(motion.coordinate_names)
+    if names and names != robot.coordinate_names:
+        raise ScenarioError(
+            f"the given desired motion has coordinates {', '.join(names)} but the robot has "
+            f"{', '.join(robot.coordinate_names)}: solve it for this scenario (motion_spec())"
+        )
+    if abs(motion.duration - duration) > 0.5 * dt:
+        raise ScenarioError(
+            f"the given desired motion lasts {motion.duration:g} s but the task "
+            f"{duration:g} s: solve it for this scenario (motion_spec())"
+        )
 
 
 def _check_names(robot: RobotModel, names, field_name: str, source) -> None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import pickle
 from pathlib import Path
 
 import pytest
@@ -38,6 +39,8 @@ def test_to_table_reads_back_to_an_equal_spec(path):
     assert again == sc and hash(again) == hash(sc)
     assert again.content_hash() == sc.content_hash()
     assert again.motion_spec() == sc.motion_spec()
+    shipped = pickle.loads(pickle.dumps(sc))  # to worker processes
+    assert shipped == sc and shipped.content_hash() == sc.content_hash()
 
 
 def test_spec_tables_mirror_the_toml(planar_scenario):

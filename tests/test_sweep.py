@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from dlcc_pin.sweep import apply_variant, markdown_table, sweep
@@ -84,8 +86,6 @@ def test_motion_is_reused_only_for_an_equal_motion_spec(tmp_path, monkeypatch):
     """On a curved base path a variant of L0 gets its own desired motion, equal to that of a
     standalone run with that L0, and the same DLCC; a variant of the tolerance reuses the
     motion (the desired-motion solver runs once per distinct motion spec)."""
-    from pathlib import Path
-
     import numpy as np
 
     import dlcc_pin.scenario as scenario_module
@@ -119,3 +119,21 @@ def test_motion_is_reused_only_for_an_equal_motion_spec(tmp_path, monkeypatch):
     assert rows[1].dlcc_kg == result.dlcc_kg
     assert rows[1].next_infeasible_kg == result.next_infeasible_kg
     assert rows[1].max_tracking_error_m == result.full_load.max_tracking_error
+
+
+def test_a_motion_of_another_robot_is_refused(planar_scenario, planar_study, tmp_path):
+    """build_study(sc, motion=...) refuses a desired motion that cannot be the scenario's."""
+    from dlcc_pin.errors import ScenarioError
+    from dlcc_pin.scenario import build_study, load_scenario
+
+    urdf = (Path(__file__).resolve().parents[1] / "robots" / "planar_mobile_manipulator.urdf")
+    path = tmp_path / "curved.toml"
+    path.write_text(CURVED.format(urdf=urdf.as_posix()))
+    short = load_scenario(path)  # same robot, 2 s instead of 12 s
+    with pytest.raises(ScenarioError, match="lasts 12 s but the task 2 s"):
+        build_study(short, motion=planar_study.motion)
+    fixed = planar_scenario.with_overrides(base="fixed", nonholonomic="none", L0=0.0,
+                                           base_path_coordinates=[], base_path=None,
+                                           q0={"joint2": 1.5})
+    with pytest.raises(ScenarioError, match="coordinates x_f, y_f, theta0, joint1, joint2 but"):
+        build_study(fixed, motion=planar_study.motion)
