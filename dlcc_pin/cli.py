@@ -7,7 +7,6 @@ any computation of its own, it only calls the library.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 import warnings
@@ -76,19 +75,49 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     run.add_argument("--no-replay", action="store_true", help="skip the HTML replay")
 
-    swp = sub.add_parser("sweep", help="DLCC under variants of a scenario's choices")
+    swp = sub.add_parser(
+        "sweep",
+        help="DLCC maps: the DLCC under variants of a scenario's choices, on Dask workers",
+        description="One DLCC search per point of the grid of every --set, each in a Dask "
+        "worker process. Finished points are appended to OUT/sweep.jsonl as they arrive; "
+        "the same command again reuses them. At the end: sweep.json, sweep.md, sweep.csv "
+        "and sweep.png (one or two varied fields).",
+    )
     swp.add_argument("scenario", nargs="?")
     swp.add_argument(
         "--set",
         action="append",
         default=[],
-        metavar="FIELD=V1,V2,...",
-        help="vary a scenario field (repeat for a grid), e.g. tolerance=0.005,0.01, "
+        metavar="FIELD=V1,V2,...|FIELD=START:STOP:N",
+        help="vary a scenario field (repeat for a grid): a list, e.g. tolerance=0.005,0.01, "
         "controller=ghjb,lqr or redundancy.L0=0.3,0.5 (a flat name or TABLE.KEY, see "
-        "docs/scenario.md); trajectory.KEY=... varies a trajectory parameter",
+        "docs/scenario.md), or N evenly spaced values START:STOP:N (both ends included); "
+        "trajectory.KEY=... varies a trajectory parameter",
     )
-    swp.add_argument("--out", default="out_sweep", help="folder for sweep.json and sweep.md")
-    swp.add_argument("--no-progress", action="store_true")
+    swp.add_argument("--out", default="out_sweep", help="output folder (default: out_sweep)")
+    engine = swp.add_mutually_exclusive_group()
+    engine.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="start a local Dask cluster of N worker processes (default: the machine's "
+        "cores); 0 computes in this process, without Dask",
+    )
+    engine.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="use an existing Dask cluster, e.g. tcp://10.0.0.5:8786 (its workers need this "
+        "dlcc_pin and the scenario's robot files at the same paths)",
+    )
+    swp.add_argument(
+        "--retries",
+        type=int,
+        default=1,
+        help="how often a point whose worker died or that raised runs again (default: 1)",
+    )
+    swp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    swp.add_argument("--no-figures", action="store_true", help="skip sweep.png")
 
     chk = sub.add_parser("check", help="validate a scenario without searching")
     chk.add_argument("scenario", nargs="?")
@@ -245,47 +274,47 @@ def _html(result, study, out: Path) -> dict:
     return {"replay": path}
 
 
-def _parse_value(text: str):
-    """A command-line value as TOML would read it (number, boolean, string)."""
-    from .scenario import tomllib
+def _sweep(args) -> int:
+    from .maps import markdown_text, plan_map, run_map
+
+    plan = plan_map(args.scenario if args.scenario else default_scenario(), args.set)
+    if args.workers is not None and args.workers < 0:
+        raise DlccError(f"--workers must be >= 0, found {args.workers}")
+    if args.workers == 0:
+        from .maps import SerialEngine
+
+        engine = SerialEngine()
+    else:
+        from .dask_backend import DaskEngine
+
+        engine = DaskEngine(args.workers, args.scheduler, retries=args.retries)
+    out = Path(args.out)
+    print(
+        f"scenario {plan.source}: {len(plan.points)} point(s) into {out}/",
+        file=sys.stderr,
+    )
+
+    def note(line: str) -> None:
+        print(line, file=sys.stderr)
 
     try:
-        return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        return text
-
-
-def _sweep(args) -> int:
-    import itertools
-
-    from .sweep import markdown_table, sweep
-
-    sc = _load(args.scenario)
-    axes = []
-    for item in args.set:
-        if "=" not in item:
-            raise DlccError(f"--set expects FIELD=V1,V2,..., found {item!r}")
-        key, values = item.split("=", 1)
-        axes.append([(key.strip(), _parse_value(v.strip())) for v in values.split(",")])
-    variants = {}
-    for combo in itertools.product(*axes) if axes else [()]:
-        overrides: dict = {}
-        for key, value in combo:
-            if key.startswith("trajectory."):
-                overrides.setdefault("trajectory", {})[key.split(".", 1)[1]] = value
-            else:
-                overrides[key] = value
-        name = ", ".join(f"{k}={v}" for k, v in combo) or "as given"
-        variants[name] = overrides
-    rows = sweep(sc, variants, progress=not args.no_progress)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    from .report import jsonable
-
-    (out / "sweep.json").write_text(json.dumps(jsonable([r.to_dict() for r in rows]), indent=2))
-    table = markdown_table(rows, paper_kg=sc.paper.get("dlcc_kg"))
-    (out / "sweep.md").write_text(table + "\n")
-    print(table)
+        result = run_map(
+            plan,
+            out,
+            engine,
+            progress=not args.no_progress,
+            figure=not args.no_figures,
+            log=note,
+        )
+    except KeyboardInterrupt:
+        kept = out / "sweep.jsonl"
+        print(
+            f"interrupted: the finished points are in {kept}; run the same command again to resume",
+            file=sys.stderr,
+        )
+        return 130
+    print(markdown_text(result), end="")
+    print(f"outputs in {out}/: " + ", ".join(sorted(p.name for p in result.paths.values())))
     return 0
 
 

@@ -245,6 +245,7 @@ class MapPlan:
             to it: workers on other machines need the same files at the same paths).
         axes: the varied fields; points: their grid; keys: :func:`point_key` of each point.
         version: the package version that the keys include.
+        paper_kg: the scenario's ``[paper] dlcc_kg`` (a reference line in ``sweep.md``).
     """
 
     scenario_text: str
@@ -254,6 +255,7 @@ class MapPlan:
     points: tuple[MapPoint, ...]
     keys: tuple[str, ...]
     version: str
+    paper_kg: float | None = None
 
     def task(self, i: int) -> tuple:
         """The arguments of :func:`evaluate_point` for point ``i``."""
@@ -287,7 +289,8 @@ def plan_map(scenario: str | Path, sets: Iterable[str | Axis] = ()) -> MapPlan:
             raise ScenarioError(f"point {p.name}: {exc.message}", exc.field, exc.source) from exc
     version = _version()
     keys = tuple(point_key(text, p.overrides, version) for p in points)
-    return MapPlan(text, source, base_dir, axes, tuple(points), keys, version)
+    paper = sc.paper.get("dlcc_kg")
+    return MapPlan(text, source, base_dir, axes, tuple(points), keys, version, paper)
 
 
 # --- one point ---------------------------------------------------------------------------------
@@ -714,11 +717,11 @@ def markdown_text(result: MapResult) -> str:
     """The table of :func:`dlcc_pin.sweep.markdown_table` and a line saying how it was run."""
     from .sweep import markdown_table
 
-    table = markdown_table(list(result.rows))
+    table = markdown_table(list(result.rows), paper_kg=result.plan.paper_kg)
+    where = f" on {result.engine}" if result.computed else ""
     return (
-        f"{table}\n\n{len(result.rows)} points: {result.computed} computed on "
-        f"{result.engine}, {result.reused} reused, {result.failed} failed; "
-        f"wall time {result.wall_s:.1f} s\n"
+        f"{table}\n\n{len(result.rows)} points: {result.computed} computed{where}, "
+        f"{result.reused} reused, {result.failed} failed; wall time {result.wall_s:.1f} s\n"
     )
 
 
