@@ -297,15 +297,18 @@ def _sweep(args) -> int:
     def note(line: str) -> None:
         print(line, file=sys.stderr)
 
+    from .outputs import terminate_as_interrupt
+
     try:
-        result = run_map(
-            plan,
-            out,
-            engine,
-            progress=not args.no_progress,
-            figure=not args.no_figures,
-            log=note,
-        )
+        with terminate_as_interrupt():  # SIGTERM: close the cluster like Ctrl-C
+            result = run_map(
+                plan,
+                out,
+                engine,
+                progress=not args.no_progress,
+                figure=not args.no_figures,
+                log=note,
+            )
     except KeyboardInterrupt:
         kept = out / "sweep.jsonl"
         print(

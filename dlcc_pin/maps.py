@@ -9,7 +9,7 @@ text and the grid of :class:`MapPoint`, each with its :func:`point_key`) -> :fun
 engine (:class:`SerialEngine` here, :class:`~dlcc_pin.dask_backend.DaskEngine` for Dask) -> one
 :class:`PointResult` per point, appended to ``sweep.jsonl`` by :class:`PointStore` the moment it
 arrives -> :func:`write_map_outputs` (``sweep.json``, ``sweep.md``, ``sweep.csv``,
-``sweep.png``, each written whole or not at all).
+``sweep.png``, written together, whole or not at all).
 
 A worker receives the scenario's *text* and a point's overrides (small, picklable values), never
 heavy objects, and builds its own study with :func:`evaluate_point`. A point is identified by
@@ -594,8 +594,10 @@ def run_map(
     Ctrl-C the store keeps every finished point and the engine is closed; the final files are
     not written (the next run resumes).
     """
+    from .outputs import check_output_folder
+
     t_start = time.perf_counter()
-    out = Path(out_dir)
+    out = check_output_folder(out_dir, (JSONL_NAME, *MAP_FILES))
     engine = SerialEngine() if engine is None else engine
     store = PointStore(out / JSONL_NAME)
     contents = store.load()
@@ -666,21 +668,8 @@ def run_map(
 # --- the final files -----------------------------------------------------------------------------
 
 
-def write_atomic(path: str | Path, data: str | bytes) -> Path:
-    """Write ``data`` to ``path`` whole or not at all (a temporary file beside it, then
-    ``os.replace``)."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data.encode() if isinstance(data, str) else data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
+#: the files a map writes at the end (beside the store ``sweep.jsonl``)
+MAP_FILES = ("sweep.json", "sweep.md", "sweep.csv", "sweep.png")
 
 
 CSV_COLUMNS = (
@@ -730,33 +719,36 @@ def write_map_outputs(
 ) -> dict[str, Path]:
     """``sweep.json`` (the rows, in grid order), ``sweep.md``, ``sweep.csv`` and, for one or
     two varied fields (with more than one value), ``sweep.png``
-    (:func:`dlcc_pin.plots.plot_map`); each written whole."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = {
-        "json": write_atomic(
-            out / "sweep.json", json.dumps([r.to_dict() for r in result.rows], indent=2) + "\n"
-        ),
-        "md": write_atomic(out / "sweep.md", markdown_text(result)),
-        "csv": write_atomic(out / "sweep.csv", csv_text(result)),
-    }
+    (:func:`dlcc_pin.plots.plot_map`): written together, whole or not at all
+    (:class:`~dlcc_pin.outputs.OutputFolder`). Returns the paths by kind (``"json"``, ...)."""
+    from .outputs import OutputFolder, writing
+
     varied = [a for a in result.plan.axes if len(a.values) > 1]
-    if figure and 1 <= len(varied) <= 2:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
+    texts = {
+        "json": ("sweep.json", json.dumps([r.to_dict() for r in result.rows], indent=2) + "\n"),
+        "md": ("sweep.md", markdown_text(result)),
+        "csv": ("sweep.csv", csv_text(result)),
+    }
+    with OutputFolder(out_dir) as folder, writing(folder.out):
+        for name, text in texts.values():
+            folder.path(name).write_text(text, encoding="utf-8")
+        if figure and 1 <= len(varied) <= 2:
+            from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-        from .plots import plot_map
+            from .plots import plot_map
 
-        fig = plot_map(result.rows, result.plan.axes)
-        FigureCanvasAgg(fig)
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=110)
-        paths["png"] = write_atomic(out / "sweep.png", buf.getvalue())
-    return paths
+            fig = plot_map(result.rows, result.plan.axes)
+            FigureCanvasAgg(fig)
+            fig.savefig(folder.path("sweep.png"), format="png", dpi=110)
+            texts["png"] = ("sweep.png", "")
+        final = folder.commit()
+    return {kind: final[name] for kind, (name, _) in texts.items()}
 
 
 __all__ = [
     "ERROR_KINDS",
     "JSONL_NAME",
+    "MAP_FILES",
     "Axis",
     "MapPlan",
     "MapPoint",
@@ -778,6 +770,5 @@ __all__ = [
     "run_map",
     "scenario_from_text",
     "variant_of",
-    "write_atomic",
     "write_map_outputs",
 ]

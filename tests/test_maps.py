@@ -216,7 +216,7 @@ def test_final_files(cheap_map):
     assert [float(r["dlcc_kg"]) for r in table] == [r.dlcc_kg for r in result.rows]
     md = (out / "sweep.md").read_text()
     assert "precision=0.25" in md and "3 computed on serial" in md
-    assert not list(out.glob(".*.tmp"))
+    assert not list(out.parent.glob(".dlcc-tmp-*"))  # the staging folder is gone
 
 
 def test_rerun_reuses_every_point(cheap_map):
