@@ -296,6 +296,14 @@ def test_recorded_run_reads_every_array_of_the_simulation_result(planar_result, 
     for name in names:
         np.testing.assert_array_equal(getattr(back, name), getattr(run, name), err_msg=name)
     assert back.payload_kg == run.payload_kg and back.joint_names == run.joint_names
+    stored = replay.run._stored_fields()  # the optional arrays and name lists, defaults included
+    assert {"coordinate_names", "joint_names"} <= set(stored.name_lists)
+    for name in (*stored.optional_arrays, *stored.name_lists):
+        mine, theirs = getattr(back, name), getattr(run, name)
+        if isinstance(theirs, np.ndarray):
+            np.testing.assert_array_equal(mine, theirs, err_msg=name)
+        else:
+            assert mine == theirs, name
     with pytest.raises(AttributeError, match="no field"):
         back.not_a_field  # noqa: B018
 
@@ -406,3 +414,76 @@ def test_cli_serve_stops_its_server_process(run_dir, stop):
             proc.wait(timeout=10)
         for child in _children(proc.pid):
             child.kill()
+
+
+def _resave(path: Path, **changes) -> None:
+    """Rewrite a run file with some arrays changed (None: removed)."""
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays.update(changes)
+    np.savez_compressed(path, **{k: v for k, v in arrays.items() if v is not None})
+
+
+def _write(path: Path, data: bytes) -> None:
+    path.write_bytes(data)
+
+
+def _nan_q(d: Path) -> None:
+    with np.load(d / "full_load.npz") as z:
+        q = z["q"].copy()
+    q[7, 1] = np.nan
+    _resave(d / "full_load.npz", q=q)
+
+
+def _few_times(d: Path) -> None:
+    with np.load(d / "no_load.npz") as z:
+        t = z["t"][:3]
+    _resave(d / "no_load.npz", t=t)
+
+
+def _json(d: Path, **changes) -> None:
+    info = json.loads((d / "result.json").read_text())
+    info.update(changes)
+    (d / "result.json").write_text(json.dumps(info))
+
+
+DAMAGED = {
+    "result.json a list": (lambda d: _write(d / "result.json", b"[1, 2]"), "a JSON object"),
+    "result.json not JSON": (lambda d: _write(d / "result.json", b"{oops"), "as JSON"),
+    "result.json binary": (lambda d: _write(d / "result.json", b"\xff\xfe\x00"), "as JSON"),
+    "scenario_file a number": (lambda d: _json(d, scenario_file=3), "scenario_file"),
+    "dlcc_kg a string": (lambda d: _json(d, dlcc_kg="heavy"), "dlcc_kg"),
+    "limiting a list": (lambda d: _json(d, limiting=[1]), "limiting"),
+    "empty npz": (lambda d: _write(d / "full_load.npz", b""), "cannot read the run file"),
+    "truncated npz": (
+        lambda d: _write(d / "no_load.npz", (d / "no_load.npz").read_bytes()[:5000]),
+        "cannot read the run file",
+    ),
+    "npz of text": (lambda d: _write(d / "full_load.npz", b"not a zip" * 50), "cannot read"),
+    "3 times, thousands of configurations": (_few_times, "but t has 3 time samples"),
+    "NaN configuration": (_nan_q, "q: not finite at 1 sample(s), the first at t = "),
+    "payload NaN": (lambda d: _resave(d / "full_load.npz", payload_kg=np.nan), "payload_kg"),
+    "t going back": (
+        lambda d: _resave(d / "full_load.npz", t=np.load(d / "full_load.npz")["t"][::-1]),
+        "goes back in time",
+    ),
+    "a run lacks q": (lambda d: _resave(d / "no_load.npz", q=None), "lacks q"),
+    "runs of another run": (lambda d: _json(d, run_id="someone-else"), "mixes two runs"),
+    "no full_load.npz": (lambda d: (d / "full_load.npz").unlink(), "no full_load.npz"),
+    "no result.json": (lambda d: (d / "result.json").unlink(), "no result.json"),
+}
+
+
+@pytest.mark.parametrize("damage", list(DAMAGED))
+def test_damaged_run_folder_is_one_error_line(run_dir, damage, capsys):
+    """`dlcc replay` on a damaged folder: exit 2, one `error:` line naming what is wrong, no
+    traceback, no page written."""
+    from dlcc_pin.cli import main
+
+    hurt, expected = DAMAGED[damage]
+    hurt(run_dir)
+    assert main(["replay", str(run_dir)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: "), err
+    assert expected in err[0] and "Traceback" not in err[0]
+    assert not (run_dir / "replay.html").exists()
