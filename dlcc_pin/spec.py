@@ -69,9 +69,9 @@ def _canonical(value: Any) -> Any:
 
 
 def canonical_json(value: Any) -> str:
-    """A canonical JSON text of ``value`` (keys sorted, no spaces, integers as floats): equal
-    values give equal texts."""
-    return json.dumps(_canonical(value), sort_keys=True, separators=(",", ":"))
+    """A canonical JSON text of ``value`` (keys sorted, no spaces, integers as floats, other
+    values such as TOML dates as their text): equal values give equal texts."""
+    return json.dumps(_canonical(value), sort_keys=True, separators=(",", ":"), default=str)
 
 
 def content_hash(value: Any) -> str:

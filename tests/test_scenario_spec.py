@@ -156,3 +156,13 @@ def test_motion_spec_ignores_the_rest(planar_scenario):
     assert hash(variant.motion_spec()) == hash(planar_scenario.motion_spec())
     assert variant.motion_spec().content_hash() == planar_scenario.motion_spec().content_hash()
     assert len({variant.motion_spec(), planar_scenario.motion_spec()}) == 1
+
+
+def test_free_form_values_are_kept(planar_scenario):
+    """[paper] is free-form: a TOML date or a nested table is kept (and hashed as text)."""
+    import datetime
+
+    when = datetime.date(2024, 1, 1)
+    sc = planar_scenario.with_overrides(paper={"published": when, "cases": {"planar": 5.04}})
+    assert sc.paper["published"] == when and sc.paper["cases"] == {"planar": 5.04}
+    assert '"published":"2024-01-01"' in sc.spec.canonical_json()
