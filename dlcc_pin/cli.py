@@ -72,6 +72,7 @@ def _parser() -> argparse.ArgumentParser:
         help="design the controller once, for the empty robot",
     )
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.add_argument("--no-cache", action="store_true", help=_NO_CACHE)
     run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     run.add_argument("--no-replay", action="store_true", help="skip the HTML replay")
 
@@ -118,9 +119,11 @@ def _parser() -> argparse.ArgumentParser:
     )
     swp.add_argument("--no-progress", action="store_true", help="no progress bar")
     swp.add_argument("--no-figures", action="store_true", help="skip sweep.png")
+    swp.add_argument("--no-cache", action="store_true", help=_NO_CACHE)
 
     chk = sub.add_parser("check", help="validate a scenario without searching")
     chk.add_argument("scenario", nargs="?")
+    chk.add_argument("--no-cache", action="store_true", help=_NO_CACHE)
 
     rep = sub.add_parser("replay", help="replay a run folder in Meshcat")
     rep.add_argument("dir", help="output folder of `dlcc run`")
@@ -170,7 +173,19 @@ def main(argv: list[str] | None = None) -> int:
         return _dispatch(args)
 
 
+_NO_CACHE = "do not read or write the disk cache of desired motions (dlcc_pin.cache)"
+
+
 def _dispatch(args) -> int:
+    if getattr(args, "no_cache", False):
+        from .cache import disabled
+
+        with disabled():
+            return _dispatch_command(args)
+    return _dispatch_command(args)
+
+
+def _dispatch_command(args) -> int:
     try:
         if args.command == "run":
             return _run(args)

@@ -14,7 +14,9 @@ Between samples, :meth:`DesiredMotion.sample` interpolates with quintic Hermite 
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -167,6 +169,51 @@ class DesiredMotion:
             "velocity": float(self.velocity_residual.max()),
             "max_condition": float(self.condition.max()),
         }
+
+
+def motion_arrays(motion: DesiredMotion) -> dict[str, np.ndarray]:
+    """The motion's fields as arrays (what the disk cache stores; see :func:`motion_from_arrays`).
+    A field that is None is left out."""
+    out = {}
+    for f in dataclasses.fields(motion):
+        if f.init:
+            value = getattr(motion, f.name)
+            if value is not None:
+                out[f.name] = np.asarray(value, dtype=str if f.name.endswith("names") else float)
+    return out
+
+
+def motion_from_arrays(arrays: dict[str, np.ndarray]) -> DesiredMotion:
+    """The :class:`DesiredMotion` of :func:`motion_arrays` (bit for bit)."""
+    kwargs = {}
+    for f in dataclasses.fields(DesiredMotion):
+        if f.init and f.name in arrays:
+            a = arrays[f.name]
+            if f.name.endswith("names"):
+                kwargs[f.name] = tuple(str(x) for x in a)
+            elif a.ndim == 0:
+                kwargs[f.name] = float(a)
+            else:
+                kwargs[f.name] = np.array(a, dtype=float)
+    return DesiredMotion(**kwargs)
+
+
+def cached_motion(cache, key: str, solve: Callable[[], DesiredMotion]) -> DesiredMotion:
+    """The desired motion of entry ``key`` of a :class:`~dlcc_pin.cache.DiskCache` (None: no
+    cache), solved and stored on a miss."""
+    if cache is None:
+        return solve()
+    names = [f.name for f in dataclasses.fields(DesiredMotion) if f.init]
+    hit = cache.load("desired_motion", key, ("t",))
+    if hit is not None:
+        try:
+            with np.load(cache.path("desired_motion", key), allow_pickle=False) as data:
+                return motion_from_arrays({n: data[n] for n in names if n in data})
+        except Exception:  # unreadable after all: solve again and rewrite it
+            cache.path("desired_motion", key).unlink(missing_ok=True)
+    motion = solve()
+    cache.save("desired_motion", key, motion_arrays(motion))
+    return motion
 
 
 def project(
@@ -527,7 +574,10 @@ def solve_desired_motion(
 
 __all__ = [
     "DesiredMotion",
+    "cached_motion",
     "check_position_limits",
+    "motion_arrays",
+    "motion_from_arrays",
     "project",
     "solve_desired_motion",
     "start_offsets",

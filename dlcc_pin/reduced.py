@@ -127,6 +127,7 @@ class ReducedModel:
         self._ff_cache: dict = {}
         # samples of the motion at the simulator's stage times, by step count (simulate.StageGrid)
         self._grid_cache: dict = {}
+        self._disk: tuple | None = None  # (DiskCache, motion key): see attach_cache
 
     def _check_partition(self, cset: ConstraintSet) -> None:
         task_dim = sum(c.dim for c in cset.constraints if c.kind == "task")
@@ -164,6 +165,7 @@ class ReducedModel:
         if robot._empty_model is self.robot._empty_model:
             other._ff_cache = self._ff_cache
             other._grid_cache = self._grid_cache
+            other._disk = self._disk
         return other
 
     # -- desired quantities -------------------------------------------------------------------
@@ -225,16 +227,40 @@ class ReducedModel:
         T = self.terms(t, x)
         return T.M_nn @ qddot_nr + T.h_n
 
+    def attach_cache(self, cache, motion_key: str) -> None:
+        """Keep the feed-forward terms (:meth:`feedforward`) in a
+        :class:`~dlcc_pin.cache.DiskCache` too, under keys derived from ``motion_key`` (the
+        key of this robot's desired motion), the non-redundant coordinates and the times."""
+        self._disk = None if cache is None else (cache, motion_key)
+
+    def _inverse_dynamics_terms(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(tau0, tau1) at ``times``: U_nr of the empty robot and per kg of payload [N m]."""
+        q, qd, qdd = self.motion.sample(times)
+        empty = self.robot.with_payload(0.0)
+        unit = self.robot.with_payload(1.0)
+        tau0 = empty.inverse_dynamics_batch(q, qd, qdd)[:, self.idx_nr]
+        tau1 = unit.inverse_dynamics_batch(q, qd, qdd)[:, self.idx_nr] - tau0
+        return tau0, tau1
+
     def feedforward(self, times: np.ndarray) -> np.ndarray:
         """Inverse-dynamics torques along the desired motion, U_nr(t_k), shape (len, m)."""
         times = np.atleast_1d(np.asarray(times, dtype=float))
         key = (len(times), hash(times.tobytes()))
         if key not in self._ff_cache:
-            q, qd, qdd = self.motion.sample(times)
-            empty = self.robot.with_payload(0.0)
-            unit = self.robot.with_payload(1.0)
-            tau0 = empty.inverse_dynamics_batch(q, qd, qdd)[:, self.idx_nr]
-            tau1 = unit.inverse_dynamics_batch(q, qd, qdd)[:, self.idx_nr] - tau0
+            if self._disk is None or len(times) < 64:
+                tau0, tau1 = self._inverse_dynamics_terms(times)
+            else:
+                from .cache import cache_key
+
+                disk, motion_key = self._disk
+                name = cache_key(motion_key, repr(self.nonredundant), times.tobytes())
+
+                def compute():
+                    tau0, tau1 = self._inverse_dynamics_terms(times)
+                    return {"tau0": tau0, "tau1": tau1}
+
+                terms = disk.fetch("feedforward", name, ("tau0", "tau1"), compute)[0]
+                tau0, tau1 = terms["tau0"], terms["tau1"]
             if len(self._ff_cache) > 16:  # a few grids per study; keep memory bounded
                 self._ff_cache.clear()
             self._ff_cache[key] = (tau0, tau1)

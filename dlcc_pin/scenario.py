@@ -18,11 +18,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from . import cache
 from .constraints import CONSTRAINT_KINDS, ConstraintSet, FrameTask
 from .controllers import CONTROLLERS, Controller
 from .dlcc import DlccProblem, DlccResult, find_dlcc
 from .errors import DlccError, ModelError, RobotFileNotFoundError, ScenarioError
-from .motion import DesiredMotion, solve_desired_motion
+from .motion import DesiredMotion, cached_motion, solve_desired_motion
 from .motor import MotorEnvelope
 from .reduced import ReducedModel
 from .robot import RobotModel
@@ -313,14 +314,24 @@ def _build(sc: Scenario, robot: RobotModel, motion: DesiredMotion | None) -> Stu
     _check_names(robot, tuple(guess), "robot.initial_configuration", src)
     for k, v in guess.items():
         q0[robot.index(k)] = v
+    disk = cache.active() if motion is None else None
     if motion is None:
-        motion = solve_desired_motion(cset, q0, task.duration, sc.spec.dlcc.motion_dt)
+        # the desired motion, and below the feed-forward along it, from the disk cache when
+        # an equal robot and motion spec were solved before (dlcc_pin.cache)
+        motion_key = "" if disk is None else cache.motion_key(sc.spec.motion_spec(), robot, q0)
+        motion = cached_motion(
+            disk,
+            motion_key,
+            lambda: solve_desired_motion(cset, q0, task.duration, sc.spec.dlcc.motion_dt),
+        )
     else:
         _check_given_motion(motion, robot, task.duration, sc.spec.dlcc.motion_dt)
     free = tuple(robot.coordinate_names[i] for i in cset.free_coordinates())
     nonred = sc.spec.task.joints or free
     _check_names(robot, nonred, "task.joints", src)
     empty = ReducedModel(robot, motion, nonred, cset)
+    if disk is not None:
+        empty.attach_cache(disk, motion_key)
     motors = _motors(sc, robot, empty)
     factory = _controller_factory(sc)
     dl = sc.spec.dlcc

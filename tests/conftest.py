@@ -3,10 +3,17 @@
 ``planar_study`` is the full scenario (GHJB controller, desired motion solved); ``planar_result``
 is a quick DLCC search on it (coarse precision, LQR controller) for tests that need a result
 object without paying for the real search.
+
+The disk cache of desired motions (dlcc_pin.cache) points at a temporary folder for the whole
+session (inherited by the CLI subprocesses), never at the user's cache.
 """
 
 from __future__ import annotations
 
+import atexit
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -14,6 +21,10 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
 ROBOTS = ROOT / "robots"
+
+_CACHE_DIR = tempfile.mkdtemp(prefix="dlcc_pin_test_cache_")
+os.environ["DLCC_PIN_CACHE_DIR"] = _CACHE_DIR
+atexit.register(shutil.rmtree, _CACHE_DIR, ignore_errors=True)
 
 
 @pytest.fixture(scope="session")
