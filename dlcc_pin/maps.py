@@ -32,6 +32,7 @@ import itertools
 import json
 import math
 import os
+import re
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, fields
@@ -194,16 +195,61 @@ def grid(axes: Sequence[Axis]) -> list[MapPoint]:
     return [MapPoint(tuple(zip(names, combo, strict=True))) for combo in combos]
 
 
-def variant_of(overrides: Mapping[str, Any]) -> dict:
-    """A point's flat ``{field: value}`` as :func:`dlcc_pin.sweep.apply_variant` reads it
-    (``trajectory.KEY`` entries gathered into one ``trajectory`` table)."""
+_INDEXED = re.compile(r"^(?P<field>[^\[\]]+)\[(?P<index>\d+)\]$")
+
+
+def variant_of(overrides: Mapping[str, Any], sc=None) -> dict:
+    """A point's flat ``{field: value}`` as :func:`dlcc_pin.sweep.apply_variant` reads it:
+    ``trajectory.KEY`` entries gathered into one ``trajectory`` table, and ``FIELD[i]`` entries
+    (one component of a vector field, e.g. ``task.offset[0]``) written into the scenario
+    ``sc``'s value of ``FIELD`` (zeros for an unset ``task.offset``)."""
     out: dict = {}
+    parts: dict[str, dict[int, Any]] = {}
     for key, value in overrides.items():
-        if key.startswith("trajectory."):
+        m = _INDEXED.match(key)
+        if m:
+            parts.setdefault(m["field"], {})[int(m["index"])] = value
+        elif key.startswith("trajectory."):
             out.setdefault("trajectory", {})[key.split(".", 1)[1]] = value
         else:
             out[key] = value
+    for name, entries in parts.items():
+        if sc is None:
+            raise ScenarioError("a component FIELD[i] needs the scenario", f"--set {name}")
+        vector = list(_current_vector(sc, name))
+        for i, value in sorted(entries.items()):
+            if i >= len(vector):
+                raise ScenarioError(
+                    f"index {i} out of range: the value has {len(vector)} entries ({vector})",
+                    f"--set {name}[{i}]",
+                )
+            vector[i] = value
+        if name.startswith("trajectory."):
+            out.setdefault("trajectory", {})[name.split(".", 1)[1]] = vector
+        else:
+            out[name] = vector
     return out
+
+
+def _current_vector(sc, name: str) -> list:
+    """The scenario's value of the vector field ``name`` (flat name, ``table.key`` or
+    ``trajectory.KEY``)."""
+    from .scenario import FLAT_FIELDS
+
+    if name.startswith("trajectory."):
+        value = sc.task_trajectory.params.get(name.split(".", 1)[1])
+    else:
+        table, _, key = name.partition(".")
+        if name in FLAT_FIELDS:
+            table, key = FLAT_FIELDS[name]
+        value = sc.to_table().get(table, {}).get(key)
+        if value is None and (table, key) == ("task", "offset"):
+            value = [0.0] * len(sc.task_axes)
+    if not isinstance(value, (list, tuple)):
+        raise ScenarioError(
+            f"is not a list in the scenario (found {value!r}): no FIELD[i]", f"--set {name}"
+        )
+    return list(value)
 
 
 def point_key(scenario_text: str, overrides: Mapping[str, Any], version: str | None = None) -> str:
@@ -284,7 +330,7 @@ def plan_map(scenario: str | Path, sets: Iterable[str | Axis] = ()) -> MapPlan:
     points = grid(axes)
     for p in points:
         try:
-            apply_variant(sc, variant_of(p.overrides))
+            apply_variant(sc, variant_of(p.overrides, sc))
         except ScenarioError as exc:
             raise ScenarioError(f"point {p.name}: {exc.message}", exc.field, exc.source) from exc
     version = _version()
@@ -404,9 +450,8 @@ def evaluate_point(
     try:
         from .scenario import build_study
 
-        sc = apply_variant(
-            scenario_from_text(scenario_text, source, base_dir), variant_of(overrides)
-        )
+        base = scenario_from_text(scenario_text, source, base_dir)
+        sc = apply_variant(base, variant_of(overrides, base))
         res = build_study(sc).search(progress=False)
     except DlccError as exc:
         return error_result(key, overrides, "dlcc", str(exc), time.perf_counter() - t0)

@@ -35,6 +35,7 @@ from .spec import (
     content_hash,
     plain,
 )
+from .trajectory import Shifted, TimeScaled, Trajectory
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -55,6 +56,8 @@ FLAT_FIELDS: dict[str, tuple[str, str]] = {
     "q0": ("robot", "initial_configuration"),
     "task_axes": ("task", "axes"),
     "task_trajectory": ("task", "trajectory"),
+    "time_scale": ("task", "time_scale"),
+    "task_offset": ("task", "offset"),
     "nonredundant": ("task", "joints"),
     "base_path_coordinates": ("redundancy", "base_coordinates"),
     "base_path": ("redundancy", "base_path"),
@@ -269,15 +272,25 @@ def build_study(sc: Scenario, *, motion: DesiredMotion | None = None) -> Study:
         raise
 
 
+def _timed(traj: Trajectory, sc: Scenario) -> Trajectory:
+    """``traj`` stretched by ``[task] time_scale`` (the task and the base path together)."""
+    scale = sc.spec.task.time_scale
+    return traj if scale is None else TimeScaled(traj, scale)
+
+
 def _constraints(sc: Scenario, robot: RobotModel) -> tuple[FrameTask, list]:
     """The task and the extra constraints of the scenario, in the rows' order of J_a."""
     src, task_spec, red = sc.source, sc.spec.task, sc.spec.redundancy
-    ee_traj = build_trajectory(task_spec.trajectory, src, len(task_spec.axes), "ee")
+    ee_traj = _timed(build_trajectory(task_spec.trajectory, src, len(task_spec.axes), "ee"), sc)
+    if task_spec.offset is not None:
+        ee_traj = Shifted(ee_traj, task_spec.offset)
     task = CONSTRAINT_KINDS.get("frame_task").from_spec({"axes": task_spec.axes}, ee_traj)
     cons = [task]
     path_kind = CONSTRAINT_KINDS.get("coordinate_path")
     if red.base_path is not None:
-        base_traj = build_trajectory(red.base_path, src, len(red.base_coordinates), "base")
+        base_traj = _timed(
+            build_trajectory(red.base_path, src, len(red.base_coordinates), "base"), sc
+        )
         if abs(base_traj.duration - ee_traj.duration) > 1e-9:
             raise ScenarioError(
                 f"lasts {base_traj.duration:g} s but the task trajectory lasts "

@@ -388,11 +388,19 @@ class RobotSpec(Spec):
 @dataclass(frozen=True)
 class TaskSpec(Spec):
     """``[task]``: the world axes of the end-effector task, the non-redundant joints ``q_nr``
-    (empty: the default) and the task trajectory X_d(t)."""
+    (empty: the default) and the task trajectory X_d(t), optionally stretched in time by
+    ``time_scale`` (with the base path: payload against cycle time) and moved in the world by
+    ``offset`` [m] (placement maps).
+
+    ``time_scale`` 1 and an all-zero ``offset`` are stored as ``None`` (no change), so that they
+    leave the table, its hash and the motion spec as without them.
+    """
 
     axes: tuple[str, ...]
     trajectory: TrajectorySpec
     joints: tuple[str, ...] = ()
+    time_scale: float | None = None
+    offset: tuple[float, ...] | None = None
 
     @classmethod
     def from_table(cls, t: TableReader) -> TaskSpec:
@@ -402,7 +410,21 @@ class TaskSpec(Spec):
             valid = ", ".join(POSITION_AXES)
             raise t.error("axes", f"must be distinct names among {valid}; found {list(axes)}")
         trajectory = TrajectorySpec.from_table(t.table("trajectory", required=True))
-        out = cls(axes, trajectory, t.strings("joints", ()))
+        scale = t.number("time_scale", 1.0, positive=True)
+        offset = t.numbers("offset", None)
+        if offset is not None and len(offset) != len(axes):
+            raise t.error(
+                "offset",
+                f"must have one entry per task axis ({', '.join(axes)}) [m], found "
+                f"{len(offset)}: {list(offset)}",
+            )
+        out = cls(
+            axes,
+            trajectory,
+            t.strings("joints", ()),
+            None if scale == 1.0 else scale,
+            None if offset is None or not any(offset) else tuple(offset),
+        )
         t.finish()
         return out
 

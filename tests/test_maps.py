@@ -314,3 +314,31 @@ def test_map_figure_curve_and_heatmap():
     }
     with pytest.raises(ValueError, match="one or two"):
         plot_map(rows[:1], [Axis("x", (1,))])
+
+
+def test_vector_components_are_set_one_by_one():
+    from dlcc_pin.scenario import load_scenario
+
+    ur5 = load_scenario(SCENARIOS / "ur5_rail.toml")
+    assert variant_of({"task.offset[0]": 0.1, "task.offset[2]": -0.05}, ur5) == {
+        "task.offset": [0.1, 0.0, -0.05]
+    }
+    moved = ur5.with_overrides(task_offset=[0.0, 0.2, 0.0])
+    assert variant_of({"task_offset[0]": 0.1}, moved) == {"task_offset": [0.1, 0.2, 0.0]}
+    assert variant_of({"trajectory.end[1]": 0.0}, ur5) == {"trajectory": {"end": [1.05, 0.0, 0.45]}}
+    with pytest.raises(ScenarioError, match=r"--set task.offset\[3\]\] index 3 out of range"):
+        variant_of({"task.offset[3]": 0.1}, ur5)
+    with pytest.raises(ScenarioError, match="is not a list"):
+        variant_of({"tolerance[0]": 0.1}, ur5)
+
+
+def test_time_scale_map_point_at_one_is_the_scenario_itself(tmp_path):
+    """Payload against cycle time: the point time_scale = 1.0 gives the DLCC of the scenario
+    without the key (same spec, same motion), the others a different motion."""
+    plan = plan_map(PUMA, ["controller=lqr", "m_max=4.0", "precision=0.5", "time_scale=0.9:1.1:3"])
+    assert [p.overrides["time_scale"] for p in plan.points] == [0.9, 1.0, 1.1]
+    result = run_map(plan, tmp_path, progress=False, figure=False)
+    plain = {"controller": "lqr", "m_max": 4.0, "precision": 0.5}
+    assert (result.rows[1].dlcc_kg, result.rows[1].open_loop_bound_kg) == reference_dlcc(plain)
+    bounds = [r.open_loop_bound_kg for r in result.rows]
+    assert bounds[0] < bounds[1] < bounds[2]  # a faster cycle needs more torque per kg

@@ -8,6 +8,8 @@ plus a constant (for the offset).
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -73,3 +75,60 @@ def test_bad_transforms_are_refused():
             TimeScaled(LINE, bad)
     with pytest.raises(ScenarioError, match="not a Trajectory"):
         TimeScaled("line", 2.0)
+
+
+# --- the scenario keys task.time_scale and task.offset -------------------------------------------
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+
+
+def test_keys_validate_and_neutral_values_change_nothing(planar_scenario):
+    planar = planar_scenario
+    assert planar.time_scale is None and planar.task_offset is None
+    same = planar.with_overrides(time_scale=1.0, **{"task.offset": [0.0, 0.0]})
+    assert same.content_hash() == planar.content_hash()
+    assert same.motion_spec() == planar.motion_spec()
+    moved = planar.with_overrides(task_offset=[0.1, 0.0])
+    faster = planar.with_overrides(time_scale=0.8)
+    assert moved.motion_spec() != planar.motion_spec() != faster.motion_spec()
+    with pytest.raises(ScenarioError, match=r"\[task.time_scale\] must be > 0"):
+        planar.with_overrides(time_scale=0.0)
+    with pytest.raises(ScenarioError, match=r"\[task.offset\] must have one entry per task axis"):
+        planar.with_overrides(task_offset=[0.1, 0.0, 0.0])
+
+
+def test_time_scale_stretches_the_desired_motion(planar_scenario, planar_study):
+    """The planar case (no-slip base, base path and square together) at s = 0.5: the solved
+    motion at t equals the original one at t / s, with velocities times 1/s and accelerations
+    times 1/s^2 (tolerances: the solver's 1e-12 projections and Newton steps; the samples line
+    up, t / s = 2 t falls on every other sample of the original 5 ms grid)."""
+    from dlcc_pin.scenario import build_study
+
+    base = planar_study.motion
+    m = build_study(planar_scenario.with_overrides(time_scale=0.5)).motion
+    assert m.duration == pytest.approx(6.0, abs=1e-12) and len(m.t) == 1201
+    k = 2 * np.arange(len(m.t))
+    assert np.allclose(2.0 * m.t, base.t[k], rtol=0, atol=1e-9)
+    assert np.allclose(m.q, base.q[k], rtol=0, atol=1e-8)
+    assert np.allclose(m.qdot, base.qdot[k] / 0.5, rtol=0, atol=1e-7)
+    assert np.allclose(m.qddot, base.qddot[k] / 0.5**2, rtol=0, atol=1e-5)
+    assert max(m.holonomic_residual.max(), m.nonholonomic_residual.max()) < 1e-9
+
+
+def test_offset_moves_the_task_not_the_base(tmp_path):
+    """UR5 on its rail with the task moved by (0.05, -0.04, 0.03) m: forward kinematics of the
+    solved motion (Pinocchio, independent of the constraint solver) is the original line plus
+    the offset, and the rail still follows its own path."""
+    from dlcc_pin.scenario import build_study, load_scenario
+    from dlcc_pin.spec import build_trajectory
+
+    sc = load_scenario(SCENARIOS / "ur5_rail.toml")
+    offset = np.array([0.05, -0.04, 0.03])
+    study = build_study(sc.with_overrides(task_offset=offset.tolist()))
+    m, robot = study.motion, study.robot
+
+    target = build_trajectory(sc.task_trajectory, sc.source, 3, "ee").evaluate(m.t)[0]
+    fk = np.array([robot.frame_position(q) for q in m.q[::20]])
+    assert np.allclose(fk, target[::20] + offset, rtol=0, atol=1e-8)
+    rail = build_trajectory(sc.base_path, sc.source, 1, "base").evaluate(m.t)[0][:, 0]
+    assert np.allclose(m.q[:, robot.index("x_f")], rail, rtol=0, atol=1e-10)

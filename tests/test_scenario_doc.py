@@ -50,6 +50,8 @@ SECTION_VALUES: dict[str, dict[str, dict]] = {
         "axes": {"axes": ["x", "y", "z"]},
         "joints": {"joints": ["joint1", "joint2"]},
         "trajectory": {"trajectory": {"type": "polyline"}},
+        "time_scale": {"time_scale": 0.8},
+        "offset": {"offset": [0.1, -0.05]},
     },
     "redundancy": {
         "nonholonomic": {"nonholonomic": "differential_drive", "L0": 0.4},
