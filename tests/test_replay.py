@@ -379,8 +379,8 @@ def _children(pid: int) -> list:
 @pytest.mark.parametrize("stop", ["SIGINT", "SIGTERM", "SIGHUP", "SIGKILL", "exit"])
 def test_cli_serve_stops_its_server_process(run_dir, stop):
     """`dlcc replay --serve` in a subprocess: once it serves, stop it (a signal, or the end of
-    --seconds); its meshcat server process must be gone within 10 s (when the parent is SIGKILLed
-    the server notices within 0.5 s) and the port closed."""
+    --seconds); its meshcat server process must be gone within 10 s (when the parent dies of
+    SIGKILL or SIGHUP the server notices within 0.5 s) and the port closed."""
     psutil = pytest.importorskip("psutil")
     port = free_port()
     cmd = [sys.executable, "-m", "dlcc_pin.cli", "replay", str(run_dir), "--serve"]
@@ -407,7 +407,8 @@ def test_cli_serve_stops_its_server_process(run_dir, stop):
         assert listening(port) == set()
         err = proc.stderr.read()
         assert "Traceback" not in err
-        assert proc.returncode == (-signal.SIGKILL if stop == "SIGKILL" else 0), err
+        killed = stop in ("SIGKILL", "SIGHUP")  # not handled: the server notices its parent left
+        assert proc.returncode == (-getattr(signal, stop) if killed else 0), err
     finally:
         if proc.poll() is None:
             proc.kill()

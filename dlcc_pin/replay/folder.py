@@ -5,9 +5,10 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from ..outputs import terminate_as_interrupt
 from .page import write_replay_html
 from .run import load_replay_dir
-from .server import check_serve_options, serve_replay, termination_as_interrupt
+from .server import check_serve_options, serve_replay
 
 
 def replay_from_dir(
@@ -18,7 +19,7 @@ def replay_from_dir(
     seconds: float | None = None,
 ) -> int:
     """``dlcc replay DIR``: write ``DIR/replay.html`` or, with ``serve``, show the replay on a live
-    server (until Ctrl-C, SIGTERM or SIGHUP, or for ``seconds`` [s]). Returns the exit status
+    server (until Ctrl-C or SIGTERM, or for ``seconds`` [s]). Returns the exit status
     (0); the server process is stopped before it returns, whichever way the serving ends.
 
     Raises:
@@ -33,7 +34,7 @@ def replay_from_dir(
         size = path.stat().st_size / 1e6
         print(f"replay written to {path} ({size:.1f} MB); open it in a browser (no server needed)")
         return 0
-    with termination_as_interrupt():
+    with terminate_as_interrupt():
         server = serve_replay(robot, result, host=host, port=port)
         until = "Ctrl-C" if seconds is None else f"{seconds:g} s"
         print(f"meshcat replay at {server.web_url} (listening on {host}); serving until {until}")

@@ -7,6 +7,7 @@ then returns the page meshcat's server would.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from ..errors import DlccError
@@ -135,12 +136,16 @@ def write_replay_html(robot, result, path: str | Path, *, task=None, **scene_opt
         scene_options: ``fps``, ``no_load_offset``, ``no_load_style``, ``autoplay``,
             ``repetitions`` (see :func:`~dlcc_pin.replay.build_replay_scene`).
     """
-    from ..maps import write_atomic
-
     path = Path(path)
     page = replay_html(robot, result, task=task, **scene_options)
     path.parent.mkdir(parents=True, exist_ok=True)
-    return write_atomic(path, page.encode("utf-8"))  # whole or not at all
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        tmp.write_text(page, encoding="utf-8")
+        os.replace(tmp, path)  # whole or not at all
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
 
 
 def replay_iframe(robot, result, *, task=None, height: int = 480, **scene_options):

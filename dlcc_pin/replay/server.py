@@ -7,9 +7,9 @@ to ``host`` (127.0.0.1 by default) and its ZeroMQ control socket on 127.0.0.1 on
 
 The server process is the replay's to stop: :meth:`ReplayServer.close` (also at interpreter exit
 and when leaving a ``with`` block) terminates it, then kills it after 5 s. While
-:meth:`ReplayServer.wait` serves (and while ``dlcc replay --serve`` runs), SIGTERM and SIGHUP end
-the serving like Ctrl-C (SIGINT) does, through the same close. The child also exits on its own
-when its parent process is gone (killed with SIGKILL, say): it checks twice a second.
+:meth:`ReplayServer.wait` serves (and while ``dlcc replay --serve`` runs), SIGTERM ends the
+serving like Ctrl-C (SIGINT) does, through the same close. The child also exits on its own when
+its parent process is gone (killed by SIGKILL or SIGHUP, say): it checks twice a second.
 """
 
 from __future__ import annotations
@@ -17,18 +17,15 @@ from __future__ import annotations
 import atexit
 import math
 import os
-import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from urllib.parse import urlparse
 
 from ..errors import DlccError, ReplayInputError, ReplayServerError
+from ..outputs import terminate_as_interrupt
 from .commands import command_data, meshcat_module, pack
 from .scene import ReplayScene, build_replay_scene
 
@@ -45,30 +42,6 @@ def check_serve_options(port: int | None = None, seconds: float | None = None) -
             value = math.nan
         if not (math.isfinite(value) and value >= 0):
             raise ReplayInputError(f"--seconds: must be a finite number >= 0 [s], got {seconds!r}")
-
-
-def _raise_interrupt(signum, frame) -> None:
-    raise KeyboardInterrupt(signal.Signals(signum).name)
-
-
-@contextmanager
-def termination_as_interrupt() -> Iterator[None]:
-    """Inside, SIGTERM and SIGHUP raise ``KeyboardInterrupt`` as Ctrl-C does, so whatever stops
-    the replay on Ctrl-C stops it on them too; the previous handlers come back on exit. Signals
-    are handled by the main thread only: in another thread this does nothing."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    names = ("SIGTERM", "SIGHUP")
-    previous = {
-        sig: signal.signal(sig, _raise_interrupt)
-        for sig in (getattr(signal, n) for n in names if hasattr(signal, n))
-    }
-    try:
-        yield
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
 
 
 class _ZmqWindow:
@@ -150,7 +123,7 @@ class ReplayServer:
         check_serve_options(seconds=seconds)
         deadline = None if seconds is None else time.monotonic() + float(seconds)
         try:
-            with termination_as_interrupt():
+            with terminate_as_interrupt():
                 self._serve_until(deadline)
         except KeyboardInterrupt:
             pass
