@@ -1,7 +1,11 @@
 """The DLCC search (paper Figure 3) and the exact open-loop bound.
 
 **Closed loop.** For a payload m the plant is the robot with a point mass m at the end-effector
-frame; the controller is designed on the empty robot or, ``payload_aware``, on the loaded one;
+frame; the controller (and its feed-forward) is designed once, before the search, for the robot
+with ``design_payload_kg`` (the empty robot by default; the paper's flow, Figure 3: the
+controller is designed off-line, then the payload grows in the plant), or, ``payload_aware``,
+again for every payload tried with that payload in its model (an optimistic option: a real
+controller does not know the exact mass it is handed);
 the run is *feasible* when the tracking error stays within alpha at every step while the applied
 torques are clipped to the motor envelope (Eq. 31-33), and, with ``strict_torque``, when the
 command never leaves the envelope. The DLCC is the largest feasible payload, found on the grid
@@ -250,7 +254,10 @@ class DlccProblem:
         motors: motor envelope of the non-redundant joints.
         controller_factory: builds a controller from a design model.
         tolerance: alpha [m].
-        payload_aware: design the controller with the payload (paper) or once, empty.
+        payload_aware: design the controller with each trial payload in its model (False, the
+            default: designed once, before the search, for ``design_payload_kg``).
+        design_payload_kg: payload [kg] in the model of the designed-once controller (the
+            scenario's ``m_min`` when larger than 0, else the empty robot).
         strict_torque: a command outside the envelope is a violation too.
         dt: simulation step [s] or ``"auto"`` (see :func:`~dlcc_pin.simulate.stable_step`).
         dt_max: largest step for ``"auto"`` [s].
@@ -267,7 +274,8 @@ class DlccProblem:
         controller_factory: ControllerFactory,
         *,
         tolerance: float,
-        payload_aware: bool = True,
+        payload_aware: bool = False,
+        design_payload_kg: float = 0.0,
         strict_torque: bool = False,
         dt: float | str = "auto",
         dt_max: float = 0.0025,
@@ -282,17 +290,49 @@ class DlccProblem:
         self.controller_factory = controller_factory
         self.tolerance = float(tolerance)
         self.payload_aware = bool(payload_aware)
+        self.design_payload_kg = float(design_payload_kg)
+        if not (self.design_payload_kg >= 0.0 and math.isfinite(self.design_payload_kg)):
+            raise DlccError(f"design_payload_kg must be >= 0 kg, got {design_payload_kg}")
         self.strict_torque = bool(strict_torque)
         self.dt = dt if dt == "auto" else float(dt)
         self.dt_max = float(dt_max)
         self._empty_controller: Controller | None = None
 
     def controller_for(self, plant: ReducedModel) -> Controller:
+        """The controller for a run on ``plant``: designed for it (payload-aware) or the one
+        designed once for ``design_payload_kg`` (built on first use, then reused)."""
         if self.payload_aware:
             return self.controller_factory(plant)
         if self._empty_controller is None:
-            self._empty_controller = self.controller_factory(self.empty)
+            design = self.empty
+            if self.design_payload_kg > 0.0:
+                loaded = self.empty.robot.with_payload(self.design_payload_kg)
+                design = self.empty.with_robot(loaded)
+            self._empty_controller = self.controller_factory(design)
         return self._empty_controller
+
+    def design_mode(self) -> dict:
+        """How the controller was designed, for reports: ``design`` is ``"designed_once"`` or
+        ``"payload_aware"``, ``design_payload_kg`` the payload in the designed-once model."""
+        if self.payload_aware:
+            return {
+                "payload_aware": True,
+                "design": "payload_aware",
+                "design_payload_kg": None,
+                "design_description": "redesigned for every payload tried, with that payload "
+                "in its model",
+            }
+        return {
+            "payload_aware": False,
+            "design": "designed_once",
+            "design_payload_kg": self.design_payload_kg,
+            "design_description": "designed once, before the search, for "
+            + (
+                f"the robot carrying {self.design_payload_kg:g} kg"
+                if self.design_payload_kg > 0
+                else "the empty robot"
+            ),
+        }
 
     def simulate(
         self, mass: float, *, stop_on_violation: bool = True, margin_cap: float | None = None
@@ -459,7 +499,7 @@ def find_dlcc(
         method=method,
         elapsed_s=time.perf_counter() - start,
         tracking_tolerance_m=problem.tolerance,
-        controller=full.controller,
+        controller={**full.controller, **problem.design_mode()},
         non_monotone=tuple(non_mono),
         capped=capped,
         found_by=found_by,

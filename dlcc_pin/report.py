@@ -134,19 +134,40 @@ def write_outputs(
     return {key: final[path.name] for key, path in paths.items()}
 
 
+def design_phrase(controller: dict) -> str:
+    """Which mode produced a DLCC, in words (from the result's controller section)."""
+    if controller.get("design") == "payload_aware" or (
+        "design" not in controller and controller.get("payload_aware")
+    ):
+        return "controller redesigned for each payload tried (payload-aware option)"
+    m = controller.get("design_payload_kg") or 0.0
+    who = f"for {m:g} kg" if m > 0 else "for the empty robot"
+    return f"controller designed once {who}, before the search (the paper's flow)"
+
+
+def controller_line(controller: dict) -> str:
+    """The controller's name, feedback form and design mode for the summary."""
+    name = str(controller.get("name", "?"))
+    parts = [name]
+    if controller.get("feedforward") is False:
+        parts.append("feedback only")
+    aware = controller.get("design") == "payload_aware" or (
+        "design" not in controller and controller.get("payload_aware")
+    )
+    parts.append("payload-aware" if aware else "designed once")
+    return ", ".join(parts)
+
+
 def summary_table(result: DlccResult, *, name: str = "", paper_kg: float | None = None) -> str:
     """A plain-text summary of a DLCC search."""
     ol = result.open_loop
     rows = [
         ("scenario", name),
-        (
-            "controller",
-            str(result.controller.get("name", "?"))
-            + (" (payload-aware)" if result.controller.get("payload_aware") else ""),
-        ),
+        ("controller", controller_line(result.controller)),
         (
             "DLCC",
-            f"{result.dlcc_kg:.2f} kg (precision {result.precision_kg:g} kg)"
+            f"{result.dlcc_kg:.2f} kg (precision {result.precision_kg:g} kg), "
+            + design_phrase(result.controller)
             + (" [search capped at m_max]" if result.capped else ""),
         ),
         (
@@ -178,4 +199,13 @@ def summary_table(result: DlccResult, *, name: str = "", paper_kg: float | None 
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
 
 
-__all__ = ["jsonable", "result_dict", "save_motion", "save_run", "summary_table", "write_outputs"]
+__all__ = [
+    "controller_line",
+    "design_phrase",
+    "jsonable",
+    "result_dict",
+    "save_motion",
+    "save_run",
+    "summary_table",
+    "write_outputs",
+]

@@ -189,7 +189,9 @@ def survey_row(label, box, degrees, lever, run):
     if chk.nonpositive_fraction > 0:
         where = "V <= 0 at |e|/h = " + str(np.round(chk.nonpositive_location, 2).tolist())
     stable = bool(np.all(sol.closed_loop_eigenvalues.real < 0))
-    verdict = "converged" if sol.converged else "failed"
+    verdict = "converged" if sol.is_converged() else "failed"
+    if sol.converged and not stable:
+        verdict = "step test met, linearisation unstable"
     return [label, str(list(degrees)), lever, f"{sol.n_nodes}", f"{sol.iterations}", verdict,
             f"{sol.residual_relative:.3g}", f"{float(np.max(sol.conditions)):.2g}",
             f"{100 * chk.nonpositive_fraction:.1f} / {100 * chk.nondecreasing_fraction:.1f}",
@@ -233,6 +235,11 @@ def survey_section(lqr, env_box):
         "+-1/+-4": box_of((1.0, 1.0, 4.0, 4.0)),
         "Eq. 44 - x_d(0)": eq44_shifted,
     }
+    print("Boxes (half widths on e_theta1, e_theta2, e_dot1, e_dot2): "
+          + "; ".join(f"{k}: {np.round(np.abs(b[:, 1]), 3).tolist()}" if k != "Eq. 44 - x_d(0)"
+                      else f"{k}: {np.round(b, 3).tolist()}" for k, b in boxes.items())
+          + ". Checks at 4096 Sobol points (seed 1) over each box, not the quadrature nodes; "
+          "'result' is the step test of Fig. 2 (delta = 1e-2) with a Hurwitz linearisation.\n")
     rows, converged = [], {}
     for name, box in boxes.items():
         big = name in ("+-1/+-4", "Eq. 44 - x_d(0)")
@@ -298,7 +305,7 @@ def dlcc_section(boxes, m_lqr):
 def eq44_section(lqr):
     print("### 5. The paper's Eq. 44 box\n")
     model = lqr.empty
-    _f_e, _g_e, fb_e, gb_e = model.error_dynamics(0.0)
+    f_e, g_e, fb_e, gb_e = model.error_dynamics(0.0)
     x_d, xdot_d = model.desired_state(0.0)
     u_ff = model.feedforward(np.array([0.0]))[0]
 
@@ -318,12 +325,16 @@ def eq44_section(lqr):
 
     literal = np.array([(-3 * math.pi, 3 * math.pi), (0.1, 3.0), (-4.0, 4.0), (-4.0, 4.0)])
     rows = []
+    u_start = None
     for deg in [(2,), (2, 4)]:
         r, sol = survey_row("Eq. 44 as stated (absolute x, origin outside)", literal, deg,
                             "LQR u0 at x = 0", lambda d=deg: design(f, g, fb, gb, literal, d))
         rows.append(r)
         if sol is not None and deg == (2,):
             u_start = sol.control(x_d)
+    for deg in [(2,), (2, 4)]:  # the box read as bounds on the tracking error: 0.1 <= e2 <= 3
+        rows.append(survey_row("Eq. 44 as error bounds (origin outside)", literal, deg,
+                               "LQR u0", lambda d=deg: design(f_e, g_e, fb_e, gb_e, literal, d))[0])
     print(f"The literal problem: x = [theta1, theta2, theta1', theta2'] regulated to x = 0 (arm "
           f"stretched, theta2 = 0), f(0) = {np.round(f(np.zeros(4)), 12).tolist()} (the plane is "
           f"horizontal, the base at rest at t = 0), box as printed.\n")
@@ -333,7 +344,7 @@ def eq44_section(lqr):
     print(f"\nEven where the Fig. 2 test is met (coefficients within delta = 1e-2), the law "
           f"regulates to theta2 = 0: at the initial state x_d(0) = {np.round(x_d, 3).tolist()} "
           f"it commands u = {np.round(u_start, 1).tolist()} N m (stall torques "
-          f"{list(lqr.scenario.stall_torque)} N m), driving the arm away from the square.\n")
+          f"{lqr.motors.stall_torque.tolist()} N m), driving the arm away from the square.\n")
 
 
 def main() -> None:

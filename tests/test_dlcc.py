@@ -51,6 +51,7 @@ def short_problem(lqr_study):
         lqr_study.motors,
         lqr_study.controller_factory,
         tolerance=0.01,
+        payload_aware=True,
         dt=0.002,
     )
 
@@ -249,6 +250,7 @@ def test_strict_torque_dlcc_not_above_clipped(short_problem, short_bisection):
         base.motors,
         base.controller_factory,
         tolerance=base.tolerance,
+        payload_aware=True,
         strict_torque=True,
         dt=0.002,
     )
@@ -291,6 +293,38 @@ def test_payload_unaware_designs_once(short_problem, lqr_study):
     assert c1 is c2 and c1.design.robot.payload_mass == 0.0
     aware = short_problem.controller_for(plant)
     assert aware.design.robot.payload_mass == 7.0
+    assert p.design_mode()["design"] == "designed_once"
+    assert short_problem.design_mode() == {
+        "payload_aware": True,
+        "design": "payload_aware",
+        "design_payload_kg": None,
+        "design_description": "redesigned for every payload tried, with that payload in its model",
+    }
+
+
+def test_designed_once_is_the_default_and_reported(short_problem, lqr_study):
+    """DlccProblem designs once by default (the paper's flow), for design_payload_kg when > 0;
+    the result's controller section and the summary say which mode gave the answer."""
+    from dlcc_pin.report import summary_table
+
+    args = (short_problem.empty, short_problem.task, short_problem.motors)
+    p = DlccProblem(*args, lqr_study.controller_factory, tolerance=0.01, dt=0.002,
+                    design_payload_kg=2.0)
+    assert not p.payload_aware
+    c = p.controller_for(p.empty)
+    assert c.design.robot.payload_mass == 2.0 and p.controller_for(p.empty) is c
+    r = find_dlcc(p, precision=5.0, m_max=5.0, progress=False)
+    assert r.controller["design"] == "designed_once" and r.controller["payload_aware"] is False
+    assert r.controller["design_payload_kg"] == 2.0
+    assert r.to_dict()["controller"]["design"] == "designed_once"
+    text = summary_table(r, name="short")
+    assert "designed once for 2 kg, before the search" in text
+    assert "lqr, designed once" in text
+    aware = find_dlcc(short_problem, precision=5.0, m_max=5.0, progress=False)
+    assert aware.controller["design"] == "payload_aware"
+    assert "redesigned for each payload tried" in summary_table(aware)
+    with pytest.raises(DlccError, match="design_payload_kg"):
+        DlccProblem(*args, lqr_study.controller_factory, tolerance=0.01, design_payload_kg=-1.0)
 
 
 def test_open_loop_bound_infeasible_at_zero(short_problem):
