@@ -286,6 +286,11 @@ def dlcc_section(boxes, m_lqr):
         box = tuple(map(tuple, boxes[name]))
         cases.append((f"GHJB, law as designed, {name}, degrees {list(deg)}",
                       {"input_matrix": "design", "domain": box, "basis_degrees": deg}))
+    eq44 = ((-3 * math.pi, 3 * math.pi), (0.1, 3.0), (-4.0, 4.0), (-4.0, 4.0))
+    cases.append(("GHJB, law as designed, Eq. 44 read as error bounds (section 5), degrees [2]",
+                  {"input_matrix": "design", "domain": eq44}))
+    cases.append(("same design with the feed-forward (the shipped controller's form)",
+                  {"input_matrix": "design", "domain": eq44, "feedforward": True}))
     rows = []
     for name, over in cases:
         over = {"controller": "ghjb", **over}
