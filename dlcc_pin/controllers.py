@@ -11,7 +11,8 @@ cost ``integral(e'Q e + du' R du)``. The paper writes that cost on x itself; for
 the error is the natural state (paper's literal form would regulate the arm to q = 0).
 
 Each controller has a *design model* (a :class:`ReducedModel`): the empty robot, or the robot
-with the payload (``payload_aware``), which is what the paper implies. The plant may differ.
+with the payload (``payload_aware``); by default it is designed once, before the payload search
+(the paper's flow, Fig. 3), so the plant differs from it by the payload.
 
 The simulator calls :meth:`Controller.prepare` once with all the times it will ask for, then
 :meth:`Controller.command` with the index of the time, the state and the plant's terms.

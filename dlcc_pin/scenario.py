@@ -355,6 +355,7 @@ def _build(sc: Scenario, robot: RobotModel, motion: DesiredMotion | None) -> Stu
         factory,
         tolerance=dl.tolerance,
         payload_aware=sc.spec.controller.payload_aware,
+        design_payload_kg=dl.m_min,
         strict_torque=dl.strict_torque,
         dt=dl.dt,
         dt_max=dl.dt_max,

@@ -544,7 +544,7 @@ class ControllerSpec(Spec):
     max_iter: int = 50
     quadrature: str = "auto"
     design_times: tuple[float, ...] = (0.0,)
-    payload_aware: bool = True
+    payload_aware: bool = False
     feedforward: bool = True
     input_matrix: str = "actual"
     kp: float = 400.0
@@ -571,7 +571,7 @@ class ControllerSpec(Spec):
             t.integer("max_iter", 50, minimum=1),
             t.string("quadrature", "auto", choices=("auto", "gauss", "sobol")),
             t.numbers("design_times", (0.0,)),
-            t.boolean("payload_aware", True),
+            t.boolean("payload_aware", False),
             t.boolean("feedforward", True),
             t.string("input_matrix", "actual", choices=INPUT_MATRIX_MODES),
             t.number("kp", 400.0, positive=True, unit="1/s^2"),

@@ -87,6 +87,10 @@ display(fig)
 # The paper searches to 0.01 kg with the GHJB controller. To keep this notebook under a minute
 # when it is executed headless (CI runs it), the search here uses a precision of **0.5 kg**; the
 # command `dlcc run scenarios/planar_square.toml` runs the full-precision search (about 20 s).
+# As in the paper's flow (Fig. 3), the controller and its feed-forward are designed once, for the
+# empty robot, before the search; the payload then grows in the plant only (the summary says so).
+# `scenario.with_overrides(payload_aware=True)` redesigns it for every payload tried instead, an
+# optimistic option (docs/results.md reports both).
 
 # %%
 result = study.search(precision=0.5, progress=False)

@@ -47,6 +47,6 @@ def planar_result(planar_scenario, planar_study):
     from dlcc_pin.dlcc import find_dlcc
     from dlcc_pin.scenario import build_study
 
-    sc = planar_scenario.with_overrides(controller="lqr")
+    sc = planar_scenario.with_overrides(controller="lqr", payload_aware=True)
     study = build_study(sc, motion=planar_study.motion)
     return find_dlcc(study.problem, precision=2.0, progress=False)

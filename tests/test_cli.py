@@ -197,6 +197,11 @@ def test_run_writes_result_json(run_dir):
         assert key in result, key
     assert result["precision_kg"] == 5.0
     assert result["controller"]["name"] == "lqr"
+    # the default mode: designed once before the search, for m_min (34 kg) as it is > 0
+    assert result["controller"]["design"] == "designed_once"
+    assert result["controller"]["payload_aware"] is False
+    assert result["controller"]["design_payload_kg"] == 34.0
+    assert "controller designed once for 34 kg, before the search" in proc.stdout
     assert result["tracking_tolerance_m"] == 0.01
     assert result["dlcc_kg"] >= 34.0
     assert (result["dlcc_kg"] - 34.0) / 5.0 == pytest.approx(round((result["dlcc_kg"] - 34.0) / 5))

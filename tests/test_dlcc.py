@@ -30,7 +30,7 @@ NR = [3, 4]
 @pytest.fixture(scope="module")
 def lqr_study(planar_scenario, planar_study):
     """The problem planar_result was searched on (LQR, payload-aware, the scenario's alpha)."""
-    sc = planar_scenario.with_overrides(controller="lqr")
+    sc = planar_scenario.with_overrides(controller="lqr", payload_aware=True)
     return build_study(sc, motion=planar_study.motion)
 
 

@@ -74,7 +74,10 @@ def test_study_of_planar_scenario(planar_study):
     assert st.motors.stall_torque.tolist() == [34.67, 12.21]
     assert st.motors.no_load_speed.tolist() == [5.37, 5.09]
     assert st.motors.names == ("joint1", "joint2")
-    assert st.problem.tolerance == 0.01 and st.problem.payload_aware
+    assert st.problem.tolerance == 0.01
+    # designed once, for the empty robot, before the search (the paper's flow; issue 15)
+    assert not st.problem.payload_aware and st.problem.design_payload_kg == 0.0
+    assert st.problem.design_mode()["design"] == "designed_once"
     assert st.motion.duration == pytest.approx(12.0)
 
 

@@ -79,7 +79,7 @@ SECTION_VALUES: dict[str, dict[str, dict]] = {
         "max_iter": {"max_iter": 10},
         "quadrature": {"quadrature": "sobol"},
         "design_times": {"design_times": [0.0, 0.5]},
-        "payload_aware": {"payload_aware": False},
+        "payload_aware": {"payload_aware": True},
         "feedforward": {"feedforward": False},
         "input_matrix": {"input_matrix": "design"},
         "kp": {"kp": 100.0},

@@ -1,5 +1,6 @@
 """Strict torque reading: the command never leaves the envelope, so the closed-loop DLCC cannot
-exceed the exact open-loop bound (the loop tracks to ~1e-10 m, its command is the feed-forward)."""
+exceed the exact open-loop bound (payload-aware, the loop tracks to ~1e-10 m, its command is the
+feed-forward)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from dlcc_pin.scenario import build_study
 
 
 def test_strict_dlcc_matches_the_open_loop_bound(planar_scenario, planar_study):
-    sc = planar_scenario.with_overrides(controller="lqr", strict_torque=True)
+    sc = planar_scenario.with_overrides(controller="lqr", strict_torque=True, payload_aware=True)
     study = build_study(sc, motion=planar_study.motion)
     result = study.search(precision=0.5, progress=False)
     bound = result.open_loop.mass_kg
