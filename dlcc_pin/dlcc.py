@@ -499,7 +499,7 @@ def find_dlcc(
         method=method,
         elapsed_s=time.perf_counter() - start,
         tracking_tolerance_m=problem.tolerance,
-        controller={**full.controller, **problem.design_mode()},
+        controller={**full.controller, **_design_mode(problem)},
         non_monotone=tuple(non_mono),
         capped=capped,
         found_by=found_by,
@@ -594,6 +594,12 @@ def _root_search(run, runs, first: int, k_cap: int) -> tuple[int, int | None, st
             w_lo = w_lo / 2 if side == 1 else f_lo
             side = 1
     return lo, hi, None
+
+
+def _design_mode(problem) -> dict:
+    """The problem's design mode for the result (a problem without one reports none)."""
+    mode = getattr(problem, "design_mode", None)
+    return mode() if callable(mode) else {}
 
 
 def _progress(enabled: bool, method: str):
