@@ -18,12 +18,15 @@ The modules follow the data (paper section in brackets):
 * :mod:`~dlcc_pin.report`, :mod:`~dlcc_pin.cli` —
   outputs, command line; :mod:`~dlcc_pin.plots` and :mod:`~dlcc_pin.replay` (matplotlib,
   Meshcat) are imported on demand.
+
+The top-level names are imported lazily (PEP 562 ``__getattr__``): ``import dlcc_pin`` loads only
+the error classes; ``dlcc_pin.find_dlcc`` imports its module on first use.
 """
 
-from .basis import CustomBasis, MonomialBasis, monomial_basis
-from .constraints import ConstraintSet, CoordinatePath, FrameTask, JointCombination, NoSlip
-from .controllers import ComputedTorqueController, Controller, LqrController
-from .dlcc import DlccProblem, DlccResult, OpenLoopBound, find_dlcc, open_loop_bound
+import sys
+from types import ModuleType
+from typing import TYPE_CHECKING
+
 from .errors import (
     ConstraintError,
     ControllerError,
@@ -55,17 +58,97 @@ from .errors import (
     UrdfError,
     UrdfWarning,
 )
-from .ghjb import GhjbOptions, GhjbProblem, GhjbSolution, solve_ghjb
-from .ghjb_controller import GhjbController, GhjbDesignOptions
-from .lqr import lqr_gain
-from .motion import DesiredMotion, solve_desired_motion
-from .motor import MotorEnvelope
-from .orientation import ConstantOrientation, OrientationInterpolation
-from .quadrature import QuadratureSpec
-from .reduced import ReducedModel
-from .robot import RobotModel, load_robot
-from .scenario import Scenario, Study, build_study, check_scenario, load_scenario
-from .simulate import SimulationResult, simulate
+
+_LAZY = {  # public name -> module that defines it (imported on first use, PEP 562)
+    "ComputedTorqueController": "controllers",
+    "ConstantOrientation": "orientation",
+    "ConstraintSet": "constraints",
+    "Controller": "controllers",
+    "CoordinatePath": "constraints",
+    "CustomBasis": "basis",
+    "DesiredMotion": "motion",
+    "DlccProblem": "dlcc",
+    "DlccResult": "dlcc",
+    "FrameTask": "constraints",
+    "GhjbController": "ghjb_controller",
+    "GhjbDesignOptions": "ghjb_controller",
+    "GhjbOptions": "ghjb",
+    "GhjbProblem": "ghjb",
+    "GhjbSolution": "ghjb",
+    "JointCombination": "constraints",
+    "LqrController": "controllers",
+    "MonomialBasis": "basis",
+    "MotorEnvelope": "motor",
+    "NoSlip": "constraints",
+    "OpenLoopBound": "dlcc",
+    "OrientationInterpolation": "orientation",
+    "QuadratureSpec": "quadrature",
+    "ReducedModel": "reduced",
+    "RobotModel": "robot",
+    "Scenario": "scenario",
+    "SimulationResult": "simulate",
+    "Study": "scenario",
+    "build_study": "scenario",
+    "check_scenario": "scenario",
+    "find_dlcc": "dlcc",
+    "load_robot": "robot",
+    "load_scenario": "scenario",
+    "lqr_gain": "lqr",
+    "monomial_basis": "basis",
+    "open_loop_bound": "dlcc",
+    "simulate": "simulate",
+    "solve_desired_motion": "motion",
+    "solve_ghjb": "ghjb",
+}
+
+if TYPE_CHECKING:  # what static analysis sees (the names above, imported eagerly)
+    from .basis import CustomBasis, MonomialBasis, monomial_basis
+    from .constraints import ConstraintSet, CoordinatePath, FrameTask, JointCombination, NoSlip
+    from .controllers import ComputedTorqueController, Controller, LqrController
+    from .dlcc import DlccProblem, DlccResult, OpenLoopBound, find_dlcc, open_loop_bound
+    from .ghjb import GhjbOptions, GhjbProblem, GhjbSolution, solve_ghjb
+    from .ghjb_controller import GhjbController, GhjbDesignOptions
+    from .lqr import lqr_gain
+    from .motion import DesiredMotion, solve_desired_motion
+    from .motor import MotorEnvelope
+    from .orientation import ConstantOrientation, OrientationInterpolation
+    from .quadrature import QuadratureSpec
+    from .reduced import ReducedModel
+    from .robot import RobotModel, load_robot
+    from .scenario import Scenario, Study, build_study, check_scenario, load_scenario
+    from .simulate import SimulationResult, simulate
+
+
+def __getattr__(name: str):
+    """Import the module behind a public name on first use: ``import dlcc_pin`` stays light
+    (no scipy, matplotlib or Meshcat; Pinocchio only when a model is needed)."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'dlcc_pin' has no attribute {name!r}")
+    from importlib import import_module
+
+    value = getattr(import_module(f".{module}", __name__), name)
+    globals()[name] = value  # later lookups skip __getattr__
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
+
+class _Package(ModuleType):
+    """Importing a submodule sets it as an attribute of the package: for a submodule named like
+    the function it exports (``dlcc_pin.simulate``), keep the function there, as the eager
+    imports did."""
+
+    def __setattr__(self, name: str, value) -> None:
+        if isinstance(value, ModuleType) and _LAZY.get(name) == name:
+            value = getattr(value, name)
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
+
 
 __version__ = "0.1.0"
 

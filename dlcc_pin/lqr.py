@@ -21,7 +21,6 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-import scipy.linalg
 
 from .errors import NotStabilizingError, ShapeError
 
@@ -90,6 +89,8 @@ def lqr_gain(
     B = np.asarray(B, dtype=float)
     check_stabilizable(A, B)
     try:
+        import scipy.linalg  # here, not at import: `import dlcc_pin` stays light
+
         P = scipy.linalg.solve_continuous_are(A, B, Q, R)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise NotStabilizingError(

@@ -20,7 +20,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from .constraints import ConstraintSet
 from .errors import (
@@ -480,6 +479,8 @@ def solve_desired_motion(
         return log_max_cond - float(np.log(sv[0] / max(sv[-1], 1e-300)))
 
     singular.terminal = True
+    from scipy.integrate import solve_ivp  # here: a cached motion never needs scipy
+
     try:
         sol = solve_ivp(
             rhs,
