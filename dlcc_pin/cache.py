@@ -166,12 +166,12 @@ class DiskCache:
             return None
         try:
             with np.load(path, allow_pickle=False) as data:
-                if str(data["key"]) != key:
-                    raise ValueError("the file holds another key")
-                return {n: data[n] for n in names}
-        except Exception:  # corrupt, truncated, foreign: never trusted
+                arrays = {n: data[n] for n in names} if str(data["key"]) == key else None
+        except Exception:  # corrupt, truncated, an array missing: never trusted
+            arrays = None
+        if arrays is None:  # unreadable or another key's file
             path.unlink(missing_ok=True)
-            return None
+        return arrays
 
     def save(self, kind: str, key: str, arrays: dict[str, np.ndarray]) -> Path | None:
         """Write entry (kind, key) atomically (temporary file + rename); None if the folder is
