@@ -291,7 +291,9 @@ def _html(result, study, out: Path) -> dict:
 
 def _sweep(args) -> int:
     from .maps import markdown_text, plan_map, run_map
+    from .outputs import check_output_folder
 
+    check_output_folder(args.out, ())  # before any work: an unusable --out is one line now
     plan = plan_map(args.scenario if args.scenario else default_scenario(), args.set)
     if args.workers is not None and args.workers < 0:
         raise DlccError(f"--workers must be >= 0, found {args.workers}")

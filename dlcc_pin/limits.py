@@ -10,7 +10,7 @@ quantity                      limit
 desired-motion samples        ``MAX_MOTION_SAMPLES`` = duration / motion_dt + 1
 RK4 steps per simulation      ``MAX_RK4_STEPS`` = duration / dt (``dt_max`` for "auto")
 payload grid points           ``MAX_GRID_POINTS`` = (m_max - m_min) / precision
-simulations of a search       ``MAX_SIMULATIONS`` (a scan runs one per grid point)
+payloads a scan may try       ``MAX_SCAN_POINTS`` (a scan runs one per grid point)
 ``monotone_check``            ``MAX_MONOTONE_CHECK`` extra simulations
 ============================  ==========================================================
 
@@ -27,7 +27,7 @@ from .errors import SizeLimitError
 MAX_MOTION_SAMPLES = 2_000_000
 MAX_RK4_STEPS = 2_000_000
 MAX_GRID_POINTS = 10**9
-MAX_SIMULATIONS = 10_000
+MAX_SCAN_POINTS = 1_000_000
 MAX_MONOTONE_CHECK = 1_000
 
 
@@ -71,7 +71,7 @@ def check_search_size(
     precision: float, m_min: float, m_max: float, method: str, monotone_check: int
 ) -> int:
     """Grid points of the payload search (``(m_max - m_min) / precision``, all [kg]); refuses a
-    range smaller than the precision, a scan of more than :data:`MAX_SIMULATIONS` points, more
+    range smaller than the precision, a scan of more than :data:`MAX_SCAN_POINTS` points, more
     than :data:`MAX_MONOTONE_CHECK` extra checks. Returns the number of grid steps."""
     if not m_max > m_min:
         raise SizeLimitError(
@@ -98,14 +98,15 @@ def check_search_size(
             steps,
             MAX_GRID_POINTS,
         )
-    if method == "scan" and steps + 1 > MAX_SIMULATIONS:
+    if method == "scan" and steps + 1 > MAX_SCAN_POINTS:
         raise SizeLimitError(
-            f"a scan over {steps + 1:.0f} payloads (m_max - m_min = {m_max - m_min:g} kg in "
-            f"steps of {precision:g} kg) is more than {MAX_SIMULATIONS:,} simulations; use "
-            "method = \"bisection\", a larger precision or a smaller m_max",
+            f"a scan over {steps + 1:.3g} payloads (m_max - m_min = {m_max - m_min:g} kg in "
+            f"steps of {precision:g} kg) may need as many simulations; the limit is "
+            f"{MAX_SCAN_POINTS:,}: use method = \"bisection\", a larger precision or a smaller "
+            "m_max",
             "method",
             steps + 1,
-            MAX_SIMULATIONS,
+            MAX_SCAN_POINTS,
         )
     if not 0 <= monotone_check <= MAX_MONOTONE_CHECK:
         raise SizeLimitError(
@@ -123,7 +124,7 @@ __all__ = [
     "MAX_MONOTONE_CHECK",
     "MAX_MOTION_SAMPLES",
     "MAX_RK4_STEPS",
-    "MAX_SIMULATIONS",
+    "MAX_SCAN_POINTS",
     "check_motion_size",
     "check_search_size",
     "check_step_count",

@@ -31,7 +31,7 @@ import signal
 import tempfile
 import threading
 import uuid
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 
 from .errors import OutputError
@@ -54,6 +54,8 @@ RUN_FILES = (
     "tracking_error.png",
     "search.png",
 )
+#: files ``dlcc sweep`` writes
+SWEEP_FILES = ("sweep.json", "sweep.md")
 _STAGING_PREFIX = ".dlcc-tmp-"
 
 
@@ -104,6 +106,9 @@ def check_output_folder(out: str | Path, names: Iterable[str] = RUN_FILES) -> Pa
 class OutputFolder:
     """Write a run's files into a temporary folder beside ``out``; :meth:`commit` moves them in.
 
+    ``owned`` are the file names this kind of output writes (a ``dlcc run``'s by default):
+    only those of an earlier output are replaced or removed.
+
     Use as a context manager: leaving it without a commit (an exception, an interrupt) removes
     the temporary folder and leaves ``out`` untouched::
 
@@ -112,8 +117,11 @@ class OutputFolder:
             folder.commit()
     """
 
-    def __init__(self, out: str | Path, run_id: str | None = None):
-        self.out = check_output_folder(out)
+    def __init__(
+        self, out: str | Path, run_id: str | None = None, *, owned: Sequence[str] = RUN_FILES
+    ):
+        self.owned = tuple(owned)
+        self.out = check_output_folder(out, self.owned)
         self.run_id = run_id or new_run_id()
         self.staging: Path | None = None
         self.committed: dict[str, Path] = {}
@@ -152,7 +160,7 @@ class OutputFolder:
             raise OutputError("the output folder is not open (use it in a with block)")
         names = sorted(p.name for p in self.staging.iterdir())
         names.sort(key=lambda n: n == "result.json")  # result.json last
-        old = previous_run_files(self.out)
+        old = previous_run_files(self.out, self.owned)
         try:
             self.out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
@@ -171,9 +179,9 @@ class OutputFolder:
         return dict(self.committed)
 
 
-def previous_run_files(out: Path) -> set[str]:
+def previous_run_files(out: Path, owned: Sequence[str] = RUN_FILES) -> set[str]:
     """Files of the run in ``out``: those its ``result.json`` lists, else (an older version of
-    the tool wrote no list) the run files present. Only plain names, never a path."""
+    the tool wrote no list) the ``owned`` files present. Only names in ``owned``."""
     result = out / "result.json"
     listed: Iterable[str] | None = None
     try:
@@ -184,8 +192,8 @@ def previous_run_files(out: Path) -> set[str]:
     except (OSError, ValueError):
         pass
     if listed is None:
-        listed = [n for n in RUN_FILES if (out / n).is_file()]
-    return {n for n in listed if isinstance(n, str) and n == Path(n).name and n in RUN_FILES}
+        listed = [n for n in owned if (out / n).is_file()]
+    return {n for n in listed if isinstance(n, str) and n in owned}
 
 
 def file_manifest(folder: Path, names: Iterable[str]) -> dict[str, dict]:
@@ -265,6 +273,7 @@ def terminate_as_interrupt() -> Iterator[None]:
 
 __all__ = [
     "RUN_FILES",
+    "SWEEP_FILES",
     "OutputFolder",
     "check_output_folder",
     "file_manifest",

@@ -22,7 +22,14 @@ from . import cache
 from .constraints import CONSTRAINT_KINDS, ConstraintSet, FrameTask
 from .controllers import CONTROLLERS, Controller
 from .dlcc import DlccProblem, DlccResult, find_dlcc
-from .errors import DlccError, ModelError, RobotFileNotFoundError, ScenarioError
+from .errors import (
+    DlccError,
+    ModelError,
+    RobotFileNotFoundError,
+    ScenarioError,
+    SizeLimitError,
+)
+from .limits import check_motion_size, check_step_count
 from .motion import DesiredMotion, cached_motion, solve_desired_motion
 from .motor import MotorEnvelope
 from .reduced import ReducedModel
@@ -35,6 +42,7 @@ from .spec import (
     content_hash,
     plain,
 )
+from .text import quote
 from .trajectory import Shifted, TimeScaled, Trajectory
 
 if sys.version_info >= (3, 11):
@@ -180,20 +188,56 @@ def _override_path(name: str) -> tuple[str, str | None]:
     )
 
 
+#: the largest scenario file read [bytes]
+MAX_SCENARIO_BYTES = 1_000_000
+
+
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario TOML file (errors name the file and the field)."""
+    """Read and validate a scenario TOML file (errors name the file and the field).
+
+    The file must be a regular file of at most :data:`MAX_SCENARIO_BYTES`, UTF-8 text (TOML's
+    encoding) without NUL characters."""
     path = Path(path)
-    src = str(path)
-    if not path.exists():
-        raise ScenarioError(f"scenario file not found: {path}")
-    text = path.read_text()
+    src = quote(str(path))[1:-1]
+    try:
+        if not path.exists():
+            raise ScenarioError(f"scenario file not found: {src}")
+        if path.is_dir():
+            raise ScenarioError("is a folder, not a scenario file", source=src)
+        size = path.stat().st_size
+        if size > MAX_SCENARIO_BYTES:
+            raise ScenarioError(
+                f"is {size:,} bytes; a scenario file is at most {MAX_SCENARIO_BYTES:,}", source=src
+            )
+        data = path.read_bytes()
+    except OSError as exc:  # a name too long, no permission, not a regular file
+        raise ScenarioError(f"cannot be read: {exc.strerror or exc}", source=src) from exc
+    text = _decode(data, src)
     if not text.strip():
         raise ScenarioError("the scenario file is empty", source=src)
     try:
-        data = tomllib.loads(text)
+        table = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"not valid TOML: {exc}", source=src) from exc
-    return Scenario.from_table(data, source=src, base_dir=path.parent)
+    return Scenario.from_table(table, source=str(path), base_dir=path.parent)
+
+
+def _decode(data: bytes, src: str) -> str:
+    """The text of a scenario file: UTF-8 (a BOM allowed); UTF-16/32 and binary refused."""
+    if data.startswith((b"\xff\xfe", b"\xfe\xff")) or (len(data) > 1 and b"\x00" in data[:2]):
+        raise ScenarioError(
+            "is UTF-16 or UTF-32 encoded; TOML files are UTF-8 (re-save it as UTF-8)", source=src
+        )
+    if b"\x00" in data:
+        raise ScenarioError("is a binary file (it holds NUL bytes), not TOML text", source=src)
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            f"is not UTF-8 text (byte {exc.start}: {data[exc.start : exc.start + 1]!r}); TOML "
+            "files are UTF-8",
+            source=src,
+        ) from exc
 
 
 def parse_scenario(
@@ -318,9 +362,24 @@ def _constraints(sc: Scenario, robot: RobotModel) -> tuple[FrameTask, list]:
     return task, cons
 
 
+def _check_sizes(sc: Scenario, duration: float) -> None:
+    """The desired-motion samples and the RK4 steps of one simulation, before either is
+    allocated (:mod:`dlcc_pin.limits`)."""
+    dl = sc.spec.dlcc
+    try:
+        check_motion_size(duration, dl.motion_dt, field="dlcc.motion_dt")
+        if dl.dt == "auto":
+            check_step_count(duration, dl.dt_max, field="dlcc.dt_max")
+        else:
+            check_step_count(duration, float(dl.dt), field="dlcc.dt")
+    except SizeLimitError as exc:
+        raise ScenarioError(str(exc), exc.field, sc.source) from None
+
+
 def _build(sc: Scenario, robot: RobotModel, motion: DesiredMotion | None) -> Study:
     src = sc.source
     task, cons = _constraints(sc, robot)
+    _check_sizes(sc, task.duration)
     cset = ConstraintSet(robot, cons)
     q0 = robot.neutral()
     guess = sc.spec.robot.initial_configuration

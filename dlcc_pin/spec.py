@@ -29,10 +29,12 @@ import numpy as np
 from .constraints import nonholonomic_kinds
 from .controllers import CONTROLLERS
 from .dlcc import SEARCH_METHODS
-from .errors import DlccError, ScenarioError, ShapeError
+from .errors import DlccError, ScenarioError, ShapeError, SizeLimitError
 from .ghjb_controller import INPUT_MATRIX_MODES
+from .limits import check_search_size
 from .orientation import TASK_AXES
 from .robot import AXIS_VECTORS, BASE_TYPES
+from .text import quote
 from .trajectory import TRAJECTORY_KINDS
 
 #: world axes a position task can follow (``[task] axes``)
@@ -169,9 +171,9 @@ class TableReader:
             return default
         value = self.raw(key)
         if not isinstance(value, str):
-            raise self.error(key, f"must be a string, found {value!r}")
+            raise self.error(key, f"must be a string, found {quote(value)}")
         if choices is not None and value not in choices:
-            raise self.error(key, f"must be one of {', '.join(choices)}; found {value!r}")
+            raise self.error(key, f"must be one of {', '.join(choices)}; found {quote(value)}")
         return value
 
     def number(
@@ -190,7 +192,7 @@ class TableReader:
             return default
         value = self.raw(key)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.error(key, f"must be a number{u}, found {value!r}")
+            raise self.error(key, f"must be a number{u}, found {quote(value)}")
         value = float(value)
         if not math.isfinite(value):
             raise self.error(key, f"must be finite{u}, found {value}")
@@ -205,7 +207,7 @@ class TableReader:
             return default
         value = self.raw(key)
         if isinstance(value, bool) or not isinstance(value, int):
-            raise self.error(key, f"must be an integer, found {value!r}")
+            raise self.error(key, f"must be an integer, found {quote(value)}")
         if value < minimum:
             raise self.error(key, f"must be >= {minimum}, found {value}")
         return value
@@ -215,7 +217,7 @@ class TableReader:
             return default
         value = self.raw(key)
         if not isinstance(value, bool):
-            raise self.error(key, f"must be true or false, found {value!r}")
+            raise self.error(key, f"must be true or false, found {quote(value)}")
         return value
 
     def numbers(
@@ -232,14 +234,14 @@ class TableReader:
             return default
         value = self.raw(key)
         if not isinstance(value, (list, tuple)) or not all(_is_number(v) for v in value):
-            raise self.error(key, f"must be a list of numbers, found {value!r}")
+            raise self.error(key, f"must be a list of numbers, found {quote(value)}")
         if length is not None and len(value) != length:
             raise self.error(key, f"must have {length} entries, found {len(value)}")
         out = tuple(float(v) for v in value)
         if not all(math.isfinite(v) for v in out):
-            raise self.error(key, f"must be finite, found {value!r}")
+            raise self.error(key, f"must be finite, found {quote(value)}")
         if positive and not all(v > 0 for v in out):
-            raise self.error(key, f"entries must be > 0, found {value!r}")
+            raise self.error(key, f"entries must be > 0, found {quote(value)}")
         return out
 
     def strings(self, key: str, default=(), *, required: bool = False) -> tuple[str, ...]:
@@ -247,7 +249,7 @@ class TableReader:
             return tuple(default)
         value = self.raw(key)
         if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
-            raise self.error(key, f"must be a list of strings, found {value!r}")
+            raise self.error(key, f"must be a list of strings, found {quote(value)}")
         return tuple(value)
 
     def number_table(self, key: str) -> Table:
@@ -493,8 +495,10 @@ class MotorsSpec(Spec):
         return cls(stall, speed, gear)
 
 
-def _weight(t: TableReader, key: str, default: float):
-    """Q or R: a number > 0, a list (the diagonal) or a matrix (rows as tuples)."""
+def _weight(t: TableReader, key: str, default: float, *, definite: bool):
+    """Q or R: a number > 0, a list (the diagonal) or a symmetric matrix (rows as tuples);
+    positive definite when ``definite`` (R: the control cost must be invertible), else
+    positive semi-definite (Q)."""
     if not t.has(key):
         t.used.add(key)
         return default
@@ -507,8 +511,24 @@ def _weight(t: TableReader, key: str, default: float):
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         arr = None
-    if arr is None or arr.ndim not in (1, 2) or not np.all(np.isfinite(arr)):
-        raise t.error(key, f"must be a number, a list (diagonal) or a matrix, found {value!r}")
+    if arr is None or arr.ndim not in (1, 2) or arr.size == 0 or not np.all(np.isfinite(arr)):
+        raise t.error(key, f"must be a number, a list (diagonal) or a matrix, found {quote(value)}")
+    if arr.ndim == 2 and (arr.shape[0] != arr.shape[1] or not np.allclose(arr, arr.T)):
+        raise t.error(key, f"must be a symmetric square matrix, found {quote(value)}")
+    eig = arr if arr.ndim == 1 else np.linalg.eigvalsh(arr)
+    scale = float(np.max(np.abs(eig)))
+    if definite and not np.min(eig) > 1e-12 * scale:
+        raise t.error(
+            key,
+            f"must be positive definite (a singular {key} has no inverse in the control law); "
+            f"eigenvalues {', '.join(f'{e:.3g}' for e in np.sort(eig))}",
+        )
+    if not definite and (np.min(eig) < -1e-12 * scale or not scale > 0):
+        raise t.error(
+            key,
+            f"must be positive semi-definite and not zero; eigenvalues "
+            f"{', '.join(f'{e:.3g}' for e in np.sort(eig))}",
+        )
     return tuple(float(v) for v in arr) if arr.ndim == 1 else tuple(map(tuple, arr.tolist()))
 
 
@@ -520,12 +540,12 @@ def _domain(t: TableReader):
         isinstance(r, (list, tuple)) and len(r) == 2 and all(_is_number(v) for v in r)
         for r in raw
     ):
-        raise t.error("domain", f"must be a list of [low, high] pairs, found {raw!r}")
+        raise t.error("domain", f"must be a list of [low, high] pairs, found {quote(raw)}")
     domain = tuple((float(a), float(b)) for a, b in raw)
     if not all(math.isfinite(v) for pair in domain for v in pair):
-        raise t.error("domain", f"must be finite, found {raw!r}")
+        raise t.error("domain", f"must be finite, found {quote(raw)}")
     if any(not a < b for a, b in domain):
-        raise t.error("domain", f"each pair needs low < high, found {raw!r}")
+        raise t.error("domain", f"each pair needs low < high, found {quote(raw)}")
     return domain
 
 
@@ -553,7 +573,7 @@ class ControllerSpec(Spec):
     @classmethod
     def from_table(cls, t: TableReader) -> ControllerSpec:
         kind = t.string("type", "ghjb", choices=CONTROLLERS.names())
-        Q, R = _weight(t, "Q", 1.0), _weight(t, "R", 1e-4)
+        Q, R = _weight(t, "Q", 1.0, definite=False), _weight(t, "R", 1e-4, definite=True)
         raw_degrees = t.numbers("basis_degrees", (2.0,))
         if any(d != int(d) for d in raw_degrees):
             raise t.error("basis_degrees", f"must be integers, found {list(raw_degrees)}")
@@ -649,6 +669,10 @@ class DlccSpec(Spec):
             t.integer("monotone_check", 0, minimum=0),
         )
         t.finish(optional=("dt",))
+        try:  # the size of the search, before anything runs (dlcc_pin.limits)
+            check_search_size(precision, m_min, m_max, method, out.monotone_check)
+        except SizeLimitError as exc:
+            raise t.error(exc.field, str(exc)) from None
         return out
 
 
@@ -658,7 +682,7 @@ def _paper(top: TableReader) -> Table:
         raise top.error("paper", "must be a table of reference values")
     if "dlcc_kg" in paper and not _is_number(paper["dlcc_kg"]):
         found = paper["dlcc_kg"]
-        raise top.error("paper.dlcc_kg", f"must be a number [kg], found {found!r}")
+        raise top.error("paper.dlcc_kg", f"must be a number [kg], found {quote(found)}")
     return Table(paper)
 
 
@@ -727,18 +751,18 @@ def _check_parameter_types(spec: TrajectorySpec, source: str | None) -> None:
     for key, value in spec.params.items():
         where = f"{spec.field}.{key}"
         if key in _NUMBER_PARAMS and not _is_number(value):
-            raise ScenarioError(f"must be a number, found {value!r}", where, source)
+            raise ScenarioError(f"must be a number, found {quote(value)}", where, source)
         if key in _POINT_PARAMS | _LIST_PARAMS and not (
             isinstance(value, list) and value and all(_is_number(v) for v in value)
         ):
-            raise ScenarioError(f"must be a list of numbers, found {value!r}", where, source)
+            raise ScenarioError(f"must be a list of numbers, found {quote(value)}", where, source)
         if key == "waypoints" and not (
             isinstance(value, list)
             and len(value) >= 2
             and all(isinstance(w, list) and all(_is_number(v) for v in w) for w in value)
         ):
             raise ScenarioError(
-                f"must be a list of at least two points (lists of numbers), found {value!r}",
+                f"must be a list of at least two points (lists of numbers), found {quote(value)}",
                 where,
                 source,
             )

@@ -20,6 +20,7 @@ def test_counts_below_the_limits_are_returned():
     assert check_motion_size(12.0, 0.005) == 2401
     assert check_step_count(12.0, 0.0025) == 4800
     assert check_search_size(0.01, 0.0, 200.0, "bisection", 0) == 20000
+    assert check_search_size(0.01, 0.0, 200.0, "scan", 0) == 20000  # the default range
 
 
 @pytest.mark.parametrize(
@@ -34,7 +35,7 @@ def test_counts_below_the_limits_are_returned():
         (check_search_size, (1e9, 0.0, 0.001, "bisection", 0), "precision"),
         (check_search_size, (1e-12, 0.0, 1000.0, "bisection", 0), "precision"),
         (check_search_size, (0.01, 5.0, 5.0, "bisection", 0), "m_max"),
-        (check_search_size, (0.01, 0.0, 1000.0, "scan", 0), "method"),
+        (check_search_size, (1e-4, 0.0, 1000.0, "scan", 0), "method"),
         (check_search_size, (0.01, 0.0, 10.0, "bisection", 10**12), "monotone_check"),
         (check_search_size, (0.01, 0.0, 10.0, "bisection", -1), "monotone_check"),
     ],
