@@ -25,7 +25,7 @@ nbclient = pytest.importorskip("nbclient")
 pytest.importorskip("ipykernel")
 
 NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
-NAMES = ("01_planar_case", "02_puma_case", "03_bring_your_own_robot")
+NAMES = ("01_planar_case", "02_puma_case", "03_bring_your_own_robot", "04_dlcc_maps")
 BUDGET_S = 180.0
 KERNEL = "dlcc-pin-tests"
 
@@ -124,3 +124,14 @@ def test_bring_your_own_robot_notebook(kernel_name):
     assert "x_f" in text and "shoulder_pan_joint" in text
     assert "scenario ok" in text
     assert "valid frame names" in text
+
+
+def test_maps_notebook(kernel_name):
+    nb = execute("04_dlcc_maps", kernel_name)
+    text = texts(nb)
+    assert "3 points on Dask LocalCluster of 2 worker process(es)" in text
+    assert "reused 3, computed 0" in text
+    assert "limited by" in text and "task.offset[0]=-0.1" in text
+    assert "sweep.png" in text
+    outputs = [o for c in nb.cells for o in c.get("outputs", [])]
+    assert sum("image/png" in o.get("data", {}) for o in outputs) == 2  # the curve, the heatmap
