@@ -224,7 +224,11 @@ def load_scenario(path: str | Path) -> Scenario:
 
 def _decode(data: bytes, src: str) -> str:
     """The text of a scenario file: UTF-8 (a BOM allowed); UTF-16/32 and binary refused."""
-    if data.startswith((b"\xff\xfe", b"\xfe\xff")) or (len(data) > 1 and b"\x00" in data[:2]):
+    head = data[:8]
+    utf16 = len(head) >= 4 and (
+        head[1::2] == b"\x00" * len(head[1::2]) or head[::2] == b"\x00" * len(head[::2])
+    )
+    if data.startswith((b"\xff\xfe", b"\xfe\xff")) or utf16:
         raise ScenarioError(
             "is UTF-16 or UTF-32 encoded; TOML files are UTF-8 (re-save it as UTF-8)", source=src
         )
@@ -353,8 +357,7 @@ def _constraints(sc: Scenario, robot: RobotModel) -> tuple[FrameTask, list]:
         kind = CONSTRAINT_KINDS.get(red.nonholonomic, "redundancy.nonholonomic", src)
         if kind.requires_base is not None and robot.base.kind != kind.requires_base:
             raise ScenarioError(
-                f"a {red.nonholonomic.replace('_', ' ')} needs robot.base = "
-                f"{kind.requires_base!r}",
+                f"a {red.nonholonomic.replace('_', ' ')} needs robot.base = {kind.requires_base!r}",
                 "redundancy.nonholonomic",
                 src,
             )

@@ -280,3 +280,14 @@ def test_an_interrupt_while_the_files_move_in_leaves_the_new_run(old_run):
     info = check_complete(old_run)
     assert info["scenario"] == "child" and (old_run / "notes.txt").read_text() == "mine"
     assert leftovers(old_run) == []
+
+
+def test_a_capped_result_says_so_in_the_summary_and_in_result_json(tmp_path):
+    """A search that never found an infeasible payload below m_max is a lower bound only."""
+    capped = dataclasses.replace(tiny_result(3.0), capped=True, next_infeasible_kg=None)
+    line = next(x for x in report.summary_table(capped).splitlines() if x.startswith("DLCC"))
+    assert "capped" in line
+    report.write_outputs(capped, tmp_path / "out")
+    assert json.loads((tmp_path / "out" / "result.json").read_text())["capped"] is True
+    plain = report.summary_table(tiny_result(3.0))
+    assert "capped" not in plain
