@@ -284,6 +284,15 @@ def test_a_scenario_path_that_is_no_file_is_one_error_line(tmp_path, capsys, cas
 
 # --- URDF mutations ------------------------------------------------------------------------------
 
+
+def mesh_link(ref: str) -> str:
+    """A link ``m`` with a visual mesh ``ref``, fixed to link2, then ``</robot>``."""
+    return (
+        f'<link name="m"><visual><geometry><mesh filename="{ref}"/></geometry></visual></link>'
+        '<joint name="jm" type="fixed"><parent link="link2"/><child link="m"/></joint></robot>'
+    )
+
+
 #: (old, new, element the error must name); old must occur in the planar URDF
 URDF_MUTATIONS = {
     "mass_negative": ('<mass value="3.0"/>', '<mass value="-3.0"/>', "link 'link2'"),
@@ -332,35 +341,16 @@ URDF_MUTATIONS = {
     "duplicate_joint": ('<joint name="joint2"', '<joint name="joint1"', "joint 'joint1'"),
     "two_parents": ('<child link="link2"/>', '<child link="link1"/>', "joint 'joint2'"),
     "zero_mass_arm": ('<mass value="3.0"/>', '<mass value="0.0"/>', "joint 'joint2'"),
-    "mesh_outside": (
-        "</robot>",
-        '<link name="m"><visual><geometry><mesh filename="../../../etc/'
-        'passwd"/></geometry></visual></link><joint name="jm" type="fixed">'
-        '<parent link="link2"/><child link="m"/></joint></robot>',
-        "link 'm'",
-    ),
-    "mesh_package_escape": (
-        "</robot>",
-        '<link name="m"><visual><geometry><mesh filename="'
-        'package://../../etc/passwd"/></geometry></visual></link><joint '
-        'name="jm" type="fixed"><parent link="link2"/><child link="m"/>'
-        "</joint></robot>",
-        "link 'm'",
-    ),
-    "mesh_absolute": (
-        "</robot>",
-        '<link name="m"><visual><geometry><mesh filename="/etc/passwd"'
-        '/></geometry></visual></link><joint name="jm" type="fixed"><parent '
-        'link="link2"/><child link="m"/></joint></robot>',
-        "link 'm'",
-    ),
-    "mesh_http": (
-        "</robot>",
-        '<link name="m"><visual><geometry><mesh filename="http://x/a.stl"'
-        '/></geometry></visual></link><joint name="jm" type="fixed"><parent '
-        'link="link2"/><child link="m"/></joint></robot>',
-        "link 'm'",
-    ),
+    **{
+        f"mesh_{name}": ("</robot>", mesh_link(ref), "link 'm'")
+        for name, ref in (
+            ("outside", "../../../etc/passwd"),
+            ("package_escape", "package://../../etc/passwd"),
+            ("absolute", "/etc/passwd"),
+            ("file_url", "file:///etc/passwd"),
+            ("http", "http://x/a.stl"),
+        )
+    },
 }
 #: damage to the XML itself: the error gives the line or the element
 URDF_XML = {
