@@ -70,3 +70,40 @@ def turning_result(payload_kg: float = 1.0):
         arrays={"t": t, "q": t[:, None], "ee": ee, "ee_des": ee}, payload_kg=payload_kg
     )
     return RecordedResult(run, run, None, payload_kg, {})
+
+
+COLLADA = """<?xml version="1.0" encoding="utf-8"?>
+<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">
+  <asset><unit name="meter" meter="1"/><up_axis>Z_UP</up_axis></asset>
+  <library_images>
+    <image id="own"><init_from>tex.png</init_from></image>
+    <image id="outside"><init_from>../../secret.png</init_from></image>
+    <image id="absolute"><init_from>{absolute}</init_from></image>
+    <image id="web"><init_from>https://example.com/track.png</init_from></image>
+  </library_images>
+  <library_geometries><geometry id="tri"><mesh>
+    <source id="pos"><float_array id="pos-a" count="9">0 0 0 0.5 0 0 0 0.05 0</float_array>
+      <technique_common><accessor source="#pos-a" count="3" stride="3">
+        <param name="X" type="float"/><param name="Y" type="float"/><param name="Z" type="float"/>
+      </accessor></technique_common></source>
+    <vertices id="v"><input semantic="POSITION" source="#pos"/></vertices>
+    <triangles count="1"><input semantic="VERTEX" source="#v" offset="0"/><p>0 1 2</p></triangles>
+  </mesh></geometry></library_geometries>
+  <library_visual_scenes><visual_scene id="s"><node id="n"><instance_geometry url="#tri"/>
+  </node></visual_scene></library_visual_scenes>
+  <scene><instance_visual_scene url="#s"/></scene>
+</COLLADA>
+"""
+
+
+def textured_robot_folder(folder: Path) -> Path:
+    """``folder/secret.png`` (outside the robot) and ``folder/robot/hostile.urdf`` whose arm is the
+    one-triangle Collada mesh ``meshes/arm.dae``, naming its own ``meshes/tex.png``, the secret
+    (``../../secret.png`` and by absolute path) and a URL as textures; returns the URDF."""
+    secret = Path(folder) / "secret.png"
+    secret.write_bytes(b"SECRET-PIXELS")
+    meshes = Path(folder) / "robot" / "meshes"
+    meshes.mkdir(parents=True)
+    (meshes / "tex.png").write_bytes(b"OWN-PIXELS")
+    (meshes / "arm.dae").write_text(COLLADA.format(absolute=secret.resolve()), encoding="utf-8")
+    return hostile_urdf(meshes.parent, mesh="meshes/arm.dae")

@@ -36,9 +36,9 @@ replay = pytest.importorskip("dlcc_pin.replay")
 Image = pytest.importorskip("PIL.Image")
 
 try:
-    from tests.replay_inputs import hostile_robot, turning_result
+    from tests import replay_inputs as inputs
 except ImportError:  # pragma: no cover - run from inside tests/
-    from replay_inputs import hostile_robot, turning_result
+    import replay_inputs as inputs
 
 WIDTH, HEIGHT = 1024, 768
 PIXEL_DELTA = 24
@@ -99,7 +99,7 @@ def pages(planar_study, planar_result, tmp_path_factory) -> dict[str, Path]:
     out["empty"] = folder / "empty.html"
     out["empty"].write_text(replay.static_visualizer().static_html(), encoding="utf-8")
     out["hostile"] = replay.write_replay_html(
-        hostile_robot(folder), turning_result(), folder / "hostile.html", fps=5
+        inputs.hostile_robot(folder), inputs.turning_result(), folder / "hostile.html", fps=5
     )
     return out
 

@@ -33,9 +33,9 @@ from dlcc_pin.errors import DlccError  # noqa: E402
 from dlcc_pin.report import write_outputs  # noqa: E402
 
 try:
-    from tests.replay_inputs import MARKUP, hostile_robot, turning_result
+    from tests import replay_inputs as inputs
 except ImportError:  # pragma: no cover - run from inside tests/
-    from replay_inputs import MARKUP, hostile_robot, turning_result
+    import replay_inputs as inputs
 
 COMMAND = re.compile(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)')
 
@@ -334,9 +334,9 @@ def test_page_is_byte_identical_and_ids_come_from_the_content(planar_study, plan
 def test_names_with_markup_stay_out_of_the_html(tmp_path):
     """Link, joint and frame names holding </script>, <b>, quotes and <img onerror> reach the page
     only inside the base64 drawing commands, with their markup percent-encoded."""
-    page = replay.replay_html(hostile_robot(tmp_path), turning_result(), fps=5)
+    page = replay.replay_html(inputs.hostile_robot(tmp_path), inputs.turning_result(), fps=5)
     empty = replay.static_visualizer().static_html()  # meshcat's own script holds some of them
-    for text in (*MARKUP, "<script", "window.pwned"):
+    for text in (*inputs.MARKUP, "<script", "window.pwned"):
         assert page.count(text) == empty.count(text), text
     paths = [c.get("path", "") for c in commands(page)]
     paths += [
@@ -488,3 +488,77 @@ def test_damaged_run_folder_is_one_error_line(run_dir, damage, capsys):
     assert len(err) == 1 and err[0].startswith("error: "), err
     assert expected in err[0] and "Traceback" not in err[0]
     assert not (run_dir / "replay.html").exists()
+
+
+def _objects(page: str) -> dict[str, dict]:
+    return {c["path"]: c for c in commands(page) if c["type"] == "set_object"}
+
+
+def test_missing_mesh_file_is_drawn_as_stand_in(tmp_path):
+    """A visual whose mesh file is gone: one warning, the skeleton pieces of its joint instead."""
+    import warnings
+
+    from dlcc_pin.errors import MissingMeshWarning
+
+    robot = inputs.hostile_robot(tmp_path)
+    robot.visual_model.geometryObjects[0].meshPath = str(tmp_path / "gone" / "arm.stl")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        page = replay.replay_html(robot, inputs.turning_result(), fps=5, no_load_style="robot")
+    missing = [w for w in caught if issubclass(w.category, MissingMeshWarning)]
+    assert len(missing) == 1 and "arm.stl" in str(missing[0].message)
+    objects = _objects(page)
+    for run in ("full_load", "no_load"):
+        visuals = f"/meshcat/{run}/robot/visuals/"
+        drawn = {p[len(visuals) :] for p in objects if p.startswith(visuals)}
+        assert drawn == {"stand_in/joint_1", "stand_in/link_ee"}, drawn  # ball, and the arm
+    visuals = "/meshcat/full_load/robot/visuals/stand_in/"
+    ball = objects[visuals + "joint_1"]["object"]["geometries"][0]
+    assert ball["type"] == "SphereGeometry" and ball["radius"] == pytest.approx(0.02)
+    arm = objects[visuals + "link_ee"]["object"]["geometries"][0]
+    assert arm["type"] == "CylinderGeometry" and arm["height"] == pytest.approx(0.5)  # to the tip
+
+
+def test_mesh_the_loader_did_not_find_is_drawn_as_stand_in(tmp_path):
+    """A URDF whose visual mesh does not exist loads with one warning (the loader's) and replays
+    with a stand-in on that link's joint, without a second warning."""
+    import warnings
+
+    from dlcc_pin.errors import MissingMeshWarning
+    from dlcc_pin.robot import load_robot
+
+    with pytest.warns(MissingMeshWarning):
+        robot = load_robot(
+            inputs.hostile_urdf(tmp_path, mesh="meshes/gone.stl"), base="fixed", ee_frame=inputs.TIP
+        )
+    assert len(robot.missing_visuals) == 1
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", MissingMeshWarning)
+        page = replay.replay_html(robot, inputs.turning_result(), fps=5)
+    assert "/meshcat/full_load/robot/visuals/stand_in/joint_1" in _objects(page)
+
+
+def test_page_embeds_only_textures_inside_the_mesh_folder(tmp_path):
+    """A Collada mesh naming textures outside its folder (../.., an absolute path, a URL): only its
+    own texture is embedded; the others are empty (nothing fetched), with one warning."""
+    import warnings
+
+    from dlcc_pin.errors import UrdfWarning
+    from dlcc_pin.robot import load_robot
+
+    robot = load_robot(inputs.textured_robot_folder(tmp_path), base="fixed", ee_frame=inputs.TIP)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        page = replay.replay_html(robot, inputs.turning_result(), fps=5, no_load_style="robot")
+    left_out = [w for w in caught if issubclass(w.category, UrdfWarning)]
+    assert len(left_out) == 1 and "secret.png" in str(left_out[0].message)
+    dae = [c["object"]["object"] for c in commands(page) if c["type"] == "set_object"]
+    dae = [o for o in dae if o.get("format") == "dae"]
+    assert len(dae) == 2  # both runs
+    own = "data:image/png;base64," + base64.b64encode(b"OWN-PIXELS").decode()
+    for obj in dae:
+        assert obj["resources"]["tex.png"] == own
+        others = {k: v for k, v in obj["resources"].items() if k != "tex.png"}
+        assert len(others) == 3 and set(others.values()) == {""}
+    secret = base64.b64encode(b"SECRET-PIXELS").decode()
+    assert not any(secret in str(c) or "SECRET-PIXELS" in str(c) for c in commands(page))

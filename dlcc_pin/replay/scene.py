@@ -36,7 +36,14 @@ import pinocchio as pin
 
 from ..errors import ReplayInputError
 from .commands import meshcat_module
-from .shapes import geometry_corners, mesh_bytes, moving_base, skeleton_model
+from .shapes import (
+    confined_visualizer,
+    geometry_corners,
+    mesh_bytes,
+    moving_base,
+    skeleton_model,
+    with_stand_ins,
+)
 
 PAYLOAD_DENSITY = 2000.0
 """Density of the payload sphere drawn in the replay [kg/m^3]."""
@@ -165,9 +172,7 @@ def _desired_path(run, task) -> np.ndarray:
 class _RunTrack:
     """One run drawn in the scene: its visualiser and keyframe data."""
 
-    def __init__(self, name, run, robot, geom_model, task):
-        from pinocchio.visualize import MeshcatVisualizer
-
+    def __init__(self, name, run, robot, geom_model, task, textures: dict):
         q = np.asarray(run.q)
         if q.ndim != 2 or q.shape[1] != robot.n:
             raise ReplayInputError(
@@ -177,7 +182,7 @@ class _RunTrack:
         self.name = name
         self.run = run
         self.model = robot.model
-        self.viz = MeshcatVisualizer(robot.model, None, geom_model)
+        self.viz = confined_visualizer(robot.model, geom_model, textures)
         self.q_pin = np.array([robot.to_pinocchio(qk)[0] for qk in np.asarray(q, dtype=float)])
         self.ee_fid = robot.ee_frame_id
         self.desired = _desired_path(run, task)
@@ -205,7 +210,7 @@ def _geometries(robot, no_load_style: str):
         raise ReplayInputError(
             f"no_load_style must be 'auto', 'robot' or 'skeleton', got {no_load_style!r}"
         )
-    visual = robot.visual_model
+    visual = with_stand_ins(robot)
     skeleton = skeleton_model(robot.model, robot.ee_frame_id)
     if no_load_style == "auto":
         heavy = visual is None or mesh_bytes(visual) > MESH_BUDGET_BYTES
@@ -329,9 +334,10 @@ def build_replay_scene(
     """
     meshcat = meshcat_module()
     full_geom, no_geom, no_load_style = _geometries(robot, no_load_style)
+    textures: dict = {}  # each Collada mesh's textures, read once for both runs
     runs = [
-        _RunTrack("full_load", result.full_load, robot, full_geom, task),
-        _RunTrack("no_load", result.no_load, robot, no_geom, task),
+        _RunTrack("full_load", result.full_load, robot, full_geom, task, textures),
+        _RunTrack("no_load", result.no_load, robot, no_geom, task, textures),
     ]
     lo, hi, floor_z = _extent(robot.model, full_geom, runs[0])
     if no_load_offset is None:
