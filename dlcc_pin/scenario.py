@@ -18,7 +18,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from . import cache
+from .actuators import JointMotors
 from .constraints import CONSTRAINT_KINDS, ConstraintSet, FrameTask
 from .controllers import CONTROLLERS, Controller
 from .dlcc import DlccProblem, DlccResult, find_dlcc
@@ -31,7 +34,8 @@ from .errors import (
 )
 from .limits import check_motion_size, check_step_count
 from .motion import DesiredMotion, cached_motion, solve_desired_motion
-from .motor import MotorEnvelope
+from .motor import MotorEnvelope, placeholder_limits
+from .orientation import expand_axes, orientation_trajectory, rotation_matrix
 from .reduced import ReducedModel
 from .robot import RobotModel
 from .spec import (
@@ -43,7 +47,7 @@ from .spec import (
     plain,
 )
 from .text import quote
-from .trajectory import Shifted, TimeScaled, Trajectory
+from .trajectory import Shifted, StraightLine, TimeScaled, Trajectory
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -326,13 +330,74 @@ def _timed(traj: Trajectory, sc: Scenario) -> Trajectory:
     return traj if scale is None else TimeScaled(traj, scale)
 
 
-def _constraints(sc: Scenario, robot: RobotModel) -> tuple[FrameTask, list]:
+def _orientation_target(sc: Scenario, robot: RobotModel, q0, duration: float):
+    """The ``[task.orientation]`` target: "initial" is the frame's rotation at ``q0``."""
+    spec = sc.spec.task.orientation
+    initial = robot.frame_placement(q0).rotation
+
+    def rot(key):
+        value = spec[key]
+        return initial if value == "initial" else value
+
+    duration = float(spec.get("duration", duration))
+    try:
+        if "value" in spec:
+            return orientation_trajectory(duration, orientation=rot("value"))
+        start = rotation_matrix(rot("start"), "start")
+        end = start @ rotation_matrix(spec["turn"], "turn") if "turn" in spec else rot("end")
+        return orientation_trajectory(
+            duration, start_orientation=start, end_orientation=end, time_law=spec["time_law"]
+        )
+    except ScenarioError as exc:
+        key = exc.field or "orientation"
+        raise ScenarioError(exc.message, f"task.orientation.{key}", sc.source) from exc
+
+
+def _joint_path(sc: Scenario, robot: RobotModel, row, duration: float):
+    """One ``[[redundancy.joint_path]]``: a JointCombination (paper Eq. 5)."""
+    kind = CONSTRAINT_KINDS.get("joint_path")
+    _check_names(robot, tuple(row["weights"]), "redundancy.joint_path", sc.source)
+    params = {"weights": dict(row["weights"]), "name": row["name"]}
+    if "value" in row:
+        return kind.from_spec({**params, "value": row["value"]})
+    try:
+        law = StraightLine((row["start"],), (row["end"],), duration, row["time_law"])
+    except ScenarioError as exc:
+        raise ScenarioError(exc.message, "redundancy.joint_path.time_law", sc.source) from exc
+    return kind.from_spec(params, law)
+
+
+def _initial_guess(sc: Scenario, robot: RobotModel) -> np.ndarray:
+    """``[robot] initial_configuration`` over the neutral configuration."""
+    q0 = robot.neutral()
+    guess = dict(sc.spec.robot.initial_configuration)
+    if sc.spec.robot.free_joints:  # the locked joints' entries gave their lock values
+        guess = {k: v for k, v in guess.items() if k not in robot.locked}
+    _check_names(robot, tuple(guess), "robot.initial_configuration", sc.source)
+    for k, v in guess.items():
+        q0[robot.index(k)] = v
+    return q0
+
+
+def _constraints(sc: Scenario, robot: RobotModel, q0=None) -> tuple[FrameTask, list]:
     """The task and the extra constraints of the scenario, in the rows' order of J_a."""
     src, task_spec, red = sc.source, sc.spec.task, sc.spec.redundancy
-    ee_traj = _timed(build_trajectory(task_spec.trajectory, src, len(task_spec.axes), "ee"), sc)
-    if task_spec.offset is not None:
-        ee_traj = Shifted(ee_traj, task_spec.offset)
-    task = CONSTRAINT_KINDS.get("frame_task").from_spec({"axes": task_spec.axes}, ee_traj)
+    q0 = _initial_guess(sc, robot) if q0 is None else q0
+    n_pos = sum(a in ("x", "y", "z") for a in expand_axes(task_spec.axes))
+    ee_traj = None
+    if task_spec.trajectory is not None:
+        ee_traj = _timed(build_trajectory(task_spec.trajectory, src, n_pos, "ee"), sc)
+        if task_spec.offset is not None:
+            ee_traj = Shifted(ee_traj, task_spec.offset)
+    orientation = None
+    if task_spec.orientation is not None:
+        duration = ee_traj.duration if ee_traj is not None else 0.0
+        orientation = _orientation_target(sc, robot, q0, duration)
+    task = CONSTRAINT_KINDS.get("frame_task").from_spec(
+        {"axes": task_spec.axes, "orientation": orientation}, ee_traj
+    )
+    if ee_traj is None:
+        ee_traj = orientation  # for the durations below
     cons = [task]
     path_kind = CONSTRAINT_KINDS.get("coordinate_path")
     if red.base_path is not None:
@@ -353,6 +418,8 @@ def _constraints(sc: Scenario, robot: RobotModel) -> tuple[FrameTask, list]:
         _check_names(robot, tuple(red.lock), "redundancy.lock", src)
         params = {"coordinates": tuple(red.lock), "values": tuple(red.lock.values())}
         cons.append(path_kind.from_spec({**params, "name": "locked"}))
+    for row in red.joint_path:
+        cons.append(_joint_path(sc, robot, row, ee_traj.duration))
     if red.nonholonomic != "none":
         kind = CONSTRAINT_KINDS.get(red.nonholonomic, "redundancy.nonholonomic", src)
         if kind.requires_base is not None and robot.base.kind != kind.requires_base:
@@ -381,14 +448,10 @@ def _check_sizes(sc: Scenario, duration: float) -> None:
 
 def _build(sc: Scenario, robot: RobotModel, motion: DesiredMotion | None) -> Study:
     src = sc.source
-    task, cons = _constraints(sc, robot)
+    q0 = _initial_guess(sc, robot)
+    task, cons = _constraints(sc, robot, q0)
     _check_sizes(sc, task.duration)
     cset = ConstraintSet(robot, cons)
-    q0 = robot.neutral()
-    guess = sc.spec.robot.initial_configuration
-    _check_names(robot, tuple(guess), "robot.initial_configuration", src)
-    for k, v in guess.items():
-        q0[robot.index(k)] = v
     disk = cache.active() if motion is None else None
     if motion is None:
         # the desired motion, and below the feed-forward along it, from the disk cache when
@@ -397,7 +460,13 @@ def _build(sc: Scenario, robot: RobotModel, motion: DesiredMotion | None) -> Stu
         motion = cached_motion(
             disk,
             motion_key,
-            lambda: solve_desired_motion(cset, q0, task.duration, sc.spec.dlcc.motion_dt),
+            lambda: solve_desired_motion(
+                cset,
+                q0,
+                task.duration,
+                sc.spec.dlcc.motion_dt,
+                start_tolerance=_start_tolerance(sc),
+            ),
         )
     else:
         _check_given_motion(motion, robot, task.duration, sc.spec.dlcc.motion_dt)
@@ -408,6 +477,7 @@ def _build(sc: Scenario, robot: RobotModel, motion: DesiredMotion | None) -> Stu
     if disk is not None:
         empty.attach_cache(disk, motion_key)
     motors = _motors(sc, robot, empty)
+    joint_motors = _joint_motors(sc, robot, empty)
     factory = _controller_factory(sc)
     dl = sc.spec.dlcc
     problem = DlccProblem(
@@ -421,8 +491,33 @@ def _build(sc: Scenario, robot: RobotModel, motion: DesiredMotion | None) -> Stu
         strict_torque=dl.strict_torque,
         dt=dl.dt,
         dt_max=dl.dt_max,
+        joint_motors=joint_motors,
     )
     return Study(sc, robot, cset, task, motion, empty, motors, factory, problem)
+
+
+def _start_tolerance(sc: Scenario) -> float:
+    """``[task] start_tolerance`` [m], widened by the length of ``[task] offset``: an offset
+    moves the task away from the initial configuration on purpose."""
+    offset = sc.spec.task.offset
+    extra = 0.0 if offset is None else float(np.linalg.norm(offset))
+    return sc.spec.task.start_tolerance + extra
+
+
+def _joint_motors(sc: Scenario, robot: RobotModel, empty: ReducedModel) -> JointMotors:
+    """The motors of the redundant and locked joints: URDF data unless ``[motors]
+    joint_motors`` gives them; ``unactuated`` ones are not checked."""
+    mot = sc.spec.motors
+    try:
+        return JointMotors.build(
+            robot,
+            empty.redundant,
+            motors={k: tuple(v) for k, v in mot.joint_motors.items()},
+            unactuated=mot.unactuated,
+            gear_ratio=mot.gear_ratio,
+        )
+    except ModelError as exc:
+        raise ScenarioError(str(exc), "motors", sc.source) from exc
 
 
 def _check_given_motion(motion: DesiredMotion, robot: RobotModel, duration: float, dt: float):
@@ -468,6 +563,10 @@ def _motors(sc: Scenario, robot: RobotModel, empty: ReducedModel) -> MotorEnvelo
     return MotorEnvelope.from_gear(mot.stall_torque, mot.no_load_speed, mot.gear_ratio, names=names)
 
 
+def _named(names, values) -> str:
+    return ", ".join(f"{n} = {v:.4g}" for n, v in zip(names, values, strict=True))
+
+
 @dataclass
 class CheckReport:
     """Outcome of :func:`check_scenario`: one line per check; ``error`` is the first failure."""
@@ -499,11 +598,33 @@ def check_scenario(sc: Scenario) -> CheckReport:
             f"{r['max_condition']:.3g}, residuals {r['holonomic']:.2g} (holonomic), "
             f"{r['nonholonomic']:.2g} (nonholonomic)"
         )
+        m = study.motion
+        lines.append(
+            f"ok  initial configuration projected onto the constraints at t = 0: "
+            f"{_named(study.robot.coordinate_names, m.q[0])}; it moved by at most "
+            f"{m.start_move:.3g} rad or m (task frame {m.start_offset_m * 1e3:.3g} mm, "
+            f"{m.start_offset_rad:.3g} rad from the task's start)"
+        )
+        urdf = sc.spec.motors.stall_torque is None
         lines.append(
             f"ok  non-redundant joints {', '.join(study.empty.nonredundant)}; motors "
             f"stall {study.motors.stall_torque.tolist()} N m, no-load "
             f"{study.motors.no_load_speed.tolist()} rad/s"
+            + (
+                " (from the URDF: effort -> stall torque, velocity -> no-load speed, so the "
+                "available torque reaches zero at the URDF velocity limit)"
+                if urdf
+                else ""
+            )
         )
+        for line in study.problem.joint_motors.describe():
+            lines.append(f"ok  {line} (checked at every step)")
+        if urdf:
+            warn = placeholder_limits(
+                study.motors.names, study.motors.stall_torque, study.motors.no_load_speed
+            )
+            if warn is not None:
+                lines.append(f"WARNING  {warn}")
         ol = study.problem.open_loop_bound()
         if not ol.feasible_at_zero:
             raise DlccError(

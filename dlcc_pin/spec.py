@@ -32,7 +32,7 @@ from .dlcc import SEARCH_METHODS
 from .errors import DlccError, ScenarioError, ShapeError, SizeLimitError
 from .ghjb_controller import INPUT_MATRIX_MODES
 from .limits import check_search_size
-from .orientation import TASK_AXES
+from .orientation import TASK_AXES, expand_axes
 from .robot import AXIS_VECTORS, BASE_TYPES
 from .text import quote
 from .trajectory import TRAJECTORY_KINDS
@@ -345,6 +345,9 @@ class RobotSpec(Spec):
     ee_frame: str = "ee"
     locked_joints: Table = field(default_factory=Table)
     initial_configuration: Table = field(default_factory=Table)
+    free_joints: tuple[str, ...] = ()
+    mount: Table | None = None
+    base_body: Table | None = None
 
     @classmethod
     def from_table(cls, t: TableReader, base_dir: str | Path | None = None) -> RobotSpec:
@@ -370,21 +373,56 @@ class RobotSpec(Spec):
             t.string("ee_frame", "ee"),
             t.number_table("locked_joints"),
             t.number_table("initial_configuration"),
+            t.strings("free_joints", ()),
+            _mount(t) if t.has("mount") else None,
+            _base_body(t, base) if t.has("base_body") else None,
         )
-        t.finish()
+        t.finish(optional=("mount", "base_body"))
         return out
 
     def load(self):
         """The :class:`~dlcc_pin.robot.RobotModel` this table describes."""
-        from .robot import load_robot
+        from .robot import base_body_inertia, load_robot, mount_placement
 
+        body = self.base_body
         return load_robot(
             self.urdf,
             base=self.base,
             axis=self.axis,
             ee_frame=self.ee_frame,
             locked_joints=dict(self.locked_joints) or None,
+            mount=None if self.mount is None else mount_placement(**self.mount),
+            base_inertia=None if body is None else base_body_inertia(**body),
+            free_joints=self.free_joints or None,
+            initial=dict(self.initial_configuration),
         )
+
+
+def _mount(t: TableReader) -> Table:
+    """``mount = { xyz = [m], rpy = [rad] }``: the URDF root link's placement on the base."""
+    sub = t.table("mount")
+    out = Table({
+        "xyz": sub.numbers("xyz", (0.0, 0.0, 0.0), length=3),
+        "rpy": sub.numbers("rpy", (0.0, 0.0, 0.0), length=3),
+    })
+    sub.finish()
+    return out
+
+
+def _base_body(t: TableReader, base: str) -> Table:
+    """``base_body = { mass = kg, com = [m], inertia = [ixx, iyy, izz] kg m^2 }``."""
+    if base == "fixed":
+        raise t.error("base_body", "needs a moving base (base = 'planar' or 'prismatic')")
+    sub = t.table("base_body")
+    out = Table({
+        "mass": sub.number("mass", required=True, nonneg=True, unit="kg"),
+        "com": sub.numbers("com", (0.0, 0.0, 0.0), length=3),
+        "inertia": sub.numbers("inertia", (0.0, 0.0, 0.0), length=3),
+    })
+    if any(v < 0 for v in out["inertia"]):
+        raise sub.error("inertia", f"must be >= 0 [kg m^2], found {list(out['inertia'])}")
+    sub.finish()
+    return out
 
 
 @dataclass(frozen=True)
@@ -399,25 +437,41 @@ class TaskSpec(Spec):
     """
 
     axes: tuple[str, ...]
-    trajectory: TrajectorySpec
+    trajectory: TrajectorySpec | None
     joints: tuple[str, ...] = ()
     time_scale: float | None = None
     offset: tuple[float, ...] | None = None
+    orientation: Table | None = None
+    start_tolerance: float = 1e-3
 
     @classmethod
     def from_table(cls, t: TableReader) -> TaskSpec:
         axes = t.strings("axes", POSITION_AXES)
-        bad = [a for a in axes if a not in POSITION_AXES] if axes else ["(empty)"]
-        if bad or len(set(axes)) != len(axes):
-            valid = ", ".join(POSITION_AXES)
-            raise t.error("axes", f"must be distinct names among {valid}; found {list(axes)}")
-        trajectory = TrajectorySpec.from_table(t.table("trajectory", required=True))
+        full = expand_axes(axes)
+        bad = [a for a in full if a not in TASK_AXES] if full else ["(empty)"]
+        if bad or len(set(full)) != len(full):
+            valid = ", ".join(TASK_AXES)
+            raise t.error(
+                "axes", f"must be distinct names among {valid} (or 'pose'); found {list(axes)}"
+            )
+        position = [a for a in full if a in POSITION_AXES]
+        has_rotation = len(position) < len(full)
+        trajectory = (
+            TrajectorySpec.from_table(t.table("trajectory", required=True))
+            if position or t.has("trajectory")
+            else None
+        )
+        if has_rotation and not t.has("orientation"):
+            raise t.error("orientation", "missing: orientation axes need a [task.orientation]")
+        if t.has("orientation") and not has_rotation:
+            raise t.error("orientation", "given, but the axes have no orientation row")
+        orientation = _orientation(t, trajectory) if has_rotation else None
         scale = t.number("time_scale", 1.0, positive=True)
         offset = t.numbers("offset", None)
-        if offset is not None and len(offset) != len(axes):
+        if offset is not None and len(offset) != len(position):
             raise t.error(
                 "offset",
-                f"must have one entry per task axis ({', '.join(axes)}) [m], found "
+                f"must have one entry per task axis ({', '.join(position)}) [m], found "
                 f"{len(offset)}: {list(offset)}",
             )
         out = cls(
@@ -426,9 +480,94 @@ class TaskSpec(Spec):
             t.strings("joints", ()),
             None if scale == 1.0 else scale,
             None if offset is None or not any(offset) else tuple(offset),
+            orientation,
+            t.number("start_tolerance", 1e-3, positive=True, unit="m"),
         )
-        t.finish()
+        t.finish(optional=("trajectory", "orientation"))
         return out
+
+
+_ORIENTATION_KEYS = ("value", "start", "end", "turn", "time_law", "duration")
+
+
+def _rotation_value(sub: TableReader, key: str):
+    """A rotation: [roll, pitch, yaw] [rad], a 3x3 matrix, or "initial" (the frame at the
+    initial configuration); checked for shape here, for orthonormality when built."""
+    value = sub.raw(key)
+    if value == "initial" and key in ("value", "start"):
+        return value
+    arr = np.asarray(value, dtype=object)
+    ok = arr.shape in ((3,), (3, 3)) and all(_is_number(v) for v in arr.ravel())
+    if not ok:
+        extra = ' or "initial"' if key in ("value", "start") else ""
+        raise sub.error(
+            key, f"must be [roll, pitch, yaw] [rad] or a 3x3 rotation matrix{extra}, "
+            f"found {value!r}"
+        )
+    return value
+
+
+def _orientation(t: TableReader, trajectory: TrajectorySpec | None) -> Table:
+    """``[task.orientation]``: ``value`` (constant), or ``start`` and ``end`` / ``turn``
+    (the SO(3) geodesic with ``time_law``); ``duration`` [s] only without a position
+    trajectory (otherwise that trajectory's)."""
+    sub = t.table("orientation")
+    out: dict[str, Any] = {}
+    if sub.has("value"):
+        for k in ("start", "end", "turn"):
+            if sub.has(k):
+                raise sub.error(k, "give either value (constant) or start and end/turn")
+        out["value"] = _rotation_value(sub, "value")
+    else:
+        if not sub.has("start"):
+            raise sub.error("start", "missing: give value (constant) or start and end/turn")
+        out["start"] = _rotation_value(sub, "start")
+        if sub.has("end") == sub.has("turn"):
+            raise sub.error("end", "give exactly one of end (an orientation) or turn (a "
+                            "rotation in the start frame)")
+        key = "end" if sub.has("end") else "turn"
+        out[key] = _rotation_value(sub, key)
+        out["time_law"] = sub.raw("time_law", "quintic")
+    if trajectory is None:
+        out["duration"] = sub.number("duration", required=True, positive=True, unit="s")
+    sub.finish(optional=_ORIENTATION_KEYS)
+    return Table(out)
+
+
+def _joint_paths(t: TableReader) -> tuple[Table, ...]:
+    """``[[redundancy.joint_path]]``: extra constraints sum_i w_i q_i = z_d(t) (paper Eq. 5):
+    ``joint`` (weight 1) or ``weights``, and ``value`` or ``start``, ``end``, ``time_law``."""
+    raw = t.raw("joint_path", [])
+    if isinstance(raw, Mapping):
+        raw = [raw]
+    if not isinstance(raw, list):
+        raise t.error("joint_path", f"must be an array of tables, found {raw!r}")
+    out = []
+    for i, item in enumerate(raw):
+        sub = TableReader(item, f"{t._field('joint_path')}[{i}]", t.source)
+        row: dict[str, Any] = {}
+        if sub.has("joint") == sub.has("weights"):
+            raise sub.error("joint", "give exactly one of joint (a name) or weights (a table)")
+        if sub.has("joint"):
+            row["weights"] = {sub.string("joint"): 1.0}
+        else:
+            weights = sub.number_table("weights")
+            if not weights or any(v == 0 for v in weights.values()):
+                raise sub.error("weights", f"must be non-zero numbers, found {dict(weights)}")
+            row["weights"] = dict(weights)
+        if sub.has("value"):
+            for k in ("start", "end", "time_law"):
+                if sub.has(k):
+                    raise sub.error(k, "give either value (constant) or start and end")
+            row["value"] = sub.number("value", unit="rad or m")
+        else:
+            row["start"] = sub.number("start", required=True, unit="rad or m")
+            row["end"] = sub.number("end", required=True, unit="rad or m")
+            row["time_law"] = sub.raw("time_law", "quintic")
+        row["name"] = sub.string("name", f"joint_path{i + 1}" if len(raw) > 1 else "joint_path")
+        sub.finish()
+        out.append(Table(row))
+    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -441,17 +580,14 @@ class RedundancySpec(Spec):
     base_coordinates: tuple[str, ...] = ()
     base_path: TrajectorySpec | None = None
     lock: Table = field(default_factory=Table)
+    joint_path: tuple[Table, ...] = ()
 
     @classmethod
     def from_table(cls, t: TableReader) -> RedundancySpec:
         nonhol = t.string("nonholonomic", "none", choices=("none", *nonholonomic_kinds()))
+        # L0 = 0 (the axle at F) is accepted: J_a is then regular only when the heading is
+        # prescribed too; a singular J_a is refused with the reason when the motion is solved
         L0 = t.number("L0", 0.0, unit="m")
-        if nonhol != "none" and t.has("L0") and L0 == 0.0:
-            raise t.error(
-                "L0",
-                "must be non-zero: with the axle at F the no-slip row cannot "
-                "fix the heading (J_a would be singular)",
-            )
         if nonhol != "none" and not t.has("L0"):
             raise t.error("L0", "missing: the differential drive needs L0 [m] (axle to point F)")
         coords = t.strings("base_coordinates", ())
@@ -460,8 +596,8 @@ class RedundancySpec(Spec):
             raise t.error("base_coordinates", "missing: which coordinates the base_path drives")
         if coords and path is None:
             raise t.error("base_path", "missing: base_coordinates are given but no base_path")
-        out = cls(nonhol, L0, coords, path, t.number_table("lock"))
-        t.finish(optional=("base_path",))
+        out = cls(nonhol, L0, coords, path, t.number_table("lock"), _joint_paths(t))
+        t.finish(optional=("base_path", "joint_path"))
         return out
 
 
@@ -473,12 +609,20 @@ class MotorsSpec(Spec):
     stall_torque: tuple[float, ...] | None = None
     no_load_speed: tuple[float, ...] | None = None
     gear_ratio: float = 1.0
+    joint_motors: Table = field(default_factory=Table)
+    unactuated: tuple[str, ...] = ()
 
     @classmethod
     def from_table(cls, t: TableReader) -> MotorsSpec:
         stall = t.numbers("stall_torque", positive=True)
         speed = t.numbers("no_load_speed", positive=True)
         gear = t.number("gear_ratio", 1.0, positive=True)
+        sub = t.table("joint_motors")
+        joint_motors = Table({
+            k: sub.numbers(k, length=2, positive=True) for k in list(sub.data)
+        })
+        sub.finish()
+        unactuated = t.strings("unactuated", ())
         t.finish()
         if (stall is None) != (speed is None):
             raise ScenarioError(
@@ -492,7 +636,7 @@ class MotorsSpec(Spec):
                 t.path,
                 t.source,
             )
-        return cls(stall, speed, gear)
+        return cls(stall, speed, gear, joint_motors, unactuated)
 
 
 def _weight(t: TableReader, key: str, default: float, *, definite: bool):

@@ -45,6 +45,10 @@ SECTION_VALUES: dict[str, dict[str, dict]] = {
         "ee_frame": {"ee_frame": "tool0"},
         "locked_joints": {"locked_joints": {"wrist_1_joint": 0.0}},
         "initial_configuration": {"initial_configuration": {"x_f": 0.0, "joint1": 1.0}},
+        "free_joints": {"free_joints": ["joint1", "joint2"]},
+        "mount": {"mount": {"xyz": [0.0, 0.0, 0.4], "rpy": [0.0, 0.0, 0.1]}},
+        "base_body": {"base_body": {"mass": 30.0, "com": [0.0, 0.0, 0.1],
+                                    "inertia": [1.0, 1.0, 2.0]}},
     },
     "task": {
         "axes": {"axes": ["x", "y", "z"]},
@@ -52,6 +56,9 @@ SECTION_VALUES: dict[str, dict[str, dict]] = {
         "trajectory": {"trajectory": {"type": "polyline"}},
         "time_scale": {"time_scale": 0.8},
         "offset": {"offset": [0.1, -0.05]},
+        "orientation": {"axes": ["x", "y", "rz"],
+                        "orientation": {"start": "initial", "turn": [0.0, 0.0, 0.5]}},
+        "start_tolerance": {"start_tolerance": 0.01},
     },
     "redundancy": {
         "nonholonomic": {"nonholonomic": "differential_drive", "L0": 0.4},
@@ -59,11 +66,15 @@ SECTION_VALUES: dict[str, dict[str, dict]] = {
         "base_coordinates": {"base_coordinates": ["x_f"], "base_path": LINE},
         "base_path": {"base_path": LINE, "base_coordinates": ["x_f"]},
         "lock": {"lock": {"theta0": 0.0}},
+        "joint_path": {"joint_path": [{"joint": "joint1", "start": 0.0, "end": 0.3},
+                                      {"weights": {"joint1": 1.0, "theta0": 1.0}, "value": 0.0}]},
     },
     "motors": {
         "stall_torque": {"stall_torque": [10.0, 5.0], "no_load_speed": [3.0, 3.0]},
         "no_load_speed": {"no_load_speed": [3.0, 3.0], "stall_torque": [10.0, 5.0]},
         "gear_ratio": {"gear_ratio": 50.0},
+        "joint_motors": {"joint_motors": {"joint3": [10.0, 2.0]}},
+        "unactuated": {"unactuated": ["wheel_left"]},
     },
     "controller": {
         "type": {"type": "lqr"},

@@ -74,7 +74,7 @@ def test_spec_tables_mirror_the_toml(planar_scenario):
         ({"controller": "computed_torque", "feedforward": False}, "controller.feedforward",
          "applies to ghjb, lqr"),
         ({"stall_torque": None}, "motors", "give both stall_torque and no_load_speed"),
-        ({"redundancy__L0": 0.0}, "redundancy.L0", "must be non-zero"),
+        ({"redundancy__L0": "far"}, "redundancy.L0", "must be a number"),
         ({"domain": [[-1.0, float("inf")]] * 4}, "controller.domain", "must be finite"),
     ],
 )
