@@ -348,6 +348,8 @@ class RobotSpec(Spec):
     free_joints: tuple[str, ...] = ()
     mount: Table | None = None
     base_body: Table | None = None
+    #: mesh references may leave the robot's folders (None = false, left out of the table)
+    allow_outside_meshes: bool | None = None
 
     @classmethod
     def from_table(cls, t: TableReader, base_dir: str | Path | None = None) -> RobotSpec:
@@ -376,6 +378,7 @@ class RobotSpec(Spec):
             t.strings("free_joints", ()),
             _mount(t) if t.has("mount") else None,
             _base_body(t, base) if t.has("base_body") else None,
+            t.boolean("allow_outside_meshes", False) or None,
         )
         t.finish(optional=("mount", "base_body"))
         return out
@@ -395,6 +398,7 @@ class RobotSpec(Spec):
             base_inertia=None if body is None else base_body_inertia(**body),
             free_joints=self.free_joints or None,
             initial=dict(self.initial_configuration),
+            allow_outside_meshes=bool(self.allow_outside_meshes),
         )
 
 

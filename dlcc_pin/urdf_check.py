@@ -96,8 +96,8 @@ class MeshResolver:
             element,
             f"mesh {quote(ref)} {why}; meshes are read only inside "
             + ", ".join(str(r) for r in self.roots)
-            + " and the package folders the URDF names (the option allow_outside_meshes, "
-            "--allow-outside-meshes for dlcc info, lifts this)",
+            + " and the package folders the URDF names (allow_outside_meshes = true in [robot], "
+            "or --allow-outside-meshes for dlcc info, lifts this)",
         )
 
     def package_root(self, name: str) -> Path | None:

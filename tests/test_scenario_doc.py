@@ -49,6 +49,7 @@ SECTION_VALUES: dict[str, dict[str, dict]] = {
         "mount": {"mount": {"xyz": [0.0, 0.0, 0.4], "rpy": [0.0, 0.0, 0.1]}},
         "base_body": {"base_body": {"mass": 30.0, "com": [0.0, 0.0, 0.1],
                                     "inertia": [1.0, 1.0, 2.0]}},
+        "allow_outside_meshes": {"allow_outside_meshes": True},
     },
     "task": {
         "axes": {"axes": ["x", "y", "z"]},

@@ -321,3 +321,22 @@ def test_a_xacro_leaves_nothing_in_the_temp_folder(tmp_path, monkeypatch):
     robot = load_robot(ROBOTS / "puma_linear_track.urdf.xacro", base="fixed", visuals=False)
     assert robot.n == 4
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_scenario_key_allows_outside_meshes(tree):
+    """``[robot] allow_outside_meshes = true`` reaches load_robot; false is the default and is
+    left out of the table (the content hash of existing scenarios is unchanged)."""
+    from dlcc_pin.spec import RobotSpec, TableReader
+
+    path = write(tree / "r", arm_urdf(visual1=mesh_visual("../secret.stl")))
+    table = {"urdf": str(path), "base": "fixed"}
+    spec = RobotSpec.from_table(TableReader(table, "robot", None))
+    assert "allow_outside_meshes" not in spec.to_table()
+    with pytest.raises(MeshOutsideError, match=r"allow_outside_meshes = true in \[robot\]"):
+        spec.load()
+    table["allow_outside_meshes"] = True
+    spec = RobotSpec.from_table(TableReader(table, "robot", None))
+    assert spec.to_table()["allow_outside_meshes"] is True
+    assert [Path(g.meshPath).name for g in spec.load().visual_model.geometryObjects] == [
+        "secret.stl"
+    ]
