@@ -374,6 +374,7 @@ def find_dlcc(
     monotone_check: int = 0,
     progress: bool = True,
     root_finding: bool = True,
+    workers: int = 0,
 ) -> DlccResult:
     """Largest feasible payload to ``precision`` [kg] (see the module docstring).
 
@@ -381,6 +382,11 @@ def find_dlcc(
         root_finding: with ``method="bisection"``, narrow the bracket by root finding on the
             trials' margins (Illinois), falling back to bisection where they are ill-behaved;
             False: plain bisection.
+        workers: with root finding, simulate two trial payloads per round (the smallest one
+            and the start; then the grid points on both sides of each interpolated root) in
+            this many forked worker processes (>= 2; 0: one at a time, here). Same answer as
+            the serial search; the trials differ. Off where ``fork`` is not available or with
+            a single core. The processes are stopped when the search ends.
 
     Raises:
         NoFeasiblePayloadError: ``m_min`` itself is infeasible (the message says why).
@@ -403,6 +409,16 @@ def find_dlcc(
 
     failed_designs: dict[int, Violation] = {}
 
+    pool = _WorkerPool(problem, workers if use_margins else 0, cap)
+
+    def run_batch(ks: list[int]) -> list[bool]:
+        """Simulate the grid indices ks (in the pool, when there is one); their verdicts."""
+        todo = [k for k in dict.fromkeys(ks) if k not in runs and k not in failed_designs]
+        if pool.size and len(todo) > 1:
+            for k, (res, elapsed) in zip(todo, pool.map([grid(k) for k in todo]), strict=True):
+                record(k, res, elapsed)
+        return [run(k) for k in ks]
+
     def run(k: int) -> bool:
         if k in runs:
             return runs[k].feasible
@@ -412,10 +428,16 @@ def find_dlcc(
         try:
             res = problem.simulate(grid(k), margin_cap=cap)
         except ControllerError as exc:
+            res = exc
+        return record(k, res, time.perf_counter() - t0)
+
+    def record(k: int, res, elapsed: float) -> bool:
+        if isinstance(res, ControllerError):
+            exc = res
             # the method cannot carry a payload its controller cannot be designed for
             v = Violation("design", 0.0, math.nan, math.nan, None, str(exc))
             failed_designs[k] = v
-            trials.append(Trial(grid(k), False, v, math.nan, math.nan, time.perf_counter() - t0))
+            trials.append(Trial(grid(k), False, v, math.nan, math.nan, elapsed))
             if bar is not None:
                 bar.update(1)
                 bar.set_postfix_str(f"{grid(k):.3f} kg design failed")
@@ -428,7 +450,7 @@ def find_dlcc(
                 res.violation,
                 res.max_tracking_error,
                 float(res.torque_margin().min()),
-                time.perf_counter() - t0,
+                elapsed,
                 res.margin,
             )
         )
@@ -440,7 +462,11 @@ def find_dlcc(
     k_cap = math.floor((m_max - m_min) / precision + 1e-9)
     capped = False
     found_by, fallback = method, None
+    guess = bound.mass_kg if math.isfinite(bound.mass_kg) else 1.0
+    first = min(max(1, math.ceil((guess * 1.02 - m_min) / precision)), k_cap)
     try:
+        if pool.size:
+            run_batch([0, first])
         if not run(0):
             v = runs[0].violation if 0 in runs else failed_designs[0]
             raise NoFeasiblePayloadError(
@@ -452,10 +478,9 @@ def find_dlcc(
                 k += 1
             lo, hi = k, (k + 1 if k < k_cap else None)
         else:
-            guess = bound.mass_kg if math.isfinite(bound.mass_kg) else 1.0
-            first = min(max(1, math.ceil((guess * 1.02 - m_min) / precision)), k_cap)
             if use_margins:
-                lo, hi, fallback = _root_search(run, runs, first, k_cap)
+                pair = run_batch if pool.size else None
+                lo, hi, fallback = _root_search(run, runs, first, k_cap, pair)
                 found_by = "illinois" if fallback is None else "bisection"
             else:
                 lo, hi = _bracket(run, 0, first, k_cap)
@@ -476,6 +501,7 @@ def find_dlcc(
                 if not run(int(k)):
                     non_mono.append(grid(int(k)))
     finally:
+        pool.close()
         if bar is not None:
             bar.close()
     full = runs[lo]
@@ -517,13 +543,17 @@ def _bracket(run, lo: int, hi: int, k_cap: int) -> tuple[int, int | None]:
     return lo, hi
 
 
-def _root_search(run, runs, first: int, k_cap: int) -> tuple[int, int | None, str | None]:
+def _root_search(
+    run, runs, first: int, k_cap: int, pair=None
+) -> tuple[int, int | None, str | None]:
     """Bracket and narrow on ``f(k) = margin(k) - 1`` over grid indices (module docstring).
 
     ``run(k)`` simulates grid index k (its verdict); ``runs[k]`` its result (absent after a
     design failure). Index 0 is feasible. Returns ``(lo, hi, fallback)``: lo feasible and hi
     infeasible (None when capped at k_cap), one apart unless ``fallback`` says why the rest is
-    left to bisection.
+    left to bisection. ``pair(ks)``, when given, simulates several indices at once: each
+    interpolation step then also runs the grid point above its candidate (the next candidate
+    when the first is feasible), so the steps are the serial ones, made in fewer rounds.
     """
 
     def f(k: int) -> tuple[bool, float | None, str | None]:
@@ -574,6 +604,8 @@ def _root_search(run, runs, first: int, k_cap: int) -> tuple[int, int | None, st
         else:  # the grid point at or below the interpolated root: the answer if it is right
             r = lo + (hi - lo) * (-w_lo) / (w_hi - w_lo)
             k = min(max(math.floor(r), lo + 1), hi - 1)
+            if pair is not None and k + 1 < hi:
+                pair([k, k + 1])
         ok, phi, why = f(k)
         if why is not None:
             if ok:
@@ -600,6 +632,52 @@ def _design_mode(problem) -> dict:
     """The problem's design mode for the result (a problem without one reports none)."""
     mode = getattr(problem, "design_mode", None)
     return mode() if callable(mode) else {}
+
+
+_WORKER_PROBLEM: list = []  # the problem the forked workers simulate (inherited by fork)
+
+
+def _simulate_in_worker(args: tuple[float, float | None]):
+    """A trial in a worker process: (result or ControllerError, elapsed [s])."""
+    mass, cap = args
+    t0 = time.perf_counter()
+    try:
+        res = _WORKER_PROBLEM[0].simulate(mass, margin_cap=cap)
+    except ControllerError as exc:
+        res = exc
+    return res, time.perf_counter() - t0
+
+
+class _WorkerPool:
+    """``size`` forked processes that simulate trial payloads of ``problem`` (size 0: none).
+
+    Fork, so that the workers inherit the problem (its controller factory need not pickle);
+    only the payloads go out and the results come back. :meth:`close` stops them.
+    """
+
+    def __init__(self, problem, workers: int, cap: float | None):
+        import multiprocessing
+        import os
+
+        self.size = 0
+        self._pool = None
+        self._cap = cap
+        usable = workers >= 2 and (os.cpu_count() or 1) >= 2
+        if usable and "fork" in multiprocessing.get_all_start_methods():
+            _WORKER_PROBLEM[:] = [problem]
+            self._pool = multiprocessing.get_context("fork").Pool(workers)
+            self.size = workers
+
+    def map(self, masses: list[float]) -> list:
+        return self._pool.map(_simulate_in_worker, [(m, self._cap) for m in masses])
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool.join()
+            self._pool = None
+            _WORKER_PROBLEM.clear()
+        self.size = 0
 
 
 def _progress(enabled: bool, method: str):

@@ -438,17 +438,13 @@ def _result(
 # --- what does not depend on the payload or the state, once per motion and step -----------------
 
 
-class StageGrid:
-    """The desired motion at every Runge-Kutta stage time of a run with ``n_steps`` steps,
-    computed once per motion and step (it depends neither on the payload nor on the state).
-
-    Stage times (index j): the step and mid-step times ``half`` (``2 n_steps + 1``), then, for
-    the last stage of each step, the step's end approached from the left (``t_k+1 - 1e-10``: a
-    desired acceleration that jumps at a corner is seen from the left there).
+class StageSamples:
+    """The desired motion at given stage times in the forms a stage reads (payload- and
+    state-independent, computed once).
 
     Attributes:
-        dt: step [s]; n_steps; half: step and mid-step times [s]; n_half = len(half).
-        stage_times: all stage times [s]; q_d, qd_d, qdd_d: desired motion there, (S, n_s).
+        stage_times: the times [s]; q_d, qd_d, qdd_d: desired motion there, (S, n_s).
+        x_d: the desired non-redundant state there, rows as lists.
         fast: the non-redundant coordinates are plain Pinocchio coordinates (not part of a
             planar joint), so a stage only writes them into the precomputed Pinocchio vectors:
         qp_rows, vp_rows: Pinocchio q and v at each stage time (non-redundant entries to be
@@ -457,18 +453,13 @@ class StageGrid:
             ``h_n = M_nr qddot_r + C_n + G_n`` (paper Eq. 12) on the non-redundant rows.
     """
 
-    def __init__(self, plant: ReducedModel, n_steps: int, duration: float):
-        self.n_steps = n_steps
-        self.dt = duration / n_steps  # a whole number of steps that ends exactly at the end
-        self.half = np.linspace(0.0, n_steps * self.dt, 2 * n_steps + 1)
-        self.n_half = len(self.half)
-        self.stage_times = np.concatenate([self.half, self.half[2::2] - 1e-10])
-        self.stage_times.setflags(write=False)  # sampled once (DesiredMotion.sample's memo)
-        self.q_d, self.qd_d, self.qdd_d = plant.motion.sample(self.stage_times)
+    def __init__(self, plant: ReducedModel, stage_times: np.ndarray):
+        self.stage_times = stage_times
+        self.q_d, self.qd_d, self.qdd_d = plant.motion.sample(stage_times)
         robot = plant.robot
         idx_nr = plant.idx_nr
-        x_d = np.concatenate([self.q_d[0, idx_nr], self.qd_d[0, idx_nr]])
-        self.x_d0 = x_d.tolist()
+        self.x_d = np.concatenate([self.q_d[:, idx_nr], self.qd_d[:, idx_nr]], axis=1).tolist()
+        self.qdd_nr = self.qdd_d[:, idx_nr].tolist()
         self.slots = [robot.pinocchio_slots(int(i)) for i in idx_nr]
         self.fast = all(kind != "planar" for kind, _ in self.slots)
         if self.fast:
@@ -478,6 +469,44 @@ class StageGrid:
             self.qp_rows, self.vp_rows, self.w_rows = list(qp), list(vp), list(w)
         self._robot = robot
         self._idx_r = plant.idx_r
+        self._laws: dict = {}
+
+    def law_lists(self, law: FeedbackLaw) -> tuple:
+        """(u_ff rows, the constant gain or None, gain rows or None) of a gain-type law as
+        lists, converted once per law (a controller designed once is reused by every trial)."""
+        key = (id(law.u_ff), id(law.gain))
+        hit = self._laws.get(key)
+        if hit is None or hit[0] is not law.u_ff or hit[1] is not law.gain:
+            gain = law.gain
+            const = bool(np.all(gain == gain[:1]))
+            lists = (law.u_ff.tolist(), gain[0].tolist(), None if const else gain.tolist())
+            if len(self._laws) >= 8:
+                self._laws.clear()
+            hit = self._laws[key] = (law.u_ff, law.gain, lists)
+        return hit[2]
+
+
+class StageGrid(StageSamples):
+    """The :class:`StageSamples` of a run with ``n_steps`` steps, computed once per motion and
+    step (it depends neither on the payload nor on the state).
+
+    Stage times (index j): the step and mid-step times ``half`` (``2 n_steps + 1``), then, for
+    the last stage of each step, the step's end approached from the left (``t_k+1 - 1e-10``: a
+    desired acceleration that jumps at a corner is seen from the left there).
+
+    Attributes:
+        dt: step [s]; n_steps; half: step and mid-step times [s]; n_half = len(half).
+    """
+
+    def __init__(self, plant: ReducedModel, n_steps: int, duration: float):
+        self.n_steps = n_steps
+        self.dt = duration / n_steps  # a whole number of steps that ends exactly at the end
+        self.half = np.linspace(0.0, n_steps * self.dt, 2 * n_steps + 1)
+        self.n_half = len(self.half)
+        stage_times = np.concatenate([self.half, self.half[2::2] - 1e-10])
+        stage_times.setflags(write=False)  # sampled once (DesiredMotion.sample's memo)
+        super().__init__(plant, stage_times)
+        self.x_d0 = list(self.x_d[0])
         self._targets: dict[int, tuple[FrameTask, StepTargets]] = {}
 
     def task_targets(self, task: FrameTask) -> StepTargets:
@@ -485,7 +514,9 @@ class StageGrid:
         hit = self._targets.get(id(task))
         if hit is None or hit[0] is not task:
             steps = slice(0, self.n_half, 2)
-            hit = (task, StepTargets(self._robot, task, self.half[steps], self.q_d[steps]))
+            qp = self.qp_rows[steps] if self.fast else None
+            targets = StepTargets(self._robot, task, self.half[steps], self.q_d[steps], qp)
+            hit = (task, targets)
             self._targets[id(task)] = hit
         return hit[1]
 
@@ -510,11 +541,18 @@ class StepTargets:
     end-effector position (forward kinematics of the desired motion with the task rows set to
     the target; they agree to the desired motion's residual, < 1e-9 m)."""
 
-    def __init__(self, robot, task: FrameTask, times: np.ndarray, q_des: np.ndarray):
+    def __init__(self, robot, task: FrameTask, times: np.ndarray, q_des: np.ndarray, q_pin=None):
         target = task.target_batch(times)[0]
         self.rows = list(task.rows)
         self.rows_target = target.tolist()
-        ee = np.array([robot.frame_position(q, task.frame) for q in q_des])
+        if q_pin is None:
+            ee = np.array([robot.frame_position(q, task.frame) for q in q_des])
+        else:  # the same forward kinematics on the Pinocchio vectors already at hand
+            model, data, fid = robot.model, robot.data, robot.frame_id(task.frame)
+            ee = np.empty((len(q_pin), 3))
+            for k, q in enumerate(q_pin):
+                pin.forwardKinematics(model, data, q)
+                ee[k] = pin.updateFramePlacement(model, data, fid).translation
         ee[:, task.rows] = target
         self.desired_ee = ee
 
@@ -539,8 +577,8 @@ def _stage_function(
     plant: ReducedModel,
     controller: Controller,
     law: FeedbackLaw,
-    motors: MotorEnvelope,
-    grid: StageGrid,
+    motors: MotorEnvelope | None,
+    grid: StageSamples,
     fast: bool,
 ):
     """``stage(j, x) -> (xdot, u, tau, qddot_nr, ctx)`` at stage index j and state x (lists of
@@ -553,13 +591,18 @@ def _stage_function(
     """
     m = plant.m
     n = 2 * m
-    ts, slope = motors.stall_torque.tolist(), motors.slope.tolist()
+    if motors is None:  # no envelope: the command is applied as it is
+        ts, slope = [math.inf] * m, [0.0] * m
+    else:
+        ts, slope = motors.stall_torque.tolist(), motors.slope.tolist()
     rng_m = range(m)
     shared = controller.design.robot is plant.robot
     needs = "" if shared else law.needs
 
     if not fast:
         return _generic_stage(plant, controller, motors, grid)
+    if law.x_d.shape != (len(grid.x_d), n) or law.x_d[0].tolist() != grid.x_d[0]:
+        raise SimulationError("the controller was prepared on other times than this run's")
 
     model, data = plant.robot.model, plant.robot.data
     dmodel, ddata = controller.design.robot.model, controller.design.robot.data
@@ -574,17 +617,13 @@ def _stage_function(
     cos, sin = math.cos, math.sin
     solve = _solver(m)
 
-    XD = law.x_d.tolist()
+    XD = grid.x_d  # the controller's desired state: the same motion at the same times
     kind = law.kind
     if kind in ("gain", "inertia_gain"):
-        UFF = law.u_ff.tolist()
-        gain = law.gain
-        const = bool(np.all(gain == gain[:1]))
-        G0 = gain[0].tolist()
-        G = None if const else gain.tolist()
+        UFF, G0, G = grid.law_lists(law)
         Rinv = None if law.Rinv is None else law.Rinv.tolist()
     else:  # computed torque
-        QDD = law.qdd_d.tolist()
+        QDD = grid.qdd_nr
         kp, kd = law.kp.tolist(), law.kd.tolist()
 
     if m == 2 and not angle:
@@ -729,7 +768,7 @@ def _generic_stage(plant, controller, motors, grid):
         xs = np.array(x)
         terms = plant.terms_from(xs, q_d[j], qd_d[j], qdd_d[j])
         u = controller.command(j, xs, terms)
-        tau = motors.clip(u, xs[m:])
+        tau = u if motors is None else motors.clip(u, xs[m:])
         acc = terms.acceleration(tau)
         return x[m:] + acc.tolist(), u.tolist(), tau.tolist(), acc, terms
 
@@ -814,25 +853,25 @@ def closed_loop_eigenvalues(plant: ReducedModel, controller: Controller, times) 
 
     The controller is prepared on ``times`` (call :meth:`Controller.prepare` again before a
     simulation). Central differences with the package's one step rule
-    (:func:`~dlcc_pin.lqr.central_jacobian`: 6e-6 rad, m, rad/s or m/s per state).
+    (:func:`~dlcc_pin.lqr.central_jacobian`: 6e-6 rad, m, rad/s or m/s per state), through the
+    simulator's own stage (no motor envelope).
     """
-    times = np.asarray(times, dtype=float)
+    times = np.array(times, dtype=float)
+    times.setflags(write=False)
     controller.prepare(times, plant)
-    q_d, qd_d, qdd_d = plant.motion.sample(times)
-    x_d = plant.desired_state(times)[0]
+    samples = StageSamples(plant, times)
+    law = controller.feedback_law()
+    stage = _stage_function(
+        plant, controller, law, None, samples, samples.fast and law.kind != "generic"
+    )
     m = plant.m
     out = np.empty((len(times), 2 * m), dtype=complex)
     for j in range(len(times)):
 
         def rhs(X, j=j):
-            rows = []
-            for x in X:
-                terms = plant.terms_from(x, q_d[j], qd_d[j], qdd_d[j])
-                u = controller.command(j, x, terms)
-                rows.append(np.concatenate([x[m:], terms.acceleration(u)]))
-            return np.array(rows)
+            return np.array([stage(j, x)[0] for x in X.tolist()])
 
-        out[j] = np.linalg.eigvals(central_jacobian(rhs, x_d[j]))
+        out[j] = np.linalg.eigvals(central_jacobian(rhs, np.array(samples.x_d[j])))
     return out
 
 
@@ -865,4 +904,13 @@ def stable_step(
     return duration / n
 
 
-__all__ = ["SimulationResult", "StageGrid", "Violation", "simulate", "stable_step", "stage_grid"]
+__all__ = [
+    "SimulationResult",
+    "StageGrid",
+    "StageSamples",
+    "Violation",
+    "closed_loop_eigenvalues",
+    "simulate",
+    "stable_step",
+    "stage_grid",
+]

@@ -479,3 +479,24 @@ def test_root_finding_falls_back_to_bisection_on_ill_behaved_margins():
     assert res.found_by == "bisection" and "disagrees with its verdict" in res.fallback
     assert res.dlcc_kg == pytest.approx(7.0, abs=1e-9)
     assert res.next_infeasible_kg == pytest.approx(7.01, abs=1e-9)
+
+
+def test_worker_processes_give_the_serial_answer(short_problem):
+    """Two forked workers: the same DLCC, limiting payload and verdicts as the serial search
+    (its trials are a superset: the grid point above each candidate is run alongside), and the
+    workers are gone afterwards."""
+    import multiprocessing
+    import os
+
+    if (os.cpu_count() or 1) < 2 or "fork" not in multiprocessing.get_all_start_methods():
+        pytest.skip("needs two cores and fork")
+    serial = find_dlcc(short_problem, precision=0.1, progress=False)
+    parallel = find_dlcc(short_problem, precision=0.1, progress=False, workers=2)
+    assert parallel.dlcc_kg == serial.dlcc_kg
+    assert parallel.next_infeasible_kg == serial.next_infeasible_kg
+    assert parallel.found_by == serial.found_by == "illinois"
+    verdicts = {t.payload_kg: t.feasible for t in parallel.trials}
+    for t in serial.trials:
+        assert verdicts[t.payload_kg] == t.feasible
+    np.testing.assert_array_equal(parallel.full_load.x, serial.full_load.x)
+    assert multiprocessing.active_children() == []
