@@ -127,7 +127,8 @@ def law_section(ghjb, m_lqr):
           f"g = [0; M_nn(x)^-1] at the *actual* configuration; in the design's coordinates that "
           f"is the state x - x_d(0), which along the motion reaches |.| = "
           f"{np.round(dev, 3).tolist()} (theta2 from {x_d[:, 1].min():.2f} to "
-          f"{x_d[:, 1].max():.2f} rad), up to {dev[1] / half[1]:.0f} times the box in theta2: "
+          f"{x_d[:, 1].max():.2f} rad), up to {dev[1] / half[1]:.0f} times the box's half width "
+          f"in theta2: "
           f"the law is used where neither V nor the admissibility of u^(i) was established. "
           f"Its gain du = -K(x) e at the design point and where the first violation occurs "
           f"(t = {tv:.3f} s, theta2 = {x_d[k, 1]:.2f} rad):\n")
@@ -135,7 +136,8 @@ def law_section(ghjb, m_lqr):
     print("K at t* = 0      ", np.array2string(K0, precision=1, suppress_small=True))
     print(f"K at t = {t[k]:.2f} s ", np.array2string(Kv, precision=1, suppress_small=True))
     print("```\n")
-    print("With the feed-forward the error stays ~1e-10 m and the gain barely matters; without "
+    print("With the feed-forward and an exact model (0 kg, or payload-aware) the error stays "
+          "~1e-10 m and the gain barely matters; without "
           "it, the cross gains from the (large) joint-1 error into joint 2 push the arm off "
           "the path. The remedy the theory implies: evaluate the law as designed, "
           "u = -1/2 R^-1 g_e(e)' grad V(e) with g_e the design model's input matrix "
