@@ -197,3 +197,117 @@ def test_wide_box_quadratic_design_loses_positivity(literal) -> None:
     assert not quad.converged and "negative on average" in quad.message
     quart = _design(literal.empty, _box(0.5, 2.0), (2, 4))
     assert quart.converged
+
+
+# --- the claims of docs/results.md, "The literal GHJB feedback", sections 3 and 5 ------------
+
+EQ44 = [(-3 * math.pi, 3 * math.pi), (0.1, 3.0), (-4.0, 4.0), (-4.0, 4.0)]
+
+
+def _check_set(box):
+    from scipy.stats import qmc
+
+    lo, hi = [b[0] for b in box], [b[1] for b in box]
+    return qmc.scale(qmc.Sobol(4, seed=1).random(4096), lo, hi)
+
+
+def test_gauss_and_sobol_agree_on_the_wider_box(literal) -> None:
+    """+-0.2 rad, +-1 rad/s, empty robot: Gauss 5^4 and Sobol 2^13 give the same iteration count
+    and coefficients within 1 % (the quadrature is not the lever)."""
+    model = literal.empty
+    f, g, fb, gb = model.error_dynamics(0.0)
+    box = _box(0.2, 1.0)
+    problem = GhjbProblem(f, g, np.eye(4), 1e-4 * np.eye(2), monomial_basis(4, (2,)), box,
+                          f_batch=fb, g_batch=gb)
+    opts = GhjbOptions(tol=1e-2)
+    gauss = solve_ghjb(problem, quadrature=QuadratureSpec(kind="gauss"), options=opts)
+    sobol = solve_ghjb(problem, quadrature=QuadratureSpec(kind="sobol"), options=opts)
+    assert gauss.is_converged() and sobol.is_converged()
+    assert gauss.iterations == sobol.iterations
+    scale = np.abs(gauss.coefficients).max()
+    assert np.abs(gauss.coefficients - sobol.coefficients).max() < 1e-2 * scale
+
+
+def test_continuation_with_the_quadratic_basis_fails_where_a_direct_design_converges(
+    literal,
+) -> None:
+    """Growing the box from the default towards +-1/+-4 in 6 steps, the warm-started quadratic
+    design fails at the first step (+-0.21/+-1.08) while a direct design on +-0.2/+-1 converges:
+    continuation is no lever here."""
+    model = literal.empty
+    f, g, fb, gb = model.error_dynamics(0.0)
+    basis = monomial_basis(4, (2,))
+
+    def problem(box):
+        return GhjbProblem(f, g, np.eye(4), 1e-4 * np.eye(2), basis, box, f_batch=fb,
+                           g_batch=gb)
+
+    opts = GhjbOptions(tol=1e-2, raise_on_failure=False)
+    start = solve_ghjb(problem(_box(0.05, 0.5)), options=opts)
+    assert start.is_converged()
+    hp, hv = 0.05 + (1.0 - 0.05) / 6, 0.5 + (4.0 - 0.5) / 6
+    warm = solve_ghjb(problem(_box(hp, hv)), start, options=opts)
+    assert not warm.converged and "negative on average" in warm.message
+    assert solve_ghjb(problem(_box(0.2, 1.0)), options=opts).is_converged()
+
+
+def test_an_initial_controller_admissible_on_the_whole_box_does_not_help(literal) -> None:
+    """+-1 rad, +-4 rad/s: the feedback-linearising u0 (closed loop e_v' = -M0^-1 K e, linear and
+    stable everywhere, same linearisation as the LQR) still ends with a V^(i) negative on average:
+    the improved controller, not u0, loses admissibility."""
+    from dlcc_pin.controllers import linearize_error_dynamics
+    from dlcc_pin.lqr import lqr_gain
+
+    model = literal.empty
+    f, g, fb, gb = model.error_dynamics(0.0)
+    A, B = linearize_error_dynamics(model, 0.0)
+    K = lqr_gain(A, B, np.eye(4), 1e-4 * np.eye(2))[0]
+    Kacc = B[2:] @ K
+
+    def u0(E):
+        F, G = fb(E), gb(E)
+        acc = -(E @ Kacc.T) - F[:, 2:]
+        return np.linalg.solve(G[:, 2:, :], acc[..., None])[..., 0]
+
+    E = RNG.uniform(-1, 1, (20, 4)) * [1.0, 1.0, 4.0, 4.0]  # the closed loop of u0 is linear
+    closed = fb(E) + np.einsum("pam,pm->pa", gb(E), u0(E))
+    np.testing.assert_allclose(closed[:, 2:], -(E @ Kacc.T), rtol=1e-8, atol=1e-8)
+    problem = GhjbProblem(f, g, np.eye(4), 1e-4 * np.eye(2), monomial_basis(4, (2,)),
+                          _box(1.0, 4.0), f_batch=fb, g_batch=gb)
+    sol = solve_ghjb(problem, u0_batch=u0, options=GhjbOptions(tol=1e-2, raise_on_failure=False))
+    assert sol.costs[0] > 0  # the cost of u0 itself is positive on average
+    assert not sol.converged and "negative on average" in sol.message
+
+
+def test_eq44_as_stated_meets_the_step_test_without_a_lyapunov_function(literal) -> None:
+    """The paper's Eq. 44 box on the absolute state regulated to x = 0 (theta2 = 0 outside the
+    box): the quadratic design meets delta = 1e-2, but V <= 0 on over 10 % of the box and the
+    law's linearisation at its own origin is not Hurwitz; shifted to the initial configuration
+    it fails outright."""
+    model = literal.empty
+    f_e, g_e, fb_e, gb_e = model.error_dynamics(0.0)
+    x_d, xdot_d = model.desired_state(0.0)
+    u_ff = model.feedforward(np.array([0.0]))[0]
+
+    def fb(X):
+        E = X - x_d
+        return fb_e(E) - np.einsum("qam,m->qa", gb_e(E), u_ff) + xdot_d
+
+    def gb(X):
+        return gb_e(X - x_d)
+
+    np.testing.assert_allclose(fb(np.zeros((1, 4)))[0], 0.0, atol=1e-9)  # an equilibrium
+    with pytest.warns(UserWarning, match="does not contain the origin"):
+        problem = GhjbProblem(lambda x: fb(x[None])[0], lambda x: gb(x[None])[0], np.eye(4),
+                              1e-4 * np.eye(2), monomial_basis(4, (2,)), EQ44, f_batch=fb,
+                              g_batch=gb)
+    opts = GhjbOptions(tol=1e-2, raise_on_failure=False)
+    sol = solve_ghjb(problem, options=opts)
+    assert sol.converged and not sol.is_converged()
+    assert np.any(sol.closed_loop_eigenvalues.real >= 0)
+    assert sol.lyapunov_check(_check_set(EQ44)).nonpositive_fraction > 0.1
+    shifted = np.array(EQ44) - x_d[:, None]
+    problem = GhjbProblem(f_e, g_e, np.eye(4), 1e-4 * np.eye(2), monomial_basis(4, (2,)),
+                          shifted, f_batch=fb_e, g_batch=gb_e)
+    sol = solve_ghjb(problem, options=opts)
+    assert not sol.converged and "negative on average" in sol.message
