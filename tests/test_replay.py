@@ -380,7 +380,8 @@ def _children(pid: int) -> list:
 def test_cli_serve_stops_its_server_process(run_dir, stop):
     """`dlcc replay --serve` in a subprocess: once it serves, stop it (a signal, or the end of
     --seconds); its meshcat server process must be gone within 10 s (when the parent dies of
-    SIGKILL or SIGHUP the server notices within 0.5 s) and the port closed."""
+    SIGKILL or SIGHUP the server notices within 0.5 s), its temporary log file removed and the
+    port closed."""
     psutil = pytest.importorskip("psutil")
     port = free_port()
     cmd = [sys.executable, "-m", "dlcc_pin.cli", "replay", str(run_dir), "--serve"]
@@ -398,12 +399,15 @@ def test_cli_serve_stops_its_server_process(run_dir, stop):
                 break
             time.sleep(0.05)
         assert children and lines, f"never served: {lines}, {proc.stderr.read()}"
+        cmdline = children[0].cmdline()  # bridge ... --log FILE: its temporary output file
+        log = Path(cmdline[cmdline.index("--log") + 1])
         if stop != "exit":
             assert listening(port) == {"127.0.0.1"}
             proc.send_signal(getattr(signal, stop))
         proc.wait(timeout=30)
         _gone, alive = psutil.wait_procs(children, timeout=10)
         assert not alive, f"left running after {stop}: {alive}"
+        assert not log.exists(), f"{log} left behind after {stop}"
         assert listening(port) == set()
         err = proc.stderr.read()
         assert "Traceback" not in err

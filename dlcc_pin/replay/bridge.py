@@ -1,9 +1,10 @@
 """The replay server process: meshcat's bridge with its web server bound to one address.
 
 Run by :func:`dlcc_pin.replay.start_server` as ``python -m dlcc_pin.replay.bridge --host HOST
-[--port PORT] [--parent PID]``; it prints ``zmq_url=`` and ``web_url=`` lines like
+[--port PORT] [--parent PID] [--log FILE]``; it prints ``zmq_url=`` and ``web_url=`` lines like
 ``meshcat-server``. With ``--parent``, it exits when that process is no longer its parent (the
-parent died, even by SIGKILL, without closing it).
+parent died, even by SIGKILL, without closing it), removing ``--log`` (its output file, which
+the parent would have removed).
 """
 
 from __future__ import annotations
@@ -18,9 +19,14 @@ PARENT_CHECK_S = 0.5
 """How often the server process checks that its parent is alive [s]."""
 
 
-def _exit_with_parent(parent: int) -> None:
+def _exit_with_parent(parent: int, log: str | None) -> None:
     while os.getppid() == parent:
         time.sleep(PARENT_CHECK_S)
+    if log:
+        try:
+            os.unlink(log)
+        except OSError:
+            pass
     os._exit(0)
 
 
@@ -36,9 +42,13 @@ def main(argv: Sequence[str]) -> int:
     p.add_argument("--host", default="127.0.0.1")
     p.add_argument("--port", type=int, default=None)
     p.add_argument("--parent", type=int, default=None)
+    p.add_argument("--log", default=None)
     args = p.parse_args(list(argv))
     if args.parent is not None:
-        threading.Thread(target=_exit_with_parent, args=(args.parent,), daemon=True).start()
+        watch = threading.Thread(
+            target=_exit_with_parent, args=(args.parent, args.log), daemon=True
+        )
+        watch.start()
     http_host = args.host
 
     class _BoundBridge(ZMQWebSocketBridge):

@@ -170,7 +170,7 @@ class ReplayServer:
 def _spawn_bridge(host: str, port: int | None, log_path: Path) -> subprocess.Popen:
     """Start the server process (:mod:`dlcc_pin.replay.bridge`), its output into ``log_path``."""
     cmd = [sys.executable, "-u", "-m", "dlcc_pin.replay.bridge", "--host", str(host)]
-    cmd += ["--parent", str(os.getpid())]
+    cmd += ["--parent", str(os.getpid()), "--log", str(log_path)]
     if port is not None:
         cmd += ["--port", str(int(port))]
     env = dict(os.environ)
