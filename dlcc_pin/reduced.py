@@ -274,16 +274,30 @@ class ReducedModel:
         ``f_e(e) = f(x_d + e) + g(x_d + e) u_ff - xdot_d`` and ``g_e(e) = g(x_d + e)``, so that
         ``f_e(0) = 0``. Returns ``(f_e, g_e, f_batch, g_batch)`` callables.
         """
-        q_d, qd_d, qdd_d = self.motion.sample(float(t_star))
         x_d, xdot_d = self.desired_state(float(t_star))
         u_ff = self.feedforward(np.array([t_star]))[0]
+        return self._frozen_dynamics(float(t_star), x_d, u_ff, xdot_d)
+
+    def state_dynamics(self, t_star: float):
+        """The non-redundant dynamics on the absolute state x = [q_nr, qdot_nr], frozen at time
+        ``t_star`` [s] (redundant coordinates and their rates from the desired motion then):
+        ``xdot = f(x) + g(x) u`` with ``f = [qdot_nr; -M_nn^-1 h_n]``, ``g = [0; M_nn^-1]``,
+        no feed-forward: paper Eq. 16 literally, whose cost on x itself (Eq. 17) regulates the
+        arm to x = 0. Returns ``(f, g, f_batch, g_batch)`` like :meth:`error_dynamics`.
+        """
+        n, m = 2 * self.m, self.m
+        return self._frozen_dynamics(float(t_star), np.zeros(n), np.zeros(m), np.zeros(n))
+
+    def _frozen_dynamics(self, t_star: float, x0, u0, xdot0):
+        """``f(e) = f(x0 + e) + g(x0 + e) u0 - xdot0``, ``g(e) = g(x0 + e)`` at time t*."""
+        q_d, qd_d, qdd_d = self.motion.sample(t_star)
         m = self.m
 
         def fg(e):
-            x = x_d + e
+            x = x0 + e
             T = self.terms_from(x, q_d, qd_d, qdd_d)
             Minv = np.linalg.inv(T.M_nn)
-            f = np.concatenate([x[m:], Minv @ (u_ff - T.h_n)]) - xdot_d
+            f = np.concatenate([x[m:], Minv @ (u0 - T.h_n)]) - xdot0
             g = np.zeros((2 * m, m))
             g[m:] = Minv
             return f, g

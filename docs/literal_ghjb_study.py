@@ -313,23 +313,9 @@ def eq44_section(lqr):
     print("### 5. The paper's Eq. 44 box\n")
     model = lqr.empty
     f_e, g_e, fb_e, gb_e = model.error_dynamics(0.0)
-    x_d, xdot_d = model.desired_state(0.0)
-    u_ff = model.feedforward(np.array([0.0]))[0]
-
+    x_d = model.desired_state(0.0)[0]
     # the literal problem: x' = f(x) + g(x) u on the absolute state, regulated to x = 0
-    def fb(X):
-        E = X - x_d
-        return fb_e(E) - np.einsum("qam,m->qa", gb_e(E), u_ff) + xdot_d
-
-    def gb(X):
-        return gb_e(X - x_d)
-
-    def f(x):
-        return fb(x[None])[0]
-
-    def g(x):
-        return gb(x[None])[0]
-
+    f, g, fb, gb = model.state_dynamics(0.0)
     literal = np.array([(-3 * math.pi, 3 * math.pi), (0.1, 3.0), (-4.0, 4.0), (-4.0, 4.0)])
     rows = []
     u_start = None

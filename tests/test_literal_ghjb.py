@@ -286,21 +286,18 @@ def test_eq44_as_stated_meets_the_step_test_without_a_lyapunov_function(literal)
     it fails outright."""
     model = literal.empty
     f_e, g_e, fb_e, gb_e = model.error_dynamics(0.0)
+    f, g, fb, gb = model.state_dynamics(0.0)
     x_d, xdot_d = model.desired_state(0.0)
     u_ff = model.feedforward(np.array([0.0]))[0]
-
-    def fb(X):
-        E = X - x_d
-        return fb_e(E) - np.einsum("qam,m->qa", gb_e(E), u_ff) + xdot_d
-
-    def gb(X):
-        return gb_e(X - x_d)
-
-    np.testing.assert_allclose(fb(np.zeros((1, 4)))[0], 0.0, atol=1e-9)  # an equilibrium
+    # the absolute model against the error model: f(x) = f_e(x - x_d) - g u_ff + xdot_d
+    X = RNG.uniform(-1, 1, (5, 4)) + x_d
+    ref = fb_e(X - x_d) - np.einsum("qam,m->qa", gb_e(X - x_d), u_ff) + xdot_d
+    np.testing.assert_allclose(fb(X), ref, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(gb(X), gb_e(X - x_d), rtol=1e-12)
+    np.testing.assert_allclose(f(np.zeros(4)), 0.0, atol=1e-9)  # an equilibrium (at rest)
     with pytest.warns(UserWarning, match="does not contain the origin"):
-        problem = GhjbProblem(lambda x: fb(x[None])[0], lambda x: gb(x[None])[0], np.eye(4),
-                              1e-4 * np.eye(2), monomial_basis(4, (2,)), EQ44, f_batch=fb,
-                              g_batch=gb)
+        problem = GhjbProblem(f, g, np.eye(4), 1e-4 * np.eye(2), monomial_basis(4, (2,)), EQ44,
+                              f_batch=fb, g_batch=gb)
     opts = GhjbOptions(tol=1e-2, raise_on_failure=False)
     sol = solve_ghjb(problem, options=opts)
     assert sol.converged and not sol.is_converged()
