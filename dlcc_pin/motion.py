@@ -17,7 +17,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -414,17 +414,35 @@ def check_position_limits(robot, times: np.ndarray, q: np.ndarray, *, tol: float
     )
 
 
+@dataclass(frozen=True)
+class MotionOptions:
+    """How :func:`solve_desired_motion` integrates, projects and checks the motion.
+
+    Attributes:
+        rtol, atol: tolerances of the DOP853 integration of Eq. 7.
+        tol: Newton tolerance on the holonomic residuals [m or rad].
+        check_limits: refuse a motion that leaves a joint's URDF position limits
+            (:func:`check_position_limits`).
+        start_tolerance: refuse an initial configuration whose task frame is more than this
+            far from the task's start [m; and rad for orientation rows] (the projection would
+            move it there without a word); None: no check. The offsets and the projection's
+            move are in the result (``start_offset_m``, ``start_offset_rad``, ``q_guess``).
+    """
+
+    rtol: float = 1e-11
+    atol: float = 1e-12
+    tol: float = 1e-12
+    check_limits: bool = True
+    start_tolerance: float | None = None
+
+
 def solve_desired_motion(
     cset: ConstraintSet,
     q0: np.ndarray,
     duration: float,
     dt: float = 0.005,
-    *,
-    rtol: float = 1e-11,
-    atol: float = 1e-12,
-    tol: float = 1e-12,
-    check_limits: bool = True,
-    start_tolerance: float | None = None,
+    options: MotionOptions | None = None,
+    **changes,
 ) -> DesiredMotion:
     """Integrate paper Eq. 7 from ``q0`` and project every sample (see the module docstring).
 
@@ -434,19 +452,15 @@ def solve_desired_motion(
             t = 0 first (so it only needs to pick the branch, e.g. the elbow sign).
         duration: length of the motion [s].
         dt: sample spacing [s] (the grid the result is stored on).
-        rtol, atol: tolerances of the DOP853 integration of Eq. 7.
-        tol: Newton tolerance on the holonomic residuals [m or rad].
-        check_limits: refuse a motion that leaves a joint's URDF position limits
-            (:func:`check_position_limits`).
-        start_tolerance: refuse an initial configuration whose task frame is more than this
-            far from the task's start [m; and rad for orientation rows] (the projection would
-            move it there without a word); None: no check. The offsets and the projection's
-            move are in the result (``start_offset_m``, ``start_offset_rad``, ``q_guess``).
+        options: :class:`MotionOptions` (tolerances, limit and start checks); keyword
+            ``changes`` (``rtol=``, ``start_tolerance=``, ...) replace some of its fields.
 
     Raises:
         UnreachableTargetError, SingularJacobianError: with the time and configuration.
         JointLimitError: the motion leaves a URDF position limit (joint, limit, value, time).
+        ConstraintError: the start is farther than ``start_tolerance`` from the task's start.
     """
+    opts = replace(options or MotionOptions(), **changes)
     if not (duration > 0.0 and dt > 0.0):
         raise ConstraintError(f"duration and dt must be > 0 s, got {duration}, {dt}")
     robot = cset.robot
@@ -458,11 +472,29 @@ def solve_desired_motion(
     dt = duration / n_steps  # a whole number of steps that ends exactly at the end
     times = np.linspace(0.0, n_steps * dt, n_steps + 1)
     offset_m, offset_rad = start_offsets(cset, q0)
-    if start_tolerance is not None and max(offset_m, offset_rad) > start_tolerance:
-        raise ConstraintError(start_offset_message(cset, q0, offset_m, offset_rad,
-                                                   start_tolerance))
-    q_start = project(cset, q0, 0.0, tol=tol)
+    if opts.start_tolerance is not None and max(offset_m, offset_rad) > opts.start_tolerance:
+        raise ConstraintError(
+            start_offset_message(cset, q0, offset_m, offset_rad, opts.start_tolerance)
+        )
+    q_start = project(cset, q0, 0.0, tol=opts.tol)
+    sol = _integrate(cset, q_start, times, duration, opts)
+    arrays = _samples(cset, sol.y, times, opts.tol)
+    if opts.check_limits:
+        check_position_limits(robot, times, arrays["q"])
+    return DesiredMotion(
+        t=times,
+        **arrays,
+        coordinate_names=robot.coordinate_names,
+        q_guess=np.array(q0),
+        start_offset_m=offset_m,
+        start_offset_rad=offset_rad,
+    )
 
+
+def _integrate(cset: ConstraintSet, q_start, times, duration: float, opts: MotionOptions):
+    """DOP853 on Eq. 7 from ``q_start`` over ``times`` (stopping where J_a turns singular),
+    with the failures turned into the package's errors."""
+    dt = float(times[1] - times[0]) if len(times) > 1 else duration
     log_max_cond = float(np.log(cset.max_condition))
     evaluations = 0
 
@@ -488,8 +520,8 @@ def solve_desired_motion(
             q_start,
             method="DOP853",
             t_eval=times,
-            rtol=rtol,
-            atol=atol,
+            rtol=opts.rtol,
+            atol=opts.atol,
             events=singular,
         )
     except np.linalg.LinAlgError:
@@ -516,6 +548,13 @@ def solve_desired_motion(
             t=t_bad,
             q=q_bad,
         )
+    return sol
+
+
+def _samples(cset: ConstraintSet, y: np.ndarray, times: np.ndarray, tol: float) -> dict:
+    """Every sample projected (Newton), its rates and accelerations from Eq. 7-8 and its
+    residuals: the arrays of a :class:`DesiredMotion` by field name."""
+    robot = cset.robot
     N, n = len(times), robot.n
     q = np.empty((N, n))
     qdot = np.empty((N, n))
@@ -530,7 +569,7 @@ def solve_desired_motion(
         i for i, name in enumerate(cset.row_owner) if name in {c.name for c in cset.nonholonomic}
     ]
     for k, t in enumerate(times):
-        qk = project(cset, sol.y[:, k], float(t), tol=tol)
+        qk = project(cset, y[:, k], float(t), tol=tol)
         J = cset.jacobian(qk)
         cond[k] = cset.check_condition(J, qk, float(t))
         _, vel, acc = cset.targets(float(t))
@@ -553,28 +592,22 @@ def solve_desired_motion(
         raise SingularJacobianError(
             f"non-finite desired motion at t = {times[bad]:.4f} s", t=float(times[bad])
         )
-    if check_limits:
-        check_position_limits(robot, times, q)
-    return DesiredMotion(
-        t=times,
-        q=q,
-        qdot=qdot,
-        qddot=qddot,
-        ee=ee,
-        condition=cond,
-        holonomic_residual=hres,
-        nonholonomic_residual=nres,
-        velocity_residual=vres,
-        coordinate_names=robot.coordinate_names,
-        qddot_left=qddot_left,
-        q_guess=np.array(q0),
-        start_offset_m=offset_m,
-        start_offset_rad=offset_rad,
-    )
+    return {
+        "q": q,
+        "qdot": qdot,
+        "qddot": qddot,
+        "ee": ee,
+        "condition": cond,
+        "holonomic_residual": hres,
+        "nonholonomic_residual": nres,
+        "velocity_residual": vres,
+        "qddot_left": qddot_left,
+    }
 
 
 __all__ = [
     "DesiredMotion",
+    "MotionOptions",
     "cached_motion",
     "check_position_limits",
     "motion_arrays",

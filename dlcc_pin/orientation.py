@@ -33,8 +33,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import ScenarioError, ShapeError
-from .trajectory import LawSpec, TimeLaw, _as_duration, time_law
+from .errors import ScenarioError
+from .trajectory import LawSpec, TimeLaw, _as_duration, evaluate_held, time_law
 
 FloatArray = NDArray[np.float64]
 
@@ -96,20 +96,7 @@ class OrientationTrajectory(ABC):
 
         Scalar t: shapes (3, 3), (3,), (3,); 1-D t of length n: (n, 3, 3), (n, 3), (n, 3).
         """
-        t_arr = np.asarray(t, dtype=float)
-        if t_arr.ndim > 1:
-            raise ShapeError("t", "scalar or (n,)", t_arr.shape)
-        tt = np.atleast_1d(t_arr)
-        if not np.all(np.isfinite(tt)):
-            raise ScenarioError(f"times must be finite, found {tt[~np.isfinite(tt)][:3]}",
-                                field="t")
-        inside = (tt >= 0.0) & (tt <= self.duration)
-        R, w, wd = self._evaluate(np.clip(tt, 0.0, self.duration))
-        w = np.where(inside[:, None], w, 0.0)
-        wd = np.where(inside[:, None], wd, 0.0)
-        if t_arr.ndim == 0:
-            return R[0], w[0], wd[0]
-        return R, w, wd
+        return evaluate_held(self._evaluate, self.duration, t)
 
     @property
     def start(self) -> FloatArray:

@@ -419,21 +419,27 @@ class Trajectory(ABC):
         Before 0 the start is held at rest, after :attr:`duration` the end is held at rest.
         (Units are [m] for Cartesian paths; a path in joint space would be [rad].)
         """
-        t_arr = np.asarray(t, dtype=float)
-        if t_arr.ndim > 1:
-            raise ShapeError("t", "scalar or (n,)", t_arr.shape)
-        tt = np.atleast_1d(t_arr)
-        if not np.all(np.isfinite(tt)):
-            raise ScenarioError(f"times must be finite, found {tt[~np.isfinite(tt)][:3]}",
-                                field="t")
-        T = self.duration
-        inside = (tt >= 0.0) & (tt <= T)
-        pos, vel, acc = self._evaluate(np.clip(tt, 0.0, T))
-        vel = np.where(inside[:, None], vel, 0.0)
-        acc = np.where(inside[:, None], acc, 0.0)
-        if t_arr.ndim == 0:
-            return pos[0], vel[0], acc[0]
-        return pos, vel, acc
+        return evaluate_held(self._evaluate, self.duration, t)
+
+
+def evaluate_held(evaluate, duration: float, t: ArrayLike):
+    """``evaluate`` (times in ``[0, duration]`` -> value, rate, acceleration, first axis the
+    times) at scalar or 1-D ``t`` [s], holding the end values at rest outside the interval
+    (rates 0 there); a scalar ``t`` drops the first axis."""
+    t_arr = np.asarray(t, dtype=float)
+    if t_arr.ndim > 1:
+        raise ShapeError("t", "scalar or (n,)", t_arr.shape)
+    tt = np.atleast_1d(t_arr)
+    if not np.all(np.isfinite(tt)):
+        raise ScenarioError(f"times must be finite, found {tt[~np.isfinite(tt)][:3]}",
+                            field="t")
+    inside = (tt >= 0.0) & (tt <= duration)
+    pos, vel, acc = evaluate(np.clip(tt, 0.0, duration))
+    vel = np.where(inside[:, None], vel, 0.0)
+    acc = np.where(inside[:, None], acc, 0.0)
+    if t_arr.ndim == 0:
+        return pos[0], vel[0], acc[0]
+    return pos, vel, acc
 
 
 @dataclass(frozen=True)
