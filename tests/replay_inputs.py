@@ -66,10 +66,9 @@ def turning_result(payload_kg: float = 1.0):
 
     t = np.linspace(0.0, 1.0, 31)
     ee = np.c_[0.5 * np.cos(t), 0.5 * np.sin(t), np.zeros_like(t)]
-    run = RecordedRun(
-        arrays={"t": t, "q": t[:, None], "ee": ee, "ee_des": ee}, payload_kg=payload_kg
-    )
-    return RecordedResult(run, run, None, payload_kg, {})
+    arrays = {"t": t, "q": t[:, None].copy(), "ee": ee, "ee_des": ee.copy()}
+    run = RecordedRun(arrays=arrays, payload_kg=payload_kg)
+    return RecordedResult(run, run, None, payload_kg, {})  # one run object: shared arrays
 
 
 COLLADA = """<?xml version="1.0" encoding="utf-8"?>

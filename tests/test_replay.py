@@ -252,6 +252,8 @@ def test_live_server_binds_localhost(planar_study, planar_result):
             assert page.status == 200 and b"MeshCat" in page.read()
         scene = server.visualizer.static_html()  # the server's own copy of the scene
         assert len(animation_clips(scene)) > 10
+        ids = {u for c in commands(scene) for u in _uuids(c)}  # the ZeroMQ window's ids too
+        assert ids and {uuid.UUID(u).version for u in ids} == {5}
     finally:
         server.close()
     assert server.closed
@@ -566,3 +568,16 @@ def test_page_embeds_only_textures_inside_the_mesh_folder(tmp_path):
         assert len(others) == 3 and set(others.values()) == {""}
     secret = base64.b64encode(b"SECRET-PIXELS").decode()
     assert not any(secret in str(c) or "SECRET-PIXELS" in str(c) for c in commands(page))
+
+
+def test_scene_refuses_a_run_it_cannot_draw(tmp_path):
+    """A run given in memory (not read from a folder) is checked too: NaN configurations, or
+    positions with fewer samples than times, are one ReplayInputError naming the run."""
+    robot = inputs.hostile_robot(tmp_path)
+    result = inputs.turning_result()
+    result.no_load.arrays["q"][4, 0] = np.nan  # both runs share their arrays here
+    with pytest.raises(replay.ReplayInputError, match=r"full_load: q: not finite .* t = 0\.1333 s"):
+        replay.replay_html(robot, result, fps=5)
+    result.no_load.arrays["q"] = np.zeros((3, 1))
+    with pytest.raises(replay.ReplayInputError, match=r"q: 3 samples .* but t has 31"):
+        replay.replay_html(robot, result, fps=5)

@@ -73,22 +73,24 @@ def run_array_names() -> tuple[str, ...]:
     return _stored_fields().arrays
 
 
-def _not_finite(path: Path, name: str, a: np.ndarray, t: np.ndarray) -> ReplayInputError:
+def _not_finite(path: str | Path, name: str, a: np.ndarray, t: np.ndarray) -> ReplayInputError:
     bad = np.flatnonzero(~np.all(np.isfinite(a.reshape(len(a), -1)), axis=1))
     return ReplayInputError(
         f"{path}: {name}: not finite at {len(bad)} sample(s), the first at t = {t[bad[0]]:.4g} s "
-        f"(sample {bad[0]}): the file is damaged",
+        f"(sample {bad[0]})",
         path,
     )
 
 
-def check_run_arrays(path: Path, arrays: Mapping[str, np.ndarray], n: int | None = None) -> None:
+def check_run_arrays(
+    path: str | Path, arrays: Mapping[str, np.ndarray], n: int | None = None
+) -> None:
     """Refuse a run whose arrays do not describe one run: ``t`` [s] a non-empty, finite,
     non-decreasing 1-D array; every array with one row per time sample; ``q`` (with ``n``
     coordinates, when given), ``ee`` and ``ee_des`` (3 columns) finite.
 
     Raises:
-        ReplayInputError: naming the file, the array and what is wrong.
+        ReplayInputError: naming ``path`` (the file, or the run), the array and what is wrong.
     """
     t = np.asarray(arrays["t"])
     if t.ndim != 1 or t.size == 0 or not np.issubdtype(t.dtype, np.number):

@@ -36,6 +36,7 @@ import pinocchio as pin
 
 from ..errors import ReplayInputError
 from .commands import meshcat_module
+from .run import check_run_arrays
 from .shapes import (
     confined_visualizer,
     geometry_corners,
@@ -66,6 +67,7 @@ _COLORS = {
 _CAMERA_DIRECTION = np.array([0.35, -1.0, 0.85])
 _CAMERA_FOV_DEG = 75.0  # meshcat's default PerspectiveCamera
 _STYLES = ("auto", "robot", "skeleton")
+_DRAWN = ("t", "q", "ee", "ee_des")  # the arrays of a run the scene reads
 
 
 def payload_radius(
@@ -179,6 +181,7 @@ class _RunTrack:
                 f"{name}: q has shape {q.shape}, expected (K, {robot.n}) for "
                 f"{', '.join(robot.coordinate_names)}"
             )
+        check_run_arrays(name, {k: np.asarray(getattr(run, k)) for k in _DRAWN}, robot.n)
         self.name = name
         self.run = run
         self.model = robot.model
