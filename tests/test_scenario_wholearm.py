@@ -162,3 +162,30 @@ def test_shipped_panda_whole_arm_moves_all_seven_joints():
     assert study.empty.redundant == ("x_f", "y_f", "theta0", "panda_joint3")
     assert study.empty.n_x == 12 and len(sc.spec.controller.domain) == 12
     assert study.problem.joint_motors.redundant.names == ("panda_joint3",)
+
+
+def test_check_refuses_a_motion_outside_the_position_limits(tmp_path):
+    """`dlcc check` (and so `dlcc run`) refuses a desired motion below j2's URDF lower limit,
+    naming the joint, the limit, the value and the time."""
+    try:
+        from tests.reference.small_urdf import arm_urdf
+    except ImportError:
+        from reference.small_urdf import arm_urdf
+    from dlcc_pin.robot import load_robot
+
+    path = arm_urdf(tmp_path, lower=(-3.0, -1.2, -3.0))
+    q0 = {"j1": 0.3, "j2": -0.6, "j3": -0.6}
+    p = load_robot(path, base="fixed", visuals=False).frame_position(np.array(list(q0.values())))
+    data = {
+        "robot": {"urdf": str(path), "base": "fixed", "initial_configuration": q0},
+        "task": {"axes": ["x", "z"], "trajectory": {
+            "type": "straight_line", "start": [p[0], p[2]], "end": [p[0] - 0.3, p[2] + 0.1],
+            "duration": 1.0}},
+        "redundancy": {"joint_path": [{"joint": "j3", "value": -0.6}]},
+        "controller": {"type": "lqr"},
+        "dlcc": {"tolerance": 0.01, "motion_dt": 0.02},
+    }
+    report = check_scenario(parse_scenario(data, source="limits.toml"))
+    assert not report.ok
+    assert "joint 'j2'" in report.error and "lower limit -1.2" in report.error
+    assert "at t = " in report.error

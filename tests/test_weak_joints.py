@@ -97,3 +97,29 @@ def test_a_weak_redundant_joint_limits_the_payload(tmp_path):
         run.q[k], run.v[k], motion.sample(run.t[k])[2])
     assert run.redundant_joint_torques[k, 0] == pytest.approx(tau[2], abs=0.05)
     assert math.isfinite(result.dlcc_kg)
+
+
+def test_a_simulated_motion_leaving_a_position_limit_is_infeasible(tmp_path):
+    """The desired motion stays inside j2's range [-1.25, 3] rad (it goes from -0.98 to about
+    -1.17 rad), but the closed loop starts 0.3 rad below the desired j2 and so below the limit:
+    a 'position' violation naming j2 at t = 0 (the run's own q, checked after the run)."""
+    from dlcc_pin.actuators import check_run
+    from dlcc_pin.simulate import simulate
+
+    path = arm_urdf(tmp_path, lower=(-3.0, -1.25, -3.0))  # strong motors
+    robot = load_robot(path, base="fixed", visuals=False, locked_joints={"j3": 0.2})
+    q0 = np.array([0.6, -0.98])
+    cset = ConstraintSet(robot, [_line(robot, q0)])
+    motion, problem = _problem(robot, cset, q0, ("j1", "j2"))
+    assert motion.q[:, 1].min() >= -1.25  # the desired motion is inside
+    plant = problem.empty
+    x0 = plant.desired_state(0.0)[0] + np.array([0.0, -0.3, 0.0, 0.0])
+    run = simulate(plant, problem.controller_for(plant), problem.motors, problem.task,
+                   tolerance=0.5, x0=x0)
+    assert run.feasible  # tracking alone accepts it (tolerance 0.5 m)
+    run = check_run(problem.joint_motors, plant, run)
+    assert not run.feasible
+    v = run.violation
+    assert (v.constraint, v.joint, v.time, v.limit) == ("position", "j2", 0.0, -1.25)
+    assert v.value == pytest.approx(-1.28)
+    assert run.margins["position"] > 1.0
