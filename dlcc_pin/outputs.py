@@ -9,7 +9,8 @@ an array ``run_id``), so a reader can tell which files belong together.
 - :func:`check_output_folder` refuses an unusable ``--out`` before any work: an empty name, an
   existing file, a path below a file, a folder that cannot be written, an output name that is
   taken by a folder (``out/result.json/``).
-- :class:`OutputFolder` is the transaction. A failure while writing (a full disk: ``OSError``
+- :class:`OutputFolder` is the transaction (staging beside the folder, or inside it when its
+  parent cannot be written). A failure while writing (a full disk: ``OSError``
   ENOSPC, an interrupt) removes the temporary folder and leaves ``out`` as it was. The moves
   into place run with SIGINT and SIGTERM held back (they take microseconds), so an interrupt leaves
   either the previous complete run or the new complete one. Files of the previous run that the
@@ -127,14 +128,18 @@ class OutputFolder:
         self.committed: dict[str, Path] = {}
 
     def __enter__(self) -> OutputFolder:
-        parent = self.out.parent
+        real = self.out.resolve()  # beside the real folder: a symlinked --out stays atomic
+        prefix = f"{_STAGING_PREFIX}{real.name}-"
         try:
-            parent.mkdir(parents=True, exist_ok=True)
-            self.staging = Path(
-                tempfile.mkdtemp(prefix=f"{_STAGING_PREFIX}{self.out.name}-", dir=parent)
-            )
+            real.parent.mkdir(parents=True, exist_ok=True)
+            self.staging = Path(tempfile.mkdtemp(prefix=prefix, dir=real.parent))
         except OSError as exc:
-            raise _write_error(self.out, exc) from exc
+            if not real.is_dir():
+                raise _write_error(self.out, exc) from exc
+            try:  # the parent is read-only: stage inside the folder (same file system)
+                self.staging = Path(tempfile.mkdtemp(prefix=prefix, dir=real))
+            except OSError as inner:
+                raise _write_error(self.out, inner) from inner
         return self
 
     def __exit__(self, *exc_info) -> None:

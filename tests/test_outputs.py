@@ -291,3 +291,32 @@ def test_a_capped_result_says_so_in_the_summary_and_in_result_json(tmp_path):
     assert json.loads((tmp_path / "out" / "result.json").read_text())["capped"] is True
     plain = report.summary_table(tiny_result(3.0))
     assert "capped" not in plain
+
+
+def test_a_read_only_parent_stages_inside_the_folder(old_run, monkeypatch):
+    """`--out .` in a folder whose parent cannot be written: the temporary folder goes inside."""
+    import tempfile
+
+    real = tempfile.mkdtemp
+    used = []
+
+    def mkdtemp(prefix, dir):
+        if Path(dir) == old_run.parent:
+            raise PermissionError(13, "Permission denied")
+        used.append(dir)
+        return real(prefix=prefix, dir=dir)
+
+    monkeypatch.setattr(tempfile, "mkdtemp", mkdtemp)
+    report.write_outputs(tiny_result(4.0), old_run, scenario="inside")
+    assert used == [old_run.resolve()]
+    assert check_complete(old_run)["scenario"] == "inside"
+    assert not [p for p in old_run.iterdir() if p.name.startswith(".dlcc-tmp-")]
+
+
+def test_a_symlinked_out_is_staged_beside_its_target(old_run, tmp_path):
+    link = tmp_path / "elsewhere" / "link"
+    link.parent.mkdir()
+    link.symlink_to(old_run)
+    report.write_outputs(tiny_result(4.0), link, scenario="via link")
+    assert check_complete(old_run)["scenario"] == "via link"
+    assert leftovers(old_run) == [] and list(link.parent.iterdir()) == [link]
