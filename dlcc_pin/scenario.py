@@ -432,10 +432,23 @@ def _constraints(sc: Scenario, robot: RobotModel, q0=None) -> tuple[FrameTask, l
     return task, cons
 
 
+#: fewest steps of the simulation and of the desired-motion grid over the motion
+MIN_STEPS = 10
+
+
 def _check_sizes(sc: Scenario, duration: float) -> None:
-    """The desired-motion samples and the RK4 steps of one simulation, before either is
-    allocated (:mod:`dlcc_pin.limits`)."""
+    """The time steps give at least :data:`MIN_STEPS` steps over the motion; the
+    desired-motion samples and the RK4 steps of one simulation are within the limits, checked
+    before either is allocated (:mod:`dlcc_pin.limits`)."""
     dl = sc.spec.dlcc
+    for key, step in (("dt", dl.dt), ("dt_max", dl.dt_max), ("motion_dt", dl.motion_dt)):
+        if step != "auto" and not float(step) <= duration / MIN_STEPS:
+            raise ScenarioError(
+                f"{step:g} s is more than 1/{MIN_STEPS} of the {duration:g} s motion; it must be "
+                f"<= {duration / MIN_STEPS:g} s (at least {MIN_STEPS} steps)",
+                f"dlcc.{key}",
+                sc.source,
+            )
     try:
         check_motion_size(duration, dl.motion_dt, field="dlcc.motion_dt")
         if dl.dt == "auto":

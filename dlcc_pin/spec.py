@@ -643,6 +643,11 @@ class MotorsSpec(Spec):
         return cls(stall, speed, gear, joint_motors, unactuated)
 
 
+#: range of a weight Q or R given as a number, and largest entry of a list or matrix (beyond it
+#: the Riccati equation and the eigenvalue checks overflow)
+WEIGHT_RANGE = (1e-12, 1e12)
+
+
 def _weight(t: TableReader, key: str, default: float, *, definite: bool):
     """Q or R: a number > 0, a list (the diagonal) or a symmetric matrix (rows as tuples);
     positive definite when ``definite`` (R: the control cost must be invertible), else
@@ -654,6 +659,9 @@ def _weight(t: TableReader, key: str, default: float, *, definite: bool):
     if _is_number(value):
         if not (math.isfinite(value) and value > 0):
             raise t.error(key, f"must be > 0, found {value}")
+        if not WEIGHT_RANGE[0] <= value <= WEIGHT_RANGE[1]:
+            low, high = WEIGHT_RANGE
+            raise t.error(key, f"must be in [{low:g}, {high:g}], found {value:g}")
         return float(value)
     try:
         arr = np.asarray(value, dtype=float)
@@ -661,6 +669,10 @@ def _weight(t: TableReader, key: str, default: float, *, definite: bool):
         arr = None
     if arr is None or arr.ndim not in (1, 2) or arr.size == 0 or not np.all(np.isfinite(arr)):
         raise t.error(key, f"must be a number, a list (diagonal) or a matrix, found {quote(value)}")
+    if np.max(np.abs(arr)) > WEIGHT_RANGE[1]:
+        raise t.error(
+            key, f"entries must be at most {WEIGHT_RANGE[1]:g} in size, found {quote(value)}"
+        )
     if arr.ndim == 2 and (arr.shape[0] != arr.shape[1] or not np.allclose(arr, arr.T)):
         raise t.error(key, f"must be a symmetric square matrix, found {quote(value)}")
     eig = arr if arr.ndim == 1 else np.linalg.eigvalsh(arr)
@@ -828,9 +840,11 @@ def _paper(top: TableReader) -> Table:
     paper = top.raw("paper", {})
     if not isinstance(paper, Mapping):
         raise top.error("paper", "must be a table of reference values")
-    if "dlcc_kg" in paper and not _is_number(paper["dlcc_kg"]):
+    if "dlcc_kg" in paper and not (
+        _is_number(paper["dlcc_kg"]) and math.isfinite(paper["dlcc_kg"]) and paper["dlcc_kg"] >= 0
+    ):
         found = paper["dlcc_kg"]
-        raise top.error("paper.dlcc_kg", f"must be a number [kg], found {quote(found)}")
+        raise top.error("paper.dlcc_kg", f"must be a finite number >= 0 [kg], found {quote(found)}")
     return Table(paper)
 
 

@@ -165,7 +165,14 @@ BAD_VALUES = {
     ("task.trajectory", "type"): ['"spiral"'],
     ("task.trajectory", "direction"): ['"up"'],
     ("scenario", "name"): ["3"],
+    ("paper", "dlcc_kg"): ["nan", "-1", '"5 kg"'],
 }
+# magnitudes that overflow the Riccati and eigenvalue solvers, steps longer than the motion
+BAD_VALUES[("controller", "Q")] += ["1e308", "[1e300, 1, 1, 1]"]
+BAD_VALUES[("controller", "R")] += ["1e308", "1e-300"]
+BAD_VALUES[("dlcc", "dt")] += ["1e308", "5.0"]
+BAD_VALUES[("dlcc", "dt_max")] += ["100.0"]
+BAD_VALUES[("dlcc", "motion_dt")] += ["3.0"]
 VALUE_CASES = [(t, k, v) for (t, k), vs in BAD_VALUES.items() for v in vs]
 
 
