@@ -24,7 +24,9 @@ limit, max ||X_d - X|| / alpha and, in strict-torque mode, the command against t
 which is continuous in the payload and crosses 1 where feasibility is lost. With
 ``root_finding=True`` (the default) the bisection brackets and narrows on ``margin - 1`` with the
 Illinois variant of regula falsi on the payload grid (infeasible trials run on past their
-violation, up to a margin of ``MARGIN_CAP``, so that their margin is measured too), with a
+violation, up to a margin of ``MARGIN_CAP``, so that their margin is measured too; once a
+trial is infeasible, the search follows the margin it exceeds, since another one, a joint limit
+the arm leaves as the payload grows, need not increase), with a
 bisection step whenever an interval fails to halve in two steps; it ends, like the bisection, with
 a verified feasible grid point and a verified infeasible one a grid step above. Where the margins
 are ill-behaved (a trial whose margin disagrees with its verdict, a design failure, margins that
@@ -556,16 +558,24 @@ def _root_search(
     when the first is feasible), so the steps are the serial ones, made in fewer rounds.
     """
 
+    searched: list[str] = []  # the margin searched on, once an infeasible trial names it
+
     def f(k: int) -> tuple[bool, float | None, str | None]:
         """(feasible, margin - 1, why the margin cannot be used)."""
         ok = run(k)
         res = runs.get(k)
         if res is None:
             return ok, None, f"no margin at trial {k} (controller design failed)"
-        phi = min(res.margin, MARGIN_CAP) - 1.0  # a run stopped at the cap: censored there
+        if not ok and not searched and res.margins:
+            # the constraint this payload exceeds (the largest ratio) is the one whose margin
+            # crosses 1 at the answer; others (a joint limit that relaxes with the payload,
+            # say) need not grow with the payload
+            searched.append(max(res.margins, key=res.margins.get))
+        margin = res.margins.get(searched[0], math.nan) if searched else res.margin
+        phi = min(margin, MARGIN_CAP) - 1.0  # a run stopped at the cap: censored there
         if not math.isfinite(phi) or (phi <= 0.0) != ok:
             return ok, None, (
-                f"the margin at trial {k} ({res.margin:.6g}) disagrees with its verdict "
+                f"the margin at trial {k} ({margin:.6g}) disagrees with its verdict "
                 f"({'feasible' if ok else res.violation})"
             )
         return ok, phi, None
@@ -582,15 +592,15 @@ def _root_search(
         if not ok:
             hi, f_hi = k, phi
             break
-        if phi < f_lo:
-            return (*_bracket(run, k, min(2 * k, k_cap), k_cap),
-                    f"margins do not increase with the payload ({lo} -> {k})")
         prev, lo, f_lo = (lo, f_lo), k, phi
         if lo >= k_cap:
             return lo, None, None
         slope = (f_lo - prev[1]) / (lo - prev[0])
-        reach = lo + (-f_lo / slope if slope > 0 else math.inf)
-        k = min(max(math.ceil(reach), lo + 1), 2 * lo, k_cap)
+        reach = lo - f_lo / slope if slope > 0 else 2.0 * lo  # no slope: double
+        k = min(max(math.ceil(min(reach, 2.0 * lo)), lo + 1), k_cap)
+    f_lo = f(lo)[1]  # on the margin the infeasible end exceeds
+    if f_lo is None:
+        return lo, hi, f"no usable {searched[0]!r} margin at trial {lo}"
     side = 0
     w_lo, w_hi = f_lo, f_hi  # Illinois-weighted end values
     window, width = 0, hi - lo

@@ -412,6 +412,7 @@ class _SyntheticRun:
         self.payload_kg = mass
         self.feasible = feasible
         self.margin = margin
+        self.margins = {"tracking": margin}
         self.violation = None if feasible else Violation("tracking", 1.0, margin, 1.0)
         self.max_tracking_error = margin
         self.controller = {}
@@ -500,3 +501,22 @@ def test_worker_processes_give_the_serial_answer(short_problem):
         assert verdicts[t.payload_kg] == t.feasible
     np.testing.assert_array_equal(parallel.full_load.x, serial.full_load.x)
     assert multiprocessing.active_children() == []
+
+
+def test_root_finding_searches_the_margin_the_infeasible_end_exceeds():
+    """A second margin that falls with the payload (a joint limit the arm leaves as it sags,
+    always <= 1) does not derail root finding: it searches the margin the first infeasible
+    trial exceeds (tracking here) and finds the scan's grid point."""
+
+    class TwoMargins(_SyntheticProblem):
+        def simulate(self, mass, *, stop_on_violation=True, margin_cap=None):
+            run = super().simulate(mass, margin_cap=margin_cap)
+            run.margins = {"tracking": run.margin, "position": 0.93 - 0.001 * mass}
+            run.margin = max(run.margins.values())
+            return run
+
+    prob = TwoMargins(lambda m: 0.01 + 0.004 * m**2)  # tracking crosses 1 at 15.73 kg
+    res = find_dlcc(prob, precision=0.01, progress=False)
+    assert res.found_by == "illinois", res.fallback
+    assert res.dlcc_kg == pytest.approx(15.73, abs=1e-9)
+    assert res.simulations <= 10
