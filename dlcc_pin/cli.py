@@ -115,7 +115,8 @@ def _parser() -> argparse.ArgumentParser:
         "--retries",
         type=int,
         default=1,
-        help="how often a point whose worker died or that raised runs again (default: 1)",
+        help="how often a point whose worker died or that raised runs again (default: 1; "
+        "with --scheduler, worker deaths follow that scheduler's allowed-failures)",
     )
     swp.add_argument("--no-progress", action="store_true", help="no progress bar")
     swp.add_argument("--no-figures", action="store_true", help="skip sweep.png")

@@ -219,10 +219,12 @@ def test_final_files(cheap_map):
     assert not list(out.parent.glob(".dlcc-tmp-*"))  # the staging folder is gone
 
 
-def test_rerun_reuses_every_point(cheap_map):
+def test_rerun_reuses_every_point(cheap_map, capsys):
     plan, result, out = cheap_map
     notes = []
-    again = run_map(plan, out, progress=False, log=notes.append, figure=False)
+    again = run_map(plan, out, progress=True, log=notes.append, figure=False)
+    bar = capsys.readouterr().err
+    assert "3/3" in bar and "failed=0" in bar and "reused=3" in bar  # the progress bar
     assert again.reused == 3 and again.computed == 0 and again.workers is None
     assert again.rows == result.rows
     assert notes == [f"reused 3 of 3 points from {out / 'sweep.jsonl'}"]
