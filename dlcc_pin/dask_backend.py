@@ -90,7 +90,7 @@ class DaskEngine:
                         threads_per_worker=1,
                         processes=True,
                         dashboard_address=None,
-                        silence_logs=logging.ERROR,
+                        silence_logs=logging.CRITICAL,  # failures become error rows
                     )
             except (OSError, RuntimeError, TimeoutError) as exc:
                 raise SweepError(
