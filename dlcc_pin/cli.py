@@ -63,13 +63,13 @@ def _parser() -> argparse.ArgumentParser:
         dest="payload_aware",
         action="store_true",
         default=None,
-        help="design the controller with the payload",
+        help="redesign the controller for every payload tried, with that payload in its model",
     )
     aware.add_argument(
         "--no-payload-aware",
         dest="payload_aware",
         action="store_false",
-        help="design the controller once, for the empty robot",
+        help="design the controller once, before the search, for the empty robot (or m_min)",
     )
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument("--no-cache", action="store_true", help=_NO_CACHE)
