@@ -358,6 +358,8 @@ def test_names_with_markup_stay_out_of_the_html(tmp_path):
         ["--port", "0"],
         ["--port", "65536"],
         ["--port", "-5"],
+        ["--host", "999.1.1.1"],  # not an address: meshcat's server tried port after port
+        ["--host", "192.0.2.1"],  # TEST-NET-1: no interface of this machine
     ],
 )
 def test_cli_serve_options_are_checked(flags, tmp_path, capsys):
@@ -366,7 +368,7 @@ def test_cli_serve_options_are_checked(flags, tmp_path, capsys):
 
     assert main(["replay", str(tmp_path), "--serve", *flags]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith(f"error: {flags[0]}: must be"), err
+    assert len(err) == 1 and err[0].startswith(f"error: {flags[0]}: "), err
 
 
 def _children(pid: int) -> list:

@@ -24,10 +24,11 @@ def replay_from_dir(
 
     Raises:
         ReplayInputError: a malformed folder (see :func:`load_replay_dir`), ``port`` outside
-            1-65535 or ``seconds`` not a finite number >= 0 (checked before anything is read).
+            1-65535, ``seconds`` not a finite number >= 0 or a ``host`` this machine cannot
+            listen on (checked before anything is read).
     """
     if serve:
-        check_serve_options(port=port, seconds=seconds)
+        check_serve_options(port=port, seconds=seconds, host=host)
     robot, result = load_replay_dir(directory)
     if not serve:
         path = write_replay_html(robot, result, Path(directory) / "replay.html")

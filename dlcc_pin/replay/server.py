@@ -17,6 +17,7 @@ from __future__ import annotations
 import atexit
 import math
 import os
+import socket
 import subprocess
 import sys
 import tempfile
@@ -30,9 +31,12 @@ from .commands import command_data, meshcat_module, pack
 from .scene import ReplayScene, build_replay_scene
 
 
-def check_serve_options(port: int | None = None, seconds: float | None = None) -> None:
-    """Refuse a ``port`` outside 1-65535 and ``seconds`` [s] that is not a finite number >= 0
-    (a NaN would serve forever) with :class:`~dlcc_pin.errors.ReplayInputError`."""
+def check_serve_options(
+    port: int | None = None, seconds: float | None = None, host: str | None = None
+) -> None:
+    """Refuse a ``port`` outside 1-65535, ``seconds`` [s] that is not a finite number >= 0 (a NaN
+    would serve forever) and a ``host`` this machine cannot listen on (meshcat's server would
+    try port after port) with :class:`~dlcc_pin.errors.ReplayInputError`."""
     if port is not None and not (isinstance(port, int) and 1 <= port <= 65535):
         raise ReplayInputError(f"--port: must be an integer in 1-65535, got {port!r}")
     if seconds is not None:
@@ -42,6 +46,24 @@ def check_serve_options(port: int | None = None, seconds: float | None = None) -
             value = math.nan
         if not (math.isfinite(value) and value >= 0):
             raise ReplayInputError(f"--seconds: must be a finite number >= 0 [s], got {seconds!r}")
+    if host is not None:
+        _check_host(str(host))
+
+
+def _check_host(host: str) -> None:
+    """Bind a socket to ``host`` (any free port) and close it: the web server can listen there."""
+    try:
+        infos = socket.getaddrinfo(
+            host or None, 0, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE
+        )
+        family, kind, proto, _name, address = infos[0]
+        with socket.socket(family, kind, proto) as probe:
+            probe.bind(address)
+    except (OSError, UnicodeError) as exc:
+        raise ReplayInputError(
+            f"--host: cannot listen on {host!r} ({exc}); give an address of this machine, "
+            "e.g. 127.0.0.1 (the default) or 0.0.0.0 (every interface)"
+        ) from exc
 
 
 class _ZmqWindow:
@@ -201,8 +223,9 @@ def _bridge_urls(proc, log_path: Path, where: str, timeout_s: float) -> dict[str
             return urls
         if proc.poll() is not None or time.monotonic() > deadline:
             last = next((ln for ln in reversed(text.splitlines()) if ln.strip()), "no output")
+            how = "no answer" if proc.poll() is None else f"exit code {proc.poll()}"
             raise ReplayServerError(
-                f"the meshcat server did not start on {where} (exit code {proc.poll()}): "
+                f"the meshcat server did not start on {where} within {timeout_s:g} s ({how}): "
                 f"{last.strip()[-300:]}",
                 text,
             )
@@ -218,7 +241,7 @@ def start_server(host: str = "127.0.0.1", port: int | None = None, timeout_s: fl
         ReplayInputError: ``port`` is not in 1-65535.
         ReplayServerError: the server did not start within ``timeout_s`` [s].
     """
-    check_serve_options(port=port)
+    check_serve_options(port=port, host=host)
     meshcat = meshcat_module()
     fd, log_name = tempfile.mkstemp(prefix="dlcc_meshcat_", suffix=".log")
     os.close(fd)
