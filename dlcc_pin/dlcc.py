@@ -385,7 +385,8 @@ def find_dlcc(
             trials' margins (Illinois), falling back to bisection where they are ill-behaved;
             False: plain bisection.
         workers: with root finding, simulate two trial payloads per round (the smallest one
-            and the start; then the grid points on both sides of each interpolated root) in
+            and the start; then, once the root estimate settles, the grid points on both sides
+            of it) in
             this many forked worker processes (>= 2; 0: one at a time, here). Same answer as
             the serial search; the trials differ. Off where ``fork`` is not available or with
             a single core. The processes are stopped when the search ends.
@@ -553,9 +554,10 @@ def _root_search(
     ``run(k)`` simulates grid index k (its verdict); ``runs[k]`` its result (absent after a
     design failure). Index 0 is feasible. Returns ``(lo, hi, fallback)``: lo feasible and hi
     infeasible (None when capped at k_cap), one apart unless ``fallback`` says why the rest is
-    left to bisection. ``pair(ks)``, when given, simulates several indices at once: each
-    interpolation step then also runs the grid point above its candidate (the next candidate
-    when the first is feasible), so the steps are the serial ones, made in fewer rounds.
+    left to bisection. ``pair(ks)``, when given, simulates several indices at once: once the
+    interpolated root moves by less than two grid steps, each step also runs the grid point
+    above its candidate (the next candidate when the first is feasible), so the steps are the
+    serial ones, made in fewer rounds.
     """
 
     searched: list[str] = []  # the margin searched on, once an infeasible trial names it
@@ -601,7 +603,7 @@ def _root_search(
     f_lo = f(lo)[1]  # on the margin the infeasible end exceeds
     if f_lo is None:
         return lo, hi, f"no usable {searched[0]!r} margin at trial {lo}"
-    side = 0
+    side, r_last = 0, math.inf
     w_lo, w_hi = f_lo, f_hi  # Illinois-weighted end values
     window, width = 0, hi - lo
     while hi - lo > 1:
@@ -614,8 +616,9 @@ def _root_search(
         else:  # the grid point at or below the interpolated root: the answer if it is right
             r = lo + (hi - lo) * (-w_lo) / (w_hi - w_lo)
             k = min(max(math.floor(r), lo + 1), hi - 1)
-            if pair is not None and k + 1 < hi:
-                pair([k, k + 1])
+            if pair is not None and k + 1 < hi and abs(r - r_last) < 2.0:
+                pair([k, k + 1])  # the estimate has settled: its neighbour decides next
+            r_last = r
         ok, phi, why = f(k)
         if why is not None:
             if ok:

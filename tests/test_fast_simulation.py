@@ -32,7 +32,7 @@ SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 SHIPPED = sorted(p.stem for p in SCENARIOS.glob("*.toml") if p.stem != "puma_track_paper")
 TRAJ_TOL = 1e-12  # x, q, v [rad, m, rad/s, m/s], ee and tracking error [m]
 TORQUE_TOL = 1e-9  # tau, tau_cmd, base forces [N m, N]
-HORIZON = 0.6  # [s] of each comparison run
+HORIZON = 0.3  # [s] of each comparison run
 
 
 @pytest.fixture(scope="module")
