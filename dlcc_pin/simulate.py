@@ -628,6 +628,8 @@ def _stage_function(
 
     if m == 2 and not angle:
         return _stage_two(locals())
+    if m == 3 and not angle:
+        return _stage_three(locals())
 
     def stage(j, x):
         qp = QP[j].copy()
@@ -771,6 +773,94 @@ def _generic_stage(plant, controller, motors, grid):
         tau = u if motors is None else motors.clip(u, xs[m:])
         acc = terms.acceleration(tau)
         return x[m:] + acc.tolist(), u.tolist(), tau.tolist(), acc, terms
+
+    return stage
+
+
+def _stage_three(env: dict):
+    """The stage of :func:`_stage_function` written out for three non-redundant joints (an arm
+    on a track or a base, the Puma and UR5 scenarios), on scalars; 3 x 3 solves by the
+    cofactors of the symmetric M (Cramer's rule, as :func:`_solver`)."""
+    QP, VP, W, XD = env["QP"], env["VP"], env["W"], env["XD"]
+    model, data, dmodel, ddata = env["model"], env["data"], env["dmodel"], env["ddata"]
+    crba, rnea = env["crba"], env["rnea"]
+    (_, s0), (_, s1), (_, s2) = env["same"]
+    p0, p1, p2 = env["pv"]
+
+    def ix(a, b):
+        return (min(a, b), max(a, b))
+
+    i00, i01, i02, i11, i12, i22 = ix(p0, p0), ix(p0, p1), ix(p0, p2), ix(p1, p1), ix(p1, p2), \
+        ix(p2, p2)
+    (ts0, ts1, ts2), (sl0, sl1, sl2) = env["ts"], env["slope"]
+    kind, needs = env["kind"], env["needs"]
+    if kind in ("gain", "inertia_gain"):
+        UFF, G0, G = env["UFF"], env["G0"], env["G"]
+        Rinv = env["Rinv"] if env["Rinv"] is not None else ((1.0, 0, 0), (0, 1.0, 0), (0, 0, 1.0))
+    else:
+        QDD, (kp0, kp1, kp2), (kd0, kd1, kd2) = env["QDD"], env["kp"], env["kd"]
+
+    def read(M):
+        return M.item(i00), M.item(i01), M.item(i02), M.item(i11), M.item(i12), M.item(i22)
+
+    def solve(a, b, c, e, f, i, r0, r1, r2):  # symmetric [[a b c] [b e f] [c f i]]
+        A0, A1, A2 = e * i - f * f, f * c - b * i, b * f - e * c
+        det = a * A0 + b * A1 + c * A2
+        return (
+            (r0 * A0 + r1 * (c * f - b * i) + r2 * (b * f - c * e)) / det,
+            (r0 * A1 + r1 * (a * i - c * c) + r2 * (c * b - a * f)) / det,
+            (r0 * A2 + r1 * (b * c - a * f) + r2 * (a * e - b * b)) / det,
+        )
+
+    def clip(u, ts, shift):
+        hi, lo = ts - shift, -ts - shift
+        return hi if u > hi else (lo if u < lo else u)
+
+    def stage(j, x):
+        x0, x1, x2, x3, x4, x5 = x
+        qp = QP[j].copy()
+        qp[s0], qp[s1], qp[s2] = x0, x1, x2
+        vp = VP[j].copy()
+        vp[p0], vp[p1], vp[p2] = x3, x4, x5
+        Mp = crba(model, data, qp)
+        hp = rnea(model, data, qp, vp, W[j])
+        M = read(Mp)
+        h0, h1, h2 = hp.item(p0), hp.item(p1), hp.item(p2)
+        xd = XD[j]
+        e = (x0 - xd[0], x1 - xd[1], x2 - xd[2], x3 - xd[3], x4 - xd[4], x5 - xd[5])
+        if kind == "computed_torque":
+            if needs:
+                D = read(crba(dmodel, ddata, qp))
+                hd = rnea(dmodel, ddata, qp, vp, W[j])
+                g0, g1, g2 = hd.item(p0), hd.item(p1), hd.item(p2)
+            else:
+                D, g0, g1, g2 = M, h0, h1, h2
+            qdd = QDD[j]
+            b0 = qdd[0] - kp0 * e[0] - kd0 * e[3]
+            b1 = qdd[1] - kp1 * e[1] - kd1 * e[4]
+            b2 = qdd[2] - kp2 * e[2] - kd2 * e[5]
+            d00, d01, d02, d11, d12, d22 = D
+            u0 = d00 * b0 + d01 * b1 + d02 * b2 + g0
+            u1 = d01 * b0 + d11 * b1 + d12 * b2 + g1
+            u2 = d02 * b0 + d12 * b1 + d22 * b2 + g2
+        else:
+            k0, k1, k2 = G0 if G is None else G[j]
+            c0 = sum(map(mul, k0, e))
+            c1 = sum(map(mul, k1, e))
+            c2 = sum(map(mul, k2, e))
+            uff = UFF[j]
+            if kind == "gain":
+                u0, u1, u2 = uff[0] - c0, uff[1] - c1, uff[2] - c2
+            else:
+                D = read(crba(dmodel, ddata, qp)) if needs else M
+                y0, y1, y2 = solve(*D, c0, c1, c2)
+                (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = Rinv
+                u0 = uff[0] - (r00 * y0 + r01 * y1 + r02 * y2)
+                u1 = uff[1] - (r10 * y0 + r11 * y1 + r12 * y2)
+                u2 = uff[2] - (r20 * y0 + r21 * y1 + r22 * y2)
+        t0, t1, t2 = clip(u0, ts0, sl0 * x3), clip(u1, ts1, sl1 * x4), clip(u2, ts2, sl2 * x5)
+        acc = list(solve(*M, t0 - h0, t1 - h1, t2 - h2))
+        return [x3, x4, x5, *acc], [u0, u1, u2], [t0, t1, t2], acc, (qp, vp, j)
 
     return stage
 
