@@ -32,10 +32,6 @@ def default_scenario() -> Path:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from .controllers import CONTROLLERS
-    from .dlcc import SEARCH_METHODS
-    from .robot import BASE_TYPES
-
     p = argparse.ArgumentParser(
         prog="dlcc",
         description="Dynamic load carrying capacity of "
@@ -43,6 +39,19 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--version", action="version", version=f"dlcc_pin {__version__}")
     sub = p.add_subparsers(dest="command")
+    _add_run(sub)
+    _add_sweep(sub)
+    chk = sub.add_parser("check", help="validate a scenario without searching")
+    chk.add_argument("scenario", nargs="?")
+    chk.add_argument("--no-cache", action="store_true", help=_NO_CACHE)
+    _add_replay(sub)
+    _add_info(sub)
+    return p
+
+
+def _add_run(sub) -> None:
+    from .controllers import CONTROLLERS
+    from .dlcc import SEARCH_METHODS
 
     run = sub.add_parser("run", help="find the DLCC of a scenario")
     run.add_argument("scenario", nargs="?", help="scenario TOML (default: the planar case)")
@@ -76,6 +85,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     run.add_argument("--no-replay", action="store_true", help="skip the HTML replay")
 
+
+def _add_sweep(sub) -> None:
     swp = sub.add_parser(
         "sweep",
         help="DLCC maps: the DLCC under variants of a scenario's choices, on Dask workers",
@@ -122,10 +133,8 @@ def _parser() -> argparse.ArgumentParser:
     swp.add_argument("--no-figures", action="store_true", help="skip sweep.png")
     swp.add_argument("--no-cache", action="store_true", help=_NO_CACHE)
 
-    chk = sub.add_parser("check", help="validate a scenario without searching")
-    chk.add_argument("scenario", nargs="?")
-    chk.add_argument("--no-cache", action="store_true", help=_NO_CACHE)
 
+def _add_replay(sub) -> None:
     rep = sub.add_parser("replay", help="replay a run folder in Meshcat")
     rep.add_argument("dir", help="output folder of `dlcc run`")
     rep.add_argument("--serve", action="store_true", help="live viewer instead of a file")
@@ -138,6 +147,10 @@ def _parser() -> argparse.ArgumentParser:
         help="with --serve: stop after this many seconds (default: until Ctrl-C)",
     )
 
+
+def _add_info(sub) -> None:
+    from .robot import BASE_TYPES
+
     info = sub.add_parser("info", help="print a robot model summary, its joints and frames")
     info.add_argument("urdf")
     info.add_argument("--base", default="planar", choices=BASE_TYPES)
@@ -149,7 +162,6 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="let mesh references leave the URDF's folder and its package folders",
     )
-    return p
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
