@@ -179,9 +179,11 @@ run_map(plan, sys.argv[2], DaskEngine(2), progress=False, figure=False)
 """
 
 
-def test_ctrl_c_keeps_complete_lines_and_stops_the_cluster(tmp_path):
-    """SIGINT to a client mid-map: it exits, its worker processes are gone, and every line of
-    sweep.jsonl is a complete row of the map (a rerun reuses them: tests/test_maps.py)."""
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["ctrl-c", "killed"])
+def test_ctrl_c_or_kill_keeps_complete_lines_and_stops_the_cluster(tmp_path, sig):
+    """SIGINT (Ctrl-C) or SIGKILL to a client mid-map: it exits, its worker processes are gone
+    (closed by the client, or exiting with their parent), and every line of sweep.jsonl is a
+    complete row of the map (a rerun reuses them: tests/test_maps.py)."""
     sets = ["controller=lqr", "m_max=4.0", "precision=0.25,0.3,0.35,0.4,0.45,0.5,0.55,0.6"]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen(
@@ -199,11 +201,14 @@ def test_ctrl_c_keeps_complete_lines_and_stops_the_cluster(tmp_path):
             time.sleep(0.2)
         children = psutil.Process(proc.pid).children(recursive=True)
         assert children  # the worker processes (and their nannies)
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(sig)
         out = proc.communicate(timeout=60)[0].decode()
     finally:
         _stop(proc)
-    assert proc.returncode != 0 and "KeyboardInterrupt" in out
+    if sig == signal.SIGINT:
+        assert proc.returncode != 0 and "KeyboardInterrupt" in out
+    else:
+        assert proc.returncode == -signal.SIGKILL
     _, alive = psutil.wait_procs(children, timeout=20)
     assert not alive, f"left running: {[p.pid for p in alive]}"
     lines = store.read_bytes().split(b"\n")
