@@ -134,9 +134,7 @@ def _read_npz(path: Path) -> dict[str, np.ndarray]:
     """Every member of an ``.npz`` file (any damage to the file: one ReplayInputError)."""
     try:
         with np.load(path, allow_pickle=False) as d:
-            if not hasattr(d, "files"):
-                raise ValueError("a single .npy array, not an .npz archive")
-            return {k: np.array(d[k]) for k in d.files}
+            arrays = {k: np.array(d[k]) for k in d.files} if hasattr(d, "files") else None
     except Exception as exc:  # zipfile, zlib, OSError, ValueError, EOFError...: a damaged file
         detail = str(exc).strip() or type(exc).__name__
         raise ReplayInputError(
@@ -144,6 +142,9 @@ def _read_npz(path: Path) -> dict[str, np.ndarray]:
             "not written by `dlcc run`",
             path,
         ) from exc
+    if arrays is None:
+        raise ReplayInputError(f"{path}: a single .npy array, not an .npz archive", path)
+    return arrays
 
 
 @dataclass(frozen=True, eq=False)
