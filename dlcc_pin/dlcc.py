@@ -422,14 +422,16 @@ def find_dlcc(
                 record(k, res, elapsed)
         return [run(k) for k in ks]
 
-    def run(k: int) -> bool:
+    def run(k: int, margin: bool = True) -> bool:
+        """Simulate grid index k (once); ``margin=False``: an infeasible run may stop at its
+        violation (its margin will not be used)."""
         if k in runs:
             return runs[k].feasible
         if k in failed_designs:
             return False
         t0 = time.perf_counter()
         try:
-            res = problem.simulate(grid(k), margin_cap=cap)
+            res = problem.simulate(grid(k), margin_cap=cap if margin else None)
         except ControllerError as exc:
             res = exc
         return record(k, res, time.perf_counter() - t0)
@@ -562,9 +564,10 @@ def _root_search(
 
     searched: list[str] = []  # the margin searched on, once an infeasible trial names it
 
-    def f(k: int) -> tuple[bool, float | None, str | None]:
-        """(feasible, margin - 1, why the margin cannot be used)."""
-        ok = run(k)
+    def f(k: int, last: bool = False) -> tuple[bool, float | None, str | None]:
+        """(feasible, margin - 1, why the margin cannot be used); ``last``: an infeasible
+        verdict ends the search, so that run need not go on for its margin."""
+        ok = run(k, not last)
         res = runs.get(k)
         if res is None:
             return ok, None, f"no margin at trial {k} (controller design failed)"
@@ -619,7 +622,7 @@ def _root_search(
             if pair is not None and k + 1 < hi and abs(r - r_last) < 2.0:
                 pair([k, k + 1])  # the estimate has settled: its neighbour decides next
             r_last = r
-        ok, phi, why = f(k)
+        ok, phi, why = f(k, last=k == lo + 1)
         if why is not None:
             if ok:
                 lo = k
