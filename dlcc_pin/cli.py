@@ -372,6 +372,11 @@ def _replay(args) -> int:
     )
 
 
+#: ``dlcc info`` prints name lists a user copies from (TIAGo's 51 coordinates, 78 links): they
+#: are escaped but not cut at the 600 characters of other lines
+INFO_LINE_LIMIT = 100_000
+
+
 def _info(args) -> int:
     from .robot import inspect_urdf, load_robot
 
@@ -387,11 +392,11 @@ def _info(args) -> int:
     for line in robot.summary().splitlines():
         if ee == "universe" and line.startswith("end-effector frame"):
             line = "end-effector frame: none given (--ee-frame NAME picks one of the frames below)"
-        print(terminal_line(line))
+        print(terminal_line(line, limit=INFO_LINE_LIMIT))
     for line in check.listing():
-        print(terminal_line(line))
+        print(terminal_line(line, limit=INFO_LINE_LIMIT))
     frames = [f.name for f in robot.model.frames if f.name != "universe"]
-    print(terminal_line(f"frames ({len(frames)}): " + ", ".join(frames), limit=100_000))
+    print(terminal_line(f"frames ({len(frames)}): " + ", ".join(frames), limit=INFO_LINE_LIMIT))
     return 0
 
 

@@ -368,9 +368,12 @@ def start_offset_message(cset, q0, offset_m: float, offset_rad: float, tol: floa
     import pinocchio as pin
 
     rpy = pin.rpy.matrixToRpy(M.rotation)
+    rotates = any(r >= 3 for r in getattr(task, "spatial_rows", ()))
+    angle = f" and {offset_rad:.3g} rad" if rotates else ""
     return (
-        f"the initial configuration puts the task frame {offset_m * 1e3:.3g} mm "
-        f"(and {offset_rad:.3g} rad) from the task's start, more than {tol:g}; it would be "
+        f"the initial configuration puts the task frame {offset_m * 1e3:.3g} mm{angle} "
+        f"from the task's start, more than {tol:g} m{' (or rad)' if rotates else ''} "
+        "([task] start_tolerance); it would be "
         "projected onto the constraints silently. At the initial configuration the frame is "
         f"at {np.array2string(M.translation, precision=5, separator=', ')} m, roll-pitch-yaw "
         f"{np.array2string(rpy, precision=5, separator=', ')} rad: start the task there, "

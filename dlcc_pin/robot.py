@@ -869,8 +869,13 @@ def _mount(model, visual_model, root, mount, base_inertia):
         )
     placement = pin.SE3.Identity() if mount is None else mount
     if visual_model is None:
-        return pin.appendModel(base, model, frame, placement), None
-    return pin.appendModel(base, model, pin.GeometryModel(), visual_model, frame, placement)
+        mounted, visuals = pin.appendModel(base, model, frame, placement), None
+    else:
+        mounted, visuals = pin.appendModel(
+            base, model, pin.GeometryModel(), visual_model, frame, placement
+        )
+    mounted.name = model.name  # appendModel drops it (dlcc check, result.json print it)
+    return mounted, visuals
 
 
 def mount_placement(xyz: Sequence[float] = (0.0, 0.0, 0.0),

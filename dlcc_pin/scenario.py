@@ -589,6 +589,27 @@ class CheckReport:
     error: str | None = None
 
 
+def _urdf_motors(study: Study, sc: Scenario) -> tuple[list[str], list[float], list[float]]:
+    """Names, stall torques [N m] and no-load speeds [rad/s] of every checked joint whose motor
+    comes from the URDF: q_nr, then the redundant and locked joints not in ``joint_motors``
+    (the placeholder test looks at them all: a UR5's three big joints share 150 N m, its
+    wrists have 28 N m)."""
+    names = list(study.motors.names)
+    effort = list(study.motors.stall_torque)
+    speed = list(study.motors.no_load_speed)
+    given = set(sc.spec.motors.joint_motors)
+    jm = study.problem.joint_motors
+    for env in (jm.redundant, jm.locked):
+        if env is None:
+            continue
+        for n, e, v in zip(env.names, env.stall_torque, env.no_load_speed, strict=True):
+            if n not in given:
+                names.append(n)
+                effort.append(float(e))
+                speed.append(float(v))
+    return names, effort, speed
+
+
 def check_scenario(sc: Scenario) -> CheckReport:
     """Validate a scenario without searching: the model loads, frames and names exist, the
     trajectory is reachable and J_a well conditioned along it, the motors are defined, and the
@@ -633,9 +654,7 @@ def check_scenario(sc: Scenario) -> CheckReport:
         for line in study.problem.joint_motors.describe():
             lines.append(f"ok  {line} (checked at every step)")
         if urdf:
-            warn = placeholder_limits(
-                study.motors.names, study.motors.stall_torque, study.motors.no_load_speed
-            )
+            warn = placeholder_limits(*_urdf_motors(study, sc))
             if warn is not None:
                 lines.append(f"WARNING  {warn}")
         ol = study.problem.open_loop_bound()

@@ -43,6 +43,7 @@ from .limits import check_step_count
 from .lqr import central_jacobian
 from .motor import MotorEnvelope
 from .reduced import ReducedModel
+from .text import distinct_numbers
 
 
 @dataclass(frozen=True)
@@ -85,9 +86,10 @@ class Violation:
         unit = {"tracking": "m", "position": "rad or m"}.get(self.constraint, "N m")
         if self.detail:
             j += f" [{self.detail}]"
+        value, limit = distinct_numbers(self.value, self.limit)
         return (
-            f"{self.constraint}{j} at t = {self.time:.3f} s: {self.value:.4g} {unit} "
-            f"vs limit {self.limit:.4g} {unit}"
+            f"{self.constraint}{j} at t = {self.time:.3f} s: {value} {unit} "
+            f"vs limit {limit} {unit}"
         )
 
 

@@ -47,4 +47,23 @@ def terminal_line(text: str, limit: int = LINE_LIMIT) -> str:
     return shorten(escape_controls(text), limit)
 
 
-__all__ = ["LINE_LIMIT", "VALUE_LIMIT", "escape_controls", "quote", "shorten", "terminal_line"]
+def distinct_numbers(value: float, limit: float, digits: int = 4) -> tuple[str, str]:
+    """``value`` and ``limit`` written with ``digits`` significant digits, or with as many more
+    (up to 12) as it takes to tell them apart: a violation printed ``-3 N m vs limit -3 N m``
+    looks like no violation at all (``-3.000013 N m vs limit -3 N m`` does not)."""
+    for d in range(digits, 13):
+        a, b = f"{value:.{d}g}", f"{limit:.{d}g}"
+        if a != b or value == limit:
+            return a, b
+    return a, b
+
+
+__all__ = [
+    "LINE_LIMIT",
+    "VALUE_LIMIT",
+    "distinct_numbers",
+    "escape_controls",
+    "quote",
+    "shorten",
+    "terminal_line",
+]
