@@ -127,6 +127,17 @@ class JointMotors:
             )
         base = set(base_coordinates(robot))
         red = tuple(redundant)
+        # a q_nr joint is commanded by the controller: its motor is [motors] stall_torque /
+        # no_load_speed (or the URDF); naming it here would be silently ignored
+        commanded = sorted((set(unactuated) | set(motors)) - set(red) - set(robot.locked_names))
+        if commanded:
+            allowed = sorted((set(red) - base) | set(robot.locked_names))
+            raise ModelError(
+                f"joint(s) {', '.join(commanded)} in joint_motors/unactuated are non-redundant "
+                "(commanded by the controller, their motors are [motors] stall_torque and "
+                "no_load_speed or the URDF); joint_motors and unactuated name redundant or "
+                f"locked joints: {', '.join(allowed) or 'none here'}"
+            )
         base_cols = tuple(i for i, n in enumerate(red) if n in base)
         joint_cols = tuple(i for i, n in enumerate(red) if n not in base)
         act_cols = tuple(i for i in joint_cols if red[i] not in unactuated)

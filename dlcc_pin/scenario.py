@@ -311,6 +311,8 @@ def build_study(sc: Scenario, *, motion: DesiredMotion | None = None) -> Study:
     except DlccError as exc:
         kind = getattr(exc, "kind", None)
         field = {"frame": "robot.ee_frame", "joint": "robot.locked_joints"}.get(kind, "robot")
+        if kind == "joint" and getattr(exc, "name", None) in sc.spec.robot.free_joints:
+            field = "robot.free_joints"
         if isinstance(exc, RobotFileNotFoundError):
             field = "robot.urdf"
         _prefixed(exc, f"{sc.source or 'scenario'}: [{field}] ")
@@ -652,7 +654,8 @@ def check_scenario(sc: Scenario) -> CheckReport:
             )
         )
         for line in study.problem.joint_motors.describe():
-            lines.append(f"ok  {line} (checked at every step)")
+            checked = "" if line.endswith("not checked") else " (checked at every step)"
+            lines.append(f"ok  {line}{checked}")
         if urdf:
             warn = placeholder_limits(*_urdf_motors(study, sc))
             if warn is not None:

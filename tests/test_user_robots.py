@@ -548,3 +548,34 @@ def test_a_far_start_is_refused_with_the_unit_and_the_key(tmp_path, capsys):
         j3=1.3, start="[-0.2, -0.16429, 0.53845]", end="[-0.25, -0.1, 0.5]", turn=[0, 0, 0]))
     rc, _, err = _check(pose, capsys)
     assert rc == 2 and "mm and " in err and "more than 0.001 m (or rad)" in err
+
+
+@pytest.mark.parametrize("motors, message", [
+    ('unactuated = ["shoulder"]', "joint(s) shoulder in joint_motors/unactuated are non-redundant"),
+    ("joint_motors = { wrist = [3.0, 3.0] }", "joint(s) wrist in joint_motors/unactuated are non-redundant"),
+])
+def test_motor_data_for_a_commanded_joint_is_refused(tmp_path, capsys, motors, message):
+    """joint_motors / unactuated on a q_nr joint were accepted and silently ignored (the
+    controlled joints' motors are stall_torque/no_load_speed); 'unactuated joint shoulder: not
+    checked (checked at every step)' was printed."""
+    _write(tmp_path, "arm3.urdf", ARM3_URDF)
+    path = _write(tmp_path, "m.toml", LOCKED.replace("[dlcc]", f"[motors]\n{motors}\n[dlcc]"))
+    rc, _, err = _check(path, capsys)
+    assert rc == 2 and message in err and "redundant or locked joints: elbow" in err
+
+
+def test_an_unactuated_locked_joint_is_said_unchecked(tmp_path, capsys):
+    _write(tmp_path, "arm3.urdf", ARM3_URDF)
+    path = _write(tmp_path, "m.toml", LOCKED.replace("[dlcc]", '[motors]\nunactuated = ["elbow"]\n[dlcc]'))
+    rc, out, err = _check(path, capsys)
+    assert rc == 0, err
+    assert "ok  unactuated joint elbow: not checked\n" in out
+    assert "(elbow at t" not in out  # the bound is no longer the elbow's
+
+
+def test_a_misspelt_free_joint_names_its_key(tmp_path, capsys):
+    _write(tmp_path, "arm3.urdf", ARM3_URDF)
+    path = _write(tmp_path, "m.toml", LOCKED.replace("locked_joints = { elbow = 0.0 }",
+                                                     'free_joints = ["shoulder", "wrsit"]'))
+    rc, _, err = _check(path, capsys)
+    assert rc == 2 and "[robot.free_joints] unknown joint 'wrsit'; valid joint names: elbow, shoulder, wrist" in err
