@@ -246,10 +246,11 @@ def _run(args) -> int:
     if overrides:
         sc = sc.with_overrides(**overrides)
     t0 = time.perf_counter()
-    print(
-        f"scenario {sc.name}: building model, constraints and desired motion ...", file=sys.stderr
-    )
-    with terminate_as_interrupt():  # SIGTERM: clean up like Ctrl-C
+    with terminate_as_interrupt():  # SIGTERM: clean up like Ctrl-C (from the first line on)
+        print(
+            f"scenario {sc.name}: building model, constraints and desired motion ...",
+            file=sys.stderr,
+        )
         return _search_and_write(args, sc, study=build_study(sc), t0=t0)
 
 
