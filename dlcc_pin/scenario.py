@@ -452,13 +452,13 @@ def _check_sizes(sc: Scenario, duration: float) -> None:
                 sc.source,
             )
     try:
-        check_motion_size(duration, dl.motion_dt, field="dlcc.motion_dt")
+        check_motion_size(duration, dl.motion_dt, field="motion_dt")
         if dl.dt == "auto":
-            check_step_count(duration, dl.dt_max, field="dlcc.dt_max")
+            check_step_count(duration, dl.dt_max, field="dt_max")
         else:
-            check_step_count(duration, float(dl.dt), field="dlcc.dt")
+            check_step_count(duration, float(dl.dt), field="dt")
     except SizeLimitError as exc:
-        raise ScenarioError(str(exc), exc.field, sc.source) from None
+        raise ScenarioError(str(exc), f"dlcc.{exc.field}", sc.source) from None
 
 
 def _build(sc: Scenario, robot: RobotModel, motion: DesiredMotion | None) -> Study:
