@@ -476,16 +476,24 @@ class StageSamples:
     def law_lists(self, law: FeedbackLaw) -> tuple:
         """(u_ff rows, the constant gain or None, gain rows or None) of a gain-type law as
         lists, converted once per law (a controller designed once is reused by every trial)."""
-        key = (id(law.u_ff), id(law.gain))
+        owners = (_owner(law.u_ff), _owner(law.gain))  # a law's arrays may be fresh views
+        key = tuple(map(id, owners))
         hit = self._laws.get(key)
-        if hit is None or hit[0] is not law.u_ff or hit[1] is not law.gain:
+        if hit is None or hit[0] is not owners[0] or hit[1] is not owners[1]:
             gain = law.gain
             const = bool(np.all(gain == gain[:1]))
             lists = (law.u_ff.tolist(), gain[0].tolist(), None if const else gain.tolist())
             if len(self._laws) >= 8:
                 self._laws.clear()
-            hit = self._laws[key] = (law.u_ff, law.gain, lists)
+            hit = self._laws[key] = (*owners, lists)
         return hit[2]
+
+
+def _owner(a: np.ndarray) -> np.ndarray:
+    """The array that owns ``a``'s memory (``a`` itself unless it is a view)."""
+    while a.base is not None and isinstance(a.base, np.ndarray):
+        a = a.base
+    return a
 
 
 class StageGrid(StageSamples):
