@@ -209,7 +209,10 @@ def first_overload(
 def _scan_run(jm, robot, t, q, qdot, U_r, tau_locked, idx_r):
     """:func:`first_overload` and the margins: per kind ("joint_motors", "position") the
     largest ``1 + excess / scale`` over the run (1 exactly at a limit, < 1 inside), with the
-    excess beyond the envelope over the stall torque, beyond a position limit over the range."""
+    excess beyond the envelope over the stall torque, beyond a position limit over the range.
+    The position margin is only given once a limit is left (> 1): inside, how close the joints
+    come to their limits does not grow with the payload, and the DLCC search's root finding
+    would extrapolate a flat margin to infinity."""
     found: list[Overload] = []
     margins: dict[str, float] = {}
     tol = 1e-9
@@ -243,8 +246,10 @@ def _scan_run(jm, robot, t, q, qdot, U_r, tau_locked, idx_r):
         finite = np.isfinite(lo) & np.isfinite(hi) & (hi > lo)
         if finite.any() and len(q):
             qf = np.asarray(q)[:, finite]
-            excess = np.maximum(lo[finite] - qf, qf - hi[finite]) / (hi - lo)[finite]
-            margins["position"] = 1.0 + float(np.max(excess))
+            excess = float(np.max(np.maximum(lo[finite] - qf, qf - hi[finite]) /
+                                  (hi - lo)[finite]))
+            if excess > 0.0:  # only when left: inside, the distance to a limit says
+                margins["position"] = 1.0 + excess  # nothing about the payload
         bad = (q < lo - tol) | (q > hi + tol)
         if bad.any():
             k = int(np.argmax(bad.any(axis=1)))
