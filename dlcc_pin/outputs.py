@@ -27,6 +27,7 @@ import errno
 import hashlib
 import json
 import os
+import re
 import shutil
 import signal
 import tempfile
@@ -129,7 +130,8 @@ class OutputFolder:
 
     def __enter__(self) -> OutputFolder:
         real = self.out.resolve()  # beside the real folder: a symlinked --out stays atomic
-        prefix = f"{_STAGING_PREFIX}{real.name}-"
+        prefix = f"{_STAGING_PREFIX}{real.name}-{os.getpid()}-"
+        _remove_orphans(real)
         try:
             real.parent.mkdir(parents=True, exist_ok=True)
             self.staging = Path(tempfile.mkdtemp(prefix=prefix, dir=real.parent))
@@ -182,6 +184,31 @@ class OutputFolder:
                     (self.out / name).unlink()
             self.discard()
         return dict(self.committed)
+
+
+def _remove_orphans(real: Path) -> None:
+    """Remove temporary folders of runs into ``real`` whose process no longer exists (a run
+    killed with SIGKILL cannot clean up after itself): ``.dlcc-tmp-<name>-<pid>-*``."""
+    pattern = f"{_STAGING_PREFIX}{real.name}-"
+    for folder in (real.parent, real):
+        try:
+            candidates = [p for p in folder.iterdir() if p.name.startswith(pattern)]
+        except OSError:
+            continue
+        for path in candidates:  # <pid>-<mkdtemp's 8 characters>: not another folder's
+            match = re.fullmatch(r"(\d+)-[a-z0-9_]{8}", path.name[len(pattern) :])
+            if match and path.is_dir() and not _alive(int(match.group(1))):
+                shutil.rmtree(path, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
 
 
 def previous_run_files(out: Path, owned: Sequence[str] = RUN_FILES) -> set[str]:

@@ -320,3 +320,25 @@ def test_a_symlinked_out_is_staged_beside_its_target(old_run, tmp_path):
     report.write_outputs(tiny_result(4.0), link, scenario="via link")
     assert check_complete(old_run)["scenario"] == "via link"
     assert leftovers(old_run) == [] and list(link.parent.iterdir()) == [link]
+
+
+def test_the_temporary_folder_of_a_killed_run_is_removed_by_the_next(old_run):
+    """A run killed with SIGKILL leaves `.dlcc-tmp-out-<pid>-*`; the next run into the same
+    folder removes it (its process is gone), not one of a live process."""
+    child = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    dead = old_run.parent / f".dlcc-tmp-out-{child.stdout.strip()}-abc_1234"
+    (dead / "full_load.npz").parent.mkdir()
+    (dead / "full_load.npz").write_bytes(b"half")
+    live = old_run.parent / f".dlcc-tmp-out-{os.getpid()}-xyz_1234"
+    live.mkdir()
+    other = old_run.parent / f".dlcc-tmp-out-5-{child.stdout.strip()}-abcdefgh"  # of "out-5"
+    other.mkdir()
+    report.write_outputs(tiny_result(4.0), old_run)
+    assert not dead.exists() and live.exists() and other.exists()
+    live.rmdir()
+    other.rmdir()
