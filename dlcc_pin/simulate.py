@@ -29,6 +29,7 @@ loop the fast one is tested against lives in tests/reference/closed_loop.py.
 
 from __future__ import annotations
 
+import gc
 import math
 from dataclasses import dataclass, field
 from operator import add, mul, sub
@@ -298,71 +299,82 @@ def simulate(
             worst = max(worst, (max(u[i] - hi, lo - u[i]) - _CLIP_TOL) / ts[i])
         return worst
 
-    for k in range(K):
-        j = 2 * k
-        t = half[j]
-        if not math.isfinite(sum(x)):
-            raise SimulationError(
-                f"non-finite state at t = {t:.4f} s: x = {np.array(x)}",
-                t=float(t),
-                state=np.array(x),
-            )
-        k1, u, tau, acc, ctx = stage(j, x)
-        ee, err, base = step_record(k, ctx, acc)
-        rec_x.append(x)
-        rec_u.append(u)
-        rec_tau.append(tau)
-        rec_ee.append(ee)
-        rec_err.append(err)
-        rec_base.append(base)
-        clipped = False
-        if u != tau:
-            gaps = [abs(a - b) for a, b in zip(u, tau, strict=True)]
-            worst = max(gaps)
-            if worst > _CLIP_TOL:
-                clipped = True
-                last_saturated_joint = names[gaps.index(worst)]
-        rec_sat.append(clipped)
-        if err > max_err:
-            max_err = err
-        if strict_torque:
-            max_torque = max(max_torque, torque_excess(u, x))
-        if violation is None:
-            if err > alpha:
-                violation = Violation("tracking", float(t), err, alpha, last_saturated_joint)
-            elif strict_torque and clipped:
-                violation = _torque_violation(motors, np.array(u), np.array(tau), x[m:], float(t))
-            if violation is not None:
-                k_cut = k + 1
-        if violation is not None and stop_on_violation:
-            if max(max_err / alpha, 1.0 + max_torque) >= cap or cap == math.inf:
-                break
-        if err > divergence_error:
-            violation = violation or Violation("diverged", float(t), err, divergence_error)
-            k_cut = k_cut or k + 1
-            break
-        if k == K - 1:
-            break
-        k2 = stage(j + 1, [a + h2 * b for a, b in zip(x, k1, strict=True)])[0]
-        k3 = stage(j + 1, [a + h2 * b for a, b in zip(x, k2, strict=True)])[0]
-        k4 = stage(n_half + k, [a + dt * b for a, b in zip(x, k3, strict=True)])[0]
-        x = [
-            a + h6 * (b + 2.0 * c + 2.0 * d + e)
-            for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)
-        ]
-        if strict_torque and math.isfinite(sum(x)):
-            # the command just before t_k+1 too: where the desired acceleration jumps at a grid
-            # time (a corner), the left-hand limit is the one that can leave the envelope
-            _, u_l, tau_l, _, _ = stage(n_half + k, x)
-            max_torque = max(max_torque, torque_excess(u_l, x))
-            if violation is None and u_l != tau_l:
-                if max(abs(a - b) for a, b in zip(u_l, tau_l, strict=True)) > _CLIP_TOL:
+    # the loop allocates many small lists and no reference cycles: the cyclic garbage
+    # collector, which would walk every recorded list again and again, waits until it ends
+    gc_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        for k in range(K):
+            j = 2 * k
+            t = half[j]
+            if not math.isfinite(sum(x)):
+                raise SimulationError(
+                    f"non-finite state at t = {t:.4f} s: x = {np.array(x)}",
+                    t=float(t),
+                    state=np.array(x),
+                )
+            k1, u, tau, acc, ctx = stage(j, x)
+            ee, err, base = step_record(k, ctx, acc)
+            rec_x.append(x)
+            rec_u.append(u)
+            rec_tau.append(tau)
+            rec_ee.append(ee)
+            rec_err.append(err)
+            rec_base.append(base)
+            clipped = False
+            if u != tau:
+                gaps = [abs(a - b) for a, b in zip(u, tau, strict=True)]
+                worst = max(gaps)
+                if worst > _CLIP_TOL:
+                    clipped = True
+                    last_saturated_joint = names[gaps.index(worst)]
+            rec_sat.append(clipped)
+            if err > max_err:
+                max_err = err
+            if strict_torque:
+                max_torque = max(max_torque, torque_excess(u, x))
+            if violation is None:
+                if err > alpha:
+                    violation = Violation("tracking", float(t), err, alpha, last_saturated_joint)
+                elif strict_torque and clipped:
                     violation = _torque_violation(
-                        motors, np.array(u_l), np.array(tau_l), x[m:], float(half[j + 2])
+                        motors, np.array(u), np.array(tau), x[m:], float(t)
                     )
+                if violation is not None:
                     k_cut = k + 1
-                    if stop_on_violation and (1.0 + max_torque >= cap or cap == math.inf):
-                        break
+            if violation is not None and stop_on_violation:
+                if max(max_err / alpha, 1.0 + max_torque) >= cap or cap == math.inf:
+                    break
+            if err > divergence_error:
+                violation = violation or Violation("diverged", float(t), err, divergence_error)
+                k_cut = k_cut or k + 1
+                break
+            if k == K - 1:
+                break
+            k2 = stage(j + 1, [a + h2 * b for a, b in zip(x, k1, strict=True)])[0]
+            k3 = stage(j + 1, [a + h2 * b for a, b in zip(x, k2, strict=True)])[0]
+            k4 = stage(n_half + k, [a + dt * b for a, b in zip(x, k3, strict=True)])[0]
+            x = [
+                a + h6 * (b + 2.0 * c + 2.0 * d + e)
+                for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)
+            ]
+            if strict_torque and math.isfinite(sum(x)):
+                # the command just before t_k+1 too: where the desired acceleration jumps at a grid
+                # time (a corner), the left-hand limit is the one that can leave the envelope
+                _, u_l, tau_l, _, _ = stage(n_half + k, x)
+                max_torque = max(max_torque, torque_excess(u_l, x))
+                if violation is None and u_l != tau_l:
+                    if max(abs(a - b) for a, b in zip(u_l, tau_l, strict=True)) > _CLIP_TOL:
+                        violation = _torque_violation(
+                            motors, np.array(u_l), np.array(tau_l), x[m:], float(half[j + 2])
+                        )
+                        k_cut = k + 1
+                        if stop_on_violation and (1.0 + max_torque >= cap or cap == math.inf):
+                            break
+    finally:
+        if gc_enabled:
+            gc.enable()
+
 
     k_done = len(rec_x)
     k_keep = k_cut if (violation is not None and stop_on_violation and k_cut) else k_done
