@@ -166,9 +166,9 @@ def _add_info(sub) -> None:
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
     """The package's warnings as one ``warning: ...`` line (others as Python prints them)."""
-    from .errors import UrdfWarning
+    from .errors import DlccWarning
 
-    if issubclass(category, UrdfWarning):
+    if issubclass(category, DlccWarning):
         print(f"warning: {terminal_line(str(message))}", file=sys.stderr)
     else:
         _default_showwarning(message, category, filename, lineno, file, line)

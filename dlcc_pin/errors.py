@@ -141,8 +141,16 @@ class MeshOutsideError(UrdfError):
     """A mesh reference leaves the folders the URDF may read (``dlcc_pin.urdf_check``)."""
 
 
-class UrdfWarning(UserWarning):
+class DlccWarning(UserWarning):
+    """Root of the package's warnings: the CLI prints each as one ``warning: ...`` line."""
+
+
+class UrdfWarning(DlccWarning):
     """Something in a URDF looks wrong but the robot still loads (printed as ``warning: ...``)."""
+
+
+class UntrackedTaskWarning(DlccWarning):
+    """The task has no position rows, so the tracking tolerance (Eq. 31) checks nothing."""
 
 
 class MissingMeshWarning(UrdfWarning):
@@ -378,6 +386,7 @@ __all__ = [
     "ControllerError",
     "DivergenceError",
     "DlccError",
+    "DlccWarning",
     "GalerkinError",
     "JointLimitError",
     "MeshOutsideError",
@@ -401,6 +410,7 @@ __all__ = [
     "SweepError",
     "UnknownNameError",
     "UnreachableTargetError",
+    "UntrackedTaskWarning",
     "UrdfError",
     "UrdfWarning",
 ]

@@ -461,8 +461,30 @@ def _check_sizes(sc: Scenario, duration: float) -> None:
         raise ScenarioError(str(exc), f"dlcc.{exc.field}", sc.source) from None
 
 
+def _warn_untracked(sc: Scenario) -> None:
+    """An orientation-only task with clipped torques: no trial can fail but on a redundant or
+    locked joint's motor, whatever the payload does to the hand (the tracking tolerance of
+    Eq. 31 is on the position rows)."""
+    import warnings
+
+    from .errors import UntrackedTaskWarning
+    from .orientation import expand_axes
+
+    if sc.spec.dlcc.strict_torque or any(a in ("x", "y", "z") for a in
+                                         expand_axes(sc.spec.task.axes)):
+        return
+    warnings.warn(
+        f"{sc.source or 'scenario'}: [task.axes] has no position row: [dlcc] tolerance checks "
+        "positions only, so nothing is tracked and clipped motor torques never make a payload "
+        "infeasible; set [dlcc] strict_torque = true for a DLCC limited by the motors",
+        UntrackedTaskWarning,
+        stacklevel=3,
+    )
+
+
 def _build(sc: Scenario, robot: RobotModel, motion: DesiredMotion | None) -> Study:
     src = sc.source
+    _warn_untracked(sc)
     q0 = _initial_guess(sc, robot)
     task, cons = _constraints(sc, robot, q0)
     _check_sizes(sc, task.duration)

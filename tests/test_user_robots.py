@@ -579,3 +579,36 @@ def test_a_misspelt_free_joint_names_its_key(tmp_path, capsys):
                                                      'free_joints = ["shoulder", "wrsit"]'))
     rc, _, err = _check(path, capsys)
     assert rc == 2 and "[robot.free_joints] unknown joint 'wrsit'; valid joint names: elbow, shoulder, wrist" in err
+
+
+ORIENTATION_ONLY = """
+[robot]
+urdf = "kinova"
+base = "fixed"
+ee_frame = "j2s6s200_end_effector"
+free_joints = ["j2s6s200_joint_4", "j2s6s200_joint_5", "j2s6s200_joint_6"]
+initial_configuration = { j2s6s200_joint_1 = 0.0, j2s6s200_joint_2 = 2.9, j2s6s200_joint_3 = 1.3, j2s6s200_joint_4 = 4.2, j2s6s200_joint_5 = 1.4, j2s6s200_joint_6 = 0.0 }
+[task]
+axes = ["rx", "ry", "rz"]
+[task.orientation]
+start = "initial"
+turn = [0.2, 0.0, 0.3]
+duration = 2.0
+[controller]
+type = "lqr"
+[dlcc]
+tolerance = 0.005
+motion_dt = 0.05
+"""
+
+
+@pytest.mark.parametrize("strict", [False, True])
+def test_an_orientation_only_task_warns_that_nothing_is_tracked(tmp_path, capsys, strict):
+    """Kinova wrists on an orientation-only task got 'DLCC 12.70 kg' against an open-loop bound
+    of 4.77 kg with 99 % of steps saturated: the tolerance checks position rows only."""
+    text = ORIENTATION_ONLY + ("strict_torque = true\n" if strict else "")
+    path = _write(tmp_path, "ori.toml", text)
+    rc, _, err = _check(path, capsys)
+    assert rc == 0, err
+    assert ("has no position row" in err) is (not strict)
+    assert err.count("warning:") == (0 if strict else 1)
