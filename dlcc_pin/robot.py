@@ -747,6 +747,34 @@ class RobotModel:
         )
 
 
+@dataclass(frozen=True)
+class Mounting:
+    """How a URDF sits on its base, and which of its joints stay free (options of
+    :func:`load_robot`).
+
+    Attributes:
+        mount: placement of the URDF's root link on the base joint (or in the world for a fixed
+            base) [m, rotation]; None: identity (the root link at the base frame F).
+        base_inertia: a rigid body carried by the base joint (the base's own mass [kg] and
+            inertia [kg m^2], :class:`pinocchio.Inertia` about the base frame F); None: a
+            massless base. Only with a planar or prismatic base.
+        free_joints: keep only these URDF joints free and lock every other one (except the
+            base) at its value in ``locked_joints``, else in ``initial``, else 0 (clipped into
+            the joint's position limits); None: every joint not locked is free.
+        initial: initial values [rad or m] by joint name, for ``free_joints``.
+    """
+
+    mount: pin.SE3 | None = None
+    base_inertia: pin.Inertia | None = None
+    free_joints: Sequence[str] | None = None
+    initial: dict[str, float] | None = None
+
+    @property
+    def mounted(self) -> bool:
+        """True when the URDF is placed on the base by :func:`pin.appendModel`."""
+        return self.mount is not None or self.base_inertia is not None
+
+
 def load_robot(
     source: str | Path,
     *,
@@ -756,10 +784,7 @@ def load_robot(
     package_dirs: Sequence[str | Path] | None = None,
     visuals: bool = True,
     locked_joints: dict[str, float] | None = None,
-    mount: pin.SE3 | None = None,
-    base_inertia: pin.Inertia | None = None,
-    free_joints: Sequence[str] | None = None,
-    initial: dict[str, float] | None = None,
+    mounting: Mounting | None = None,
     allow_outside_meshes: bool = False,
 ) -> RobotModel:
     """Load a URDF (or xacro, or an example-robot-data name) as a :class:`RobotModel`.
@@ -773,15 +798,9 @@ def load_robot(
         package_dirs: folders to resolve ``package://`` mesh URIs (defaults found automatically).
         visuals: also build the visual geometry (for replays).
         locked_joints: joints to lock at a value [rad or m] (Pinocchio's reduced model).
-        mount: placement of the URDF's root link on the base joint (or in the world for a fixed
-            base) [m, rotation]; default identity (the root link at the base frame F).
-        base_inertia: a rigid body carried by the base joint (the base's own mass [kg] and
-            inertia [kg m^2], :class:`pinocchio.Inertia` about the base frame F); default none
-            (a massless base). Only with a planar or prismatic base.
-        free_joints: keep only these URDF joints free and lock every other one (except the
-            base) at its value in ``locked_joints``, else in ``initial``, else 0 (clipped into
-            the joint's position limits).
-        initial: initial values [rad or m] by joint name, for ``free_joints``.
+        mounting: how the URDF sits on the base and which joints stay free
+            (:class:`Mounting`: mount pose, base body, free joints); default: the root link at
+            the base frame F, a massless base, every joint not in ``locked_joints`` free.
         allow_outside_meshes: let visual mesh references leave the URDF's folder and the
             package folders it names (refused by default, see :mod:`dlcc_pin.urdf_check`).
 
@@ -800,41 +819,22 @@ def load_robot(
         base if isinstance(base, BaseSpec) else BaseSpec(str(base), tuple(float(a) for a in axis))
     )
     dirs = [str(d) for d in (package_dirs or [])] + default_dirs
+    m = mounting or Mounting()
     check = inspect_urdf(
         path,
         package_dirs=dirs,
         allow_outside_meshes=allow_outside_meshes,
         locked_joints=tuple(locked_joints or ()),
-        free_joints=free_joints,
+        free_joints=m.free_joints,
     )
     root = spec.root_joint()
-    mounted = mount is not None or base_inertia is not None
-    if base_inertia is not None and root is None:
+    if m.base_inertia is not None and root is None:
         raise ModelError("a base mass/inertia needs a planar or prismatic base, not 'fixed'")
-    try:
-        model = (
-            pin.buildModelFromXML(check.text, root)
-            if root is not None and not mounted
-            else pin.buildModelFromXML(check.text)
-        )
-    except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with its own text
-        raise ModelError(
-            f"Pinocchio cannot build a model from {path}: {terminal_line(str(exc))}"
-        ) from exc
-    visual_model = None
-    if visuals:
-        try:
-            visual_model = pin.buildGeomFromUrdfString(
-                model, check.visual_text, pin.GeometryType.VISUAL, package_dirs=dirs
-            )
-        except Exception as exc:
-            raise ModelError(
-                f"cannot load the visual geometry of {path}: {terminal_line(str(exc))}"
-            ) from exc
-    if mounted:
-        model, visual_model = _mount(model, visual_model, root, mount, base_inertia)
-    if free_joints is not None:
-        locked_joints = _locks_for_free_joints(model, free_joints, locked_joints, initial)
+    model, visual_model = _build_models(check, path, dirs, root if not m.mounted else None, visuals)
+    if m.mounted:
+        model, visual_model = _mount(model, visual_model, root, m.mount, m.base_inertia)
+    if m.free_joints is not None:
+        locked_joints = _locks_for_free_joints(model, m.free_joints, locked_joints, m.initial)
     full_model = model
     if locked_joints:
         model, visual_model = _lock_joints(model, visual_model, locked_joints)
@@ -850,6 +850,32 @@ def load_robot(
         locked={k: float(v) for k, v in (locked_joints or {}).items()},
         missing_visuals=check.missing_visuals,
     )
+
+
+def _build_models(check: UrdfCheck, path: Path, dirs: list[str], root, visuals: bool):
+    """Pinocchio's kinematic model (on ``root``, or without a root joint) and, if asked, its
+    visual geometry, from the pre-checked URDF text; their errors as :class:`ModelError`."""
+    try:
+        model = (
+            pin.buildModelFromXML(check.text, root)
+            if root is not None
+            else pin.buildModelFromXML(check.text)
+        )
+    except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with its own text
+        raise ModelError(
+            f"Pinocchio cannot build a model from {path}: {terminal_line(str(exc))}"
+        ) from exc
+    if not visuals:
+        return model, None
+    try:
+        visual_model = pin.buildGeomFromUrdfString(
+            model, check.visual_text, pin.GeometryType.VISUAL, package_dirs=dirs
+        )
+    except Exception as exc:
+        raise ModelError(
+            f"cannot load the visual geometry of {path}: {terminal_line(str(exc))}"
+        ) from exc
+    return model, visual_model
 
 
 def _mount(model, visual_model, root, mount, base_inertia):

@@ -385,19 +385,22 @@ class RobotSpec(Spec):
 
     def load(self):
         """The :class:`~dlcc_pin.robot.RobotModel` this table describes."""
-        from .robot import base_body_inertia, load_robot, mount_placement
+        from .robot import Mounting, base_body_inertia, load_robot, mount_placement
 
         body = self.base_body
+        mounting = Mounting(
+            mount=None if self.mount is None else mount_placement(**self.mount),
+            base_inertia=None if body is None else base_body_inertia(**body),
+            free_joints=self.free_joints or None,
+            initial=dict(self.initial_configuration),
+        )
         return load_robot(
             self.urdf,
             base=self.base,
             axis=self.axis,
             ee_frame=self.ee_frame,
             locked_joints=dict(self.locked_joints) or None,
-            mount=None if self.mount is None else mount_placement(**self.mount),
-            base_inertia=None if body is None else base_body_inertia(**body),
-            free_joints=self.free_joints or None,
-            initial=dict(self.initial_configuration),
+            mounting=mounting,
             allow_outside_meshes=bool(self.allow_outside_meshes),
         )
 

@@ -12,14 +12,15 @@ import pinocchio as pin
 import pytest
 
 from dlcc_pin.errors import ModelError, UnknownNameError
-from dlcc_pin.robot import base_body_inertia, load_robot, mount_placement
+from dlcc_pin.robot import Mounting, base_body_inertia, load_robot, mount_placement
 
 ARM = np.array([0.3, -1.2, 1.5, -1.0, -1.4, 0.4])
 
 
 def test_mount_pose_on_a_planar_base_composes_with_the_fixed_arm():
     mount = mount_placement((0.1, -0.05, 0.4), (0.0, 0.0, 0.3))
-    robot = load_robot("ur5", base="planar", ee_frame="tool0", visuals=False, mount=mount)
+    robot = load_robot("ur5", base="planar", ee_frame="tool0", visuals=False,
+                       mounting=Mounting(mount=mount))
     fixed = load_robot("ur5", base="fixed", ee_frame="tool0", visuals=False)
     assert robot.coordinate_names[:3] == ("x_f", "y_f", "theta0")
     x, y, th = 0.7, -0.2, 0.9
@@ -32,12 +33,13 @@ def test_mount_pose_on_a_planar_base_composes_with_the_fixed_arm():
 def test_mount_on_a_fixed_base_and_a_rail():
     mount = mount_placement((0.0, 0.0, 0.75))
     fixed = load_robot("ur5", base="fixed", ee_frame="tool0", visuals=False)
-    table = load_robot("ur5", base="fixed", ee_frame="tool0", visuals=False, mount=mount)
+    table = load_robot("ur5", base="fixed", ee_frame="tool0", visuals=False,
+                       mounting=Mounting(mount=mount))
     np.testing.assert_allclose(
         table.frame_position(ARM), np.add(fixed.frame_position(ARM), (0.0, 0.0, 0.75)), atol=1e-12
     )
     rail = load_robot("ur5", base="prismatic", axis="y", ee_frame="tool0", visuals=False,
-                      mount=mount)
+                      mounting=Mounting(mount=mount))
     np.testing.assert_allclose(
         rail.frame_position(np.concatenate([[0.3], ARM])),
         np.add(fixed.frame_position(ARM), (0.0, 0.3, 0.75)),
@@ -50,7 +52,7 @@ def test_base_body_mass_and_inertia_enter_the_dynamics():
     plain = load_robot("ur5", base="planar", ee_frame="tool0", visuals=False)
     body = base_body_inertia(40.0, (-0.1, 0.0, 0.2), (1.0, 2.0, 3.0))
     heavy = load_robot("ur5", base="planar", ee_frame="tool0", visuals=False,
-                       base_inertia=body)
+                       mounting=Mounting(base_inertia=body))
     assert heavy.total_mass() == pytest.approx(plain.total_mass() + 40.0)
     q = np.concatenate([[0.2, 0.1, 0.5], ARM])
     dM = heavy.mass_matrix(q) - plain.mass_matrix(q)
@@ -64,7 +66,8 @@ def test_base_body_mass_and_inertia_enter_the_dynamics():
                                atol=1e-10)
     np.testing.assert_allclose(dM[3:, :], 0.0, atol=1e-10)
     with pytest.raises(ModelError, match="planar or prismatic"):
-        load_robot("ur5", base="fixed", ee_frame="tool0", visuals=False, base_inertia=body)
+        load_robot("ur5", base="fixed", ee_frame="tool0", visuals=False,
+                   mounting=Mounting(base_inertia=body))
     with pytest.raises(ModelError, match="semi-definite"):
         base_body_inertia(1.0, inertia=(1.0, -2.0, 1.0))
 
@@ -72,11 +75,11 @@ def test_base_body_mass_and_inertia_enter_the_dynamics():
 def test_free_joints_lock_the_rest():
     free = [f"panda_joint{k}" for k in range(1, 8)]
     robot = load_robot("panda", base="planar", ee_frame="panda_hand", visuals=False,
-                       free_joints=free)
+                       mounting=Mounting(free_joints=free))
     assert robot.coordinate_names == ("x_f", "y_f", "theta0", *free)
     # fingers locked at 0 clipped into [0, 0.04]; with an initial value, there
     one = load_robot("panda", base="fixed", ee_frame="panda_hand", visuals=False,
-                     free_joints=free[:6], initial={"panda_joint7": 0.785})
+                     mounting=Mounting(free_joints=free[:6], initial={"panda_joint7": 0.785}))
     full = load_robot("panda", base="fixed", ee_frame="panda_hand", visuals=False,
                       locked_joints={"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0})
     q6 = np.array([0.1, -0.3, 0.2, -2.0, 0.1, 1.8])
@@ -84,7 +87,7 @@ def test_free_joints_lock_the_rest():
                                full.frame_position(np.concatenate([q6, [0.785]])), atol=1e-12)
     with pytest.raises(UnknownNameError, match="panda_joint1"):
         load_robot("panda", base="fixed", ee_frame="panda_hand", visuals=False,
-                   free_joints=["elbow"])
+                   mounting=Mounting(free_joints=["elbow"]))
     with pytest.raises(ModelError, match="both free and locked"):
         load_robot("panda", base="fixed", ee_frame="panda_hand", visuals=False,
-                   free_joints=free, locked_joints={"panda_joint1": 0.0})
+                   mounting=Mounting(free_joints=free), locked_joints={"panda_joint1": 0.0})
