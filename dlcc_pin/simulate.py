@@ -487,25 +487,18 @@ class StageSamples:
 
     def law_lists(self, law: FeedbackLaw) -> tuple:
         """(u_ff rows, the constant gain or None, gain rows or None) of a gain-type law as
-        lists, converted once per law (a controller designed once is reused by every trial)."""
-        owners = (_owner(law.u_ff), _owner(law.gain))  # a law's arrays may be fresh views
-        key = tuple(map(id, owners))
+        lists, converted once per law content (a controller designed once serves every
+        trial, prepared again on these times after each auto-step probe)."""
+        u_ff, gain = law.u_ff, law.gain
+        key = (u_ff.shape, gain.shape, hash(u_ff.tobytes()), hash(gain.tobytes()))
         hit = self._laws.get(key)
-        if hit is None or hit[0] is not owners[0] or hit[1] is not owners[1]:
-            gain = law.gain
+        if hit is None or not (np.array_equal(hit[0], u_ff) and np.array_equal(hit[1], gain)):
             const = bool(np.all(gain == gain[:1]))
-            lists = (law.u_ff.tolist(), gain[0].tolist(), None if const else gain.tolist())
+            lists = (u_ff.tolist(), gain[0].tolist(), None if const else gain.tolist())
             if len(self._laws) >= 8:
                 self._laws.clear()
-            hit = self._laws[key] = (*owners, lists)
+            hit = self._laws[key] = (u_ff.copy(), gain.copy(), lists)
         return hit[2]
-
-
-def _owner(a: np.ndarray) -> np.ndarray:
-    """The array that owns ``a``'s memory (``a`` itself unless it is a view)."""
-    while a.base is not None and isinstance(a.base, np.ndarray):
-        a = a.base
-    return a
 
 
 class StageGrid(StageSamples):
