@@ -318,7 +318,9 @@ def build_study(sc: Scenario, *, motion: DesiredMotion | None = None) -> Study:
         _prefixed(exc, f"{sc.source or 'scenario'}: [{field}] ")
         raise
     try:
-        return _build(sc, robot, motion)
+        study = _build(sc, robot, motion)
+        _warn_placeholders(study, sc)
+        return study
     except ScenarioError:
         raise
     except DlccError as exc:
@@ -613,6 +615,20 @@ class CheckReport:
     error: str | None = None
 
 
+def _warn_placeholders(study: Study, sc: Scenario) -> None:
+    """One ``warning: ...`` (``errors.UrdfWarning``) when the URDF motors of the checked joints
+    look like placeholders (the same effort and velocity on all of them)."""
+    if sc.spec.motors.stall_torque is not None:
+        return
+    message = placeholder_limits(*_urdf_motors(study, sc))
+    if message is not None:
+        import warnings
+
+        from .errors import UrdfWarning
+
+        warnings.warn(f"{sc.source or 'scenario'}: {message}", UrdfWarning, stacklevel=3)
+
+
 def _urdf_motors(study: Study, sc: Scenario) -> tuple[list[str], list[float], list[float]]:
     """Names, stall torques [N m] and no-load speeds [rad/s] of every checked joint whose motor
     comes from the URDF: q_nr, then the redundant and locked joints not in ``joint_motors``
@@ -678,10 +694,6 @@ def check_scenario(sc: Scenario) -> CheckReport:
         for line in study.problem.joint_motors.describe():
             checked = "" if line.endswith("not checked") else " (checked at every step)"
             lines.append(f"ok  {line}{checked}")
-        if urdf:
-            warn = placeholder_limits(*_urdf_motors(study, sc))
-            if warn is not None:
-                lines.append(f"WARNING  {warn}")
         ol = study.problem.open_loop_bound()
         if not ol.feasible_at_zero:
             raise DlccError(

@@ -272,7 +272,7 @@ def test_seven_joint_arm_on_a_rail_pose_and_joint_path(tmp_path, capsys):
     assert "constraints: task, base_path, joint_path; J_a square (8 x 8)" in out
     assert "non-redundant joints a1, a2, a4, a5, a6, a7;" in out
     assert "redundant joint a3: stall 176 N m" in out
-    assert "placeholder" not in out
+    assert "placeholder" not in out + err
     study = build_study(load_scenario(path))
     a3 = study.motion.q[:, list(study.robot.coordinate_names).index("a3")]
     tau = study.motion.t / 1.0
@@ -287,9 +287,9 @@ def test_seven_joint_arm_with_placeholder_limits_warns(tmp_path, capsys):
     path = _write(tmp_path, "arm7p.toml", ARM7_RAIL.format(urdf=urdf.as_posix()))
     rc, out, err = _check(path, capsys)
     assert rc == 0, err
-    warning = [line for line in out.splitlines() if "placeholder" in line]
-    assert len(warning) == 1
-    assert "effort 300 N m and velocity 10 rad/s" in warning[0]
+    warning = [line for line in err.splitlines() if "placeholder" in line]
+    assert len(warning) == 1 and warning[0].startswith("warning: ") and "placeholder" not in out
+    assert "(a1, a2, a4, a5, a6, a7, a3) the same effort 300 N m and velocity 10 rad/s" in warning[0]
 
 
 # --- a small URDF: continuous and fixed joints, a missing visual mesh ---------------------------
@@ -612,3 +612,15 @@ def test_an_orientation_only_task_warns_that_nothing_is_tracked(tmp_path, capsys
     assert rc == 0, err
     assert ("has no position row" in err) is (not strict)
     assert err.count("warning:") == (0 if strict else 1)
+
+
+def test_a_not_stabilising_design_is_reported_on_one_line():
+    """A 12-state design failure printed its eigenvalues over six lines in 'limited by'."""
+    from dlcc_pin.errors import NotStabilizingError
+    from dlcc_pin.ghjb import _check_hurwitz
+
+    A = np.diag(np.r_[np.linspace(-3000.0, -1.0, 11), 0.5])  # one unstable mode
+    with pytest.raises(NotStabilizingError) as info:
+        _check_hurwitz(A, np.zeros((12, 1)), np.zeros((1, 12)), "u0")
+    text = str(info.value)
+    assert "\n" not in text and "max Re eig(A - B K) = 0.5 >= 0" in text
