@@ -6,8 +6,10 @@ taken as they complete (``distributed.as_completed``) so that each is stored the
 arrives. A task that raises an unexpected exception is retried ``retries`` times (Dask
 ``retries=``); a task whose worker process dies is run again on another worker, ``retries``
 more times on the local cluster (the scheduler's ``allowed-failures``; an existing cluster uses
-its own setting), then reported as a ``"worker"`` failure, which becomes an error row. The cluster
-the engine starts, it closes, also on Ctrl-C; a cluster given by address is left running.
+its own setting, and a point lost that way is submitted once more, since such a cluster may have
+queued it on the dying worker beside the culprit), then reported as a ``"worker"`` failure, which
+becomes an error row. The cluster the engine starts, it closes, also on Ctrl-C; a cluster given
+by address is left running.
 
 Dask is imported when the engine is entered (``import dlcc_pin`` stays light).
 """
@@ -84,7 +86,13 @@ class DaskEngine:
         dask, distributed = _distributed()
         if self.scheduler is None:
             try:
-                with dask.config.set({"distributed.scheduler.allowed-failures": self.retries}):
+                # one task per single-threaded worker at a time (no point queued on a worker):
+                # a worker that dies takes only its own point down, not a queued neighbour
+                settings = {
+                    "distributed.scheduler.allowed-failures": self.retries,
+                    "distributed.scheduler.worker-saturation": 1.0,
+                }
+                with dask.config.set(settings):
                     self.cluster = distributed.LocalCluster(
                         n_workers=self.workers,
                         threads_per_worker=1,
@@ -124,28 +132,47 @@ class DaskEngine:
         if self.client is None:
             raise SweepError("DaskEngine.run outside its with-block")
         token = uuid.uuid4().hex[:8]
-        index = {}
-        for i, args in tasks:
+        index: dict = {}
+        args_of = dict(tasks)
+        resubmitted: set[int] = set()
+        deaths: dict[int, int] = {}
+
+        def submit(i: int, attempt: int):
             fut = self.client.submit(
-                fn, *args, key=f"dlcc-point-{i}-{token}", pure=False, retries=self.retries
+                fn,
+                *args_of[i],
+                key=f"dlcc-point-{i}-{token}-{attempt}",
+                pure=False,
+                retries=self.retries,
             )
             index[fut.key] = i
             self._pending.append(fut)
-        for fut in distributed.as_completed(list(self._pending)):
+            return fut
+
+        pending = distributed.as_completed([submit(i, 0) for i, _ in tasks])
+        for fut in pending:
             i = index[fut.key]
+            self._pending.remove(fut)
             if fut.status == "finished":
                 outcome = fut.result()
             else:
                 exc = fut.exception()
                 if isinstance(exc, distributed.KilledWorker):
+                    deaths[i] = deaths.get(i, 0) + exc.allowed_failures + 1
+                    if self.cluster is None and i not in resubmitted:
+                        # an existing cluster may queue several points per worker: one that
+                        # died beside a crashing neighbour gets one more submission
+                        resubmitted.add(i)
+                        fut.release()
+                        pending.add(submit(i, 1))
+                        continue
                     outcome = PointFailure(
                         "worker",
-                        f"the worker running this point died {exc.allowed_failures + 1} "
-                        f"time(s) (last: {exc.last_worker.address})",
+                        f"the worker running this point died {deaths[i]} time(s) "
+                        f"(last: {exc.last_worker.address})",
                     )
                 else:
                     outcome = PointFailure("exception", f"{type(exc).__name__}: {exc}")
-            self._pending.remove(fut)
             fut.release()
             yield i, outcome
 
