@@ -56,7 +56,6 @@ from .errors import (
     SweepError,
     UnknownNameError,
     UnreachableTargetError,
-    UntrackedTaskWarning,
     UrdfError,
     UrdfWarning,
 )
@@ -211,7 +210,6 @@ __all__ = [
     "SweepError",
     "UnknownNameError",
     "UnreachableTargetError",
-    "UntrackedTaskWarning",
     "UrdfError",
     "UrdfWarning",
     "__version__",

@@ -61,6 +61,11 @@ def _add_run(sub) -> None:
     run.add_argument("--precision", type=float, help="payload precision [kg]")
     run.add_argument("--tolerance", type=float, help="tracking tolerance alpha [m]")
     run.add_argument(
+        "--orientation-tolerance",
+        type=float,
+        help="largest orientation error of a task with orientation rows [rad]",
+    )
+    run.add_argument(
         "--strict-torque",
         action="store_true",
         default=None,
@@ -237,6 +242,7 @@ def _run(args) -> int:
         ("method", "method"),
         ("precision", "precision"),
         ("tolerance", "tolerance"),
+        ("orientation_tolerance", "orientation_tolerance"),
         ("strict_torque", "strict_torque"),
         ("payload_aware", "payload_aware"),
     ):

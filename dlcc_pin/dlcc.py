@@ -66,6 +66,7 @@ from .controllers import Controller
 from .errors import ControllerError, DlccError, NoFeasiblePayloadError
 from .limits import check_search_size
 from .motor import MotorEnvelope
+from .orientation import DEFAULT_ORIENTATION_TOLERANCE, check_orientation_tolerance
 from .reduced import ReducedModel
 from .simulate import SimulationResult, Violation, simulate
 
@@ -192,6 +193,8 @@ class DlccResult:
         non_monotone: payloads below the DLCC found infeasible by ``monotone_check``.
         found_by: ``"illinois"`` (root finding on the margin), ``"bisection"`` or ``"scan"``.
         fallback: why root finding gave way to bisection, if it did.
+        orientation_tolerance_rad: the orientation tolerance [rad] of a task with orientation
+            rows (None for a position-only task).
     """
 
     dlcc_kg: float
@@ -211,6 +214,7 @@ class DlccResult:
     capped: bool = False
     found_by: str = ""
     fallback: str | None = None
+    orientation_tolerance_rad: float | None = None
 
     @property
     def simulations(self) -> int:
@@ -219,7 +223,7 @@ class DlccResult:
     def to_dict(self) -> dict:
         """The JSON-ready summary (``result.json``)."""
         lim = self.limiting
-        return {
+        out = {
             "dlcc_kg": self.dlcc_kg,
             "precision_kg": self.precision_kg,
             "next_infeasible_kg": self.next_infeasible_kg,
@@ -245,6 +249,10 @@ class DlccResult:
             },
             "trials": [t.to_dict() for t in self.trials],
         }
+        if self.orientation_tolerance_rad is not None:  # position-only files are unchanged
+            out["orientation_tolerance_rad"] = self.orientation_tolerance_rad
+            out["full_load"]["max_orientation_error_rad"] = self.full_load.max_orientation_error
+        return out
 
 
 class DlccProblem:
@@ -255,7 +263,10 @@ class DlccProblem:
         task: the end-effector task (for Eq. 31).
         motors: motor envelope of the non-redundant joints.
         controller_factory: builds a controller from a design model.
-        tolerance: alpha [m].
+        tolerance: alpha [m] (the task's position rows, Eq. 31).
+        orientation_tolerance: the largest orientation error [rad] of a task with orientation
+            rows (:func:`~dlcc_pin.simulate.simulate`); None: the default
+            :data:`~dlcc_pin.orientation.DEFAULT_ORIENTATION_TOLERANCE`.
         payload_aware: design the controller with each trial payload in its model (False, the
             default: designed once, before the search, for ``design_payload_kg``).
         design_payload_kg: payload [kg] in the model of the designed-once controller (the
@@ -276,6 +287,7 @@ class DlccProblem:
         controller_factory: ControllerFactory,
         *,
         tolerance: float,
+        orientation_tolerance: float | None = None,
         payload_aware: bool = False,
         design_payload_kg: float = 0.0,
         strict_torque: bool = False,
@@ -291,6 +303,10 @@ class DlccProblem:
         self.motors = motors
         self.controller_factory = controller_factory
         self.tolerance = float(tolerance)
+        beta = orientation_tolerance
+        self.orientation_tolerance = check_orientation_tolerance(
+            DEFAULT_ORIENTATION_TOLERANCE if beta is None else beta
+        )
         self.payload_aware = bool(payload_aware)
         self.design_payload_kg = float(design_payload_kg)
         if not (self.design_payload_kg >= 0.0 and math.isfinite(self.design_payload_kg)):
@@ -349,6 +365,7 @@ class DlccProblem:
             self.motors,
             self.task,
             tolerance=self.tolerance,
+            orientation_tolerance=self.orientation_tolerance,
             dt=self.dt,
             dt_max=self.dt_max,
             strict_torque=self.strict_torque,
@@ -361,6 +378,13 @@ class DlccProblem:
 
     def open_loop_bound(self) -> OpenLoopBound:
         return open_loop_bound(self.empty, self.motors, joint_motors=self.joint_motors)
+
+
+def _orientation_tolerance(problem) -> float | None:
+    """The problem's orientation tolerance [rad] when its task has orientation rows, else None
+    (a problem without a task, as in tests, has none)."""
+    rows = getattr(getattr(problem, "task", None), "rot_rows", None)
+    return problem.orientation_tolerance if rows else None
 
 
 MARGIN_CAP = 2.0  # infeasible root-finding trials run on until their margin reaches this
@@ -530,6 +554,7 @@ def find_dlcc(
         method=method,
         elapsed_s=time.perf_counter() - start,
         tracking_tolerance_m=problem.tolerance,
+        orientation_tolerance_rad=_orientation_tolerance(problem),
         controller={**full.controller, **_design_mode(problem)},
         non_monotone=tuple(non_mono),
         capped=capped,

@@ -149,10 +149,6 @@ class UrdfWarning(DlccWarning):
     """Something in a URDF looks wrong but the robot still loads (printed as ``warning: ...``)."""
 
 
-class UntrackedTaskWarning(DlccWarning):
-    """The task has no position rows, so the tracking tolerance (Eq. 31) checks nothing."""
-
-
 class MissingMeshWarning(UrdfWarning):
     """Visual meshes of a URDF were not found: the robot loads without them (a warning, not an
     error: nothing but the replay needs them)."""
@@ -410,7 +406,6 @@ __all__ = [
     "SweepError",
     "UnknownNameError",
     "UnreachableTargetError",
-    "UntrackedTaskWarning",
     "UrdfError",
     "UrdfWarning",
 ]

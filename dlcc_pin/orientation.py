@@ -33,10 +33,29 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import ScenarioError
+from .errors import ParameterError, ScenarioError
 from .trajectory import LawSpec, TimeLaw, _as_duration, evaluate_held, time_law
 
 FloatArray = NDArray[np.float64]
+
+
+#: Default ``[dlcc] orientation_tolerance`` [rad] (about 0.57 deg): the angle the task frame may
+#: turn away from its desired orientation. With a hand-held payload 0.5 m beyond the wrist it
+#: moves a point there by 5 mm, the order of the position tolerances of the shipped scenarios.
+DEFAULT_ORIENTATION_TOLERANCE = 0.01
+
+
+def check_orientation_tolerance(value: float, field: str = "orientation_tolerance") -> float:
+    """``value`` [rad] as a float if it is an orientation tolerance: finite, > 0 and at most pi
+    (the angle of a rotation never exceeds pi, so a larger bound could never fail). Raises
+    :class:`~dlcc_pin.errors.ParameterError` otherwise."""
+    ok = isinstance(value, (int, float, np.floating)) and not isinstance(value, bool)
+    beta = float(value) if ok else math.nan
+    if not (math.isfinite(beta) and 0.0 < beta <= math.pi):
+        raise ParameterError(
+            f"must be a finite angle in (0, pi] rad, got {value!r}", field, value
+        )
+    return beta
 
 
 def rotation_matrix(value: Any, name: str = "orientation") -> FloatArray:
@@ -67,6 +86,14 @@ def rotation_matrix(value: Any, name: str = "orientation") -> FloatArray:
 def orientation_error(R: ArrayLike, R_d: ArrayLike) -> FloatArray:
     """World-frame rotation error e = log3(R R_d') [rad], shape (3,)."""
     return np.asarray(pin.log3(np.asarray(R) @ np.asarray(R_d).T), dtype=float)
+
+
+def orientation_angle(R: ArrayLike, R_d: ArrayLike, rows: Sequence[int] = (0, 1, 2)) -> float:
+    """The orientation error [rad] the closed loop checks (``[dlcc] orientation_tolerance``):
+    the length of components ``rows`` of e = log3(R R_d'); with all three, the angle of the
+    rotation between R and R_d, |log3(R_d' R)| (e and log3(R_d' R) are conjugate)."""
+    e = orientation_error(R, R_d)
+    return math.sqrt(sum(e.item(r) ** 2 for r in rows))
 
 
 def orientation_error_jacobian(R: ArrayLike, R_d: ArrayLike, J_omega: ArrayLike) -> FloatArray:
@@ -225,12 +252,15 @@ def expand_axes(axes: Sequence[str]) -> tuple[str, ...]:
 
 
 __all__ = [
+    "DEFAULT_ORIENTATION_TOLERANCE",
     "TASK_AXES",
     "ConstantOrientation",
     "OrientationInterpolation",
     "OrientationTrajectory",
     "axes_rows",
+    "check_orientation_tolerance",
     "expand_axes",
+    "orientation_angle",
     "orientation_error",
     "orientation_error_jacobian",
     "orientation_trajectory",

@@ -4,6 +4,8 @@ The npz files hold the paper's coordinates (for a planar base ``x_f, y_f, theta0
 frame, then the arm joints; ``v = dq/dt``), the applied and commanded torques, the motor envelope
 at the actual joint rates, and world positions of the end-effector, so that anyone can re-check a
 run: ``ee`` must equal forward kinematics of ``q``, ``tau`` must lie in ``[tau_min, tau_max]``.
+A task with orientation rows adds ``orientation_error`` [rad] (the angle of the task frame's
+orientation error at each sample) and its limit ``orientation_tolerance_rad``.
 The desired motion itself (``q_des``, ``v_des``, ``ee_des`` on its own grid) is in
 ``desired_motion.npz``.
 """
@@ -66,6 +68,11 @@ def save_run(run: SimulationResult, path: str | Path, *, run_id: str | None = No
         joint_names=np.array(run.joint_names),
         payload_kg=run.payload_kg,
         tolerance_m=run.tolerance_m,
+        **(
+            {}
+            if run.orientation_error is None
+            else {"orientation_tolerance_rad": run.orientation_tolerance_rad}
+        ),
         **({} if run_id is None else {"run_id": np.array(run_id)}),
     )
     return path
@@ -158,6 +165,18 @@ def controller_line(controller: dict) -> str:
     return ", ".join(parts)
 
 
+def _orientation_rows(result: DlccResult) -> list[tuple[str, str]]:
+    """The summary's orientation lines, for a task with orientation rows only."""
+    beta = result.orientation_tolerance_rad
+    if beta is None:
+        return []
+    worst = result.full_load.max_orientation_error
+    return [
+        ("orientation tolerance", f"{beta:g} rad ({math.degrees(beta):.3g} deg)"),
+        ("full-load max angle", f"{worst:.4g} rad ({math.degrees(worst):.3g} deg)"),
+    ]
+
+
 def summary_table(result: DlccResult, *, name: str = "", paper_kg: float | None = None) -> str:
     """A plain-text summary of a DLCC search."""
     ol = result.open_loop
@@ -183,6 +202,7 @@ def summary_table(result: DlccResult, *, name: str = "", paper_kg: float | None 
         ),
         ("tracking tolerance", f"{result.tracking_tolerance_m:g} m"),
         ("full-load max error", f"{result.full_load.max_tracking_error:.4g} m"),
+        *_orientation_rows(result),
         ("full-load saturation", f"{100 * result.full_load.saturated:.1f} % of steps"),
         ("simulations", f"{result.simulations} ({result.method}), {result.elapsed_s:.1f} s"),
     ]

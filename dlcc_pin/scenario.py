@@ -12,6 +12,7 @@ Data flow: :func:`load_scenario` -> :class:`Scenario` (the nested, validated spe
 
 from __future__ import annotations
 
+import math
 import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -95,6 +96,7 @@ FLAT_FIELDS: dict[str, tuple[str, str]] = {
     "kp": ("controller", "kp"),
     "kd": ("controller", "kd"),
     "tolerance": ("dlcc", "tolerance"),
+    "orientation_tolerance": ("dlcc", "orientation_tolerance"),
     "precision": ("dlcc", "precision"),
     "method": ("dlcc", "method"),
     "m_min": ("dlcc", "m_min"),
@@ -463,30 +465,8 @@ def _check_sizes(sc: Scenario, duration: float) -> None:
         raise ScenarioError(str(exc), f"dlcc.{exc.field}", sc.source) from None
 
 
-def _warn_untracked(sc: Scenario) -> None:
-    """An orientation-only task with clipped torques: no trial can fail but on a redundant or
-    locked joint's motor, whatever the payload does to the hand (the tracking tolerance of
-    Eq. 31 is on the position rows)."""
-    import warnings
-
-    from .errors import UntrackedTaskWarning
-    from .orientation import expand_axes
-
-    if sc.spec.dlcc.strict_torque or any(a in ("x", "y", "z") for a in
-                                         expand_axes(sc.spec.task.axes)):
-        return
-    warnings.warn(
-        f"{sc.source or 'scenario'}: [task.axes] has no position row: [dlcc] tolerance checks "
-        "positions only, so nothing is tracked and clipped motor torques never make a payload "
-        "infeasible; set [dlcc] strict_torque = true for a DLCC limited by the motors",
-        UntrackedTaskWarning,
-        stacklevel=3,
-    )
-
-
 def _build(sc: Scenario, robot: RobotModel, motion: DesiredMotion | None) -> Study:
     src = sc.source
-    _warn_untracked(sc)
     q0 = _initial_guess(sc, robot)
     task, cons = _constraints(sc, robot, q0)
     _check_sizes(sc, task.duration)
@@ -525,6 +505,7 @@ def _build(sc: Scenario, robot: RobotModel, motion: DesiredMotion | None) -> Stu
         motors,
         factory,
         tolerance=dl.tolerance,
+        orientation_tolerance=dl.orientation_tolerance_rad,
         payload_aware=sc.spec.controller.payload_aware,
         design_payload_kg=dl.m_min,
         strict_torque=dl.strict_torque,
@@ -602,6 +583,24 @@ def _motors(sc: Scenario, robot: RobotModel, empty: ReducedModel) -> MotorEnvelo
     return MotorEnvelope.from_gear(mot.stall_torque, mot.no_load_speed, mot.gear_ratio, names=names)
 
 
+def _tracked_line(sc: Scenario, task) -> str:
+    """What the closed loop checks of a task with orientation rows (Eq. 31 on both kinds)."""
+    dl = sc.spec.dlcc
+    beta = dl.orientation_tolerance_rad
+    given = "" if dl.orientation_tolerance is not None else ", the default"
+    pos = [a for a in task.axes if not a.startswith("r")]
+    rot = [a for a in task.axes if a.startswith("r")]
+    out = "tracked (Eq. 31): " + (
+        f"position rows {', '.join(pos)} within {dl.tolerance:g} m ([dlcc] tolerance); "
+        if pos
+        else ""
+    )
+    return out + (
+        f"orientation rows {', '.join(rot)}: angle of the task frame's orientation error within "
+        f"{beta:g} rad = {math.degrees(beta):.3g} deg ([dlcc] orientation_tolerance{given})"
+    )
+
+
 def _named(names, values) -> str:
     return ", ".join(f"{n} = {v:.4g}" for n, v in zip(names, values, strict=True))
 
@@ -672,6 +671,8 @@ def check_scenario(sc: Scenario) -> CheckReport:
             f"{r['max_condition']:.3g}, residuals {r['holonomic']:.2g} (holonomic), "
             f"{r['nonholonomic']:.2g} (nonholonomic)"
         )
+        if study.task.rot_rows:
+            lines.append(f"ok  {_tracked_line(sc, study.task)}")
         m = study.motion
         lines.append(
             f"ok  initial configuration projected onto the constraints at t = 0: "

@@ -7,7 +7,10 @@ and its command is clipped to the DC-motor envelope at the stage's joint rates (
 
 At every step the run is checked against
 
-* the tracking tolerance ``||X_d(t) - X(q(t))|| <= alpha`` on the task coordinates (Eq. 31);
+* the tracking tolerance ``||X_d(t) - X(q(t))|| <= alpha`` on the task's position rows (Eq. 31);
+* for a task with orientation rows, the orientation tolerance: the angle of the task frame's
+  orientation error, ``|log3(R_d(t)' R(q(t)))| <= beta`` [rad] (Eq. 31 for those rows; the
+  length of those rows of the rotation vector when the task has only some of them);
 * optionally (``strict_torque``) the commanded torque staying inside the envelope (Eq. 32).
 
 ``stop_on_violation`` ends the run at the first violation (what a payload search needs);
@@ -31,7 +34,7 @@ from __future__ import annotations
 
 import gc
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from operator import add, mul, sub
 
 import numpy as np
@@ -43,6 +46,7 @@ from .errors import ParameterError, ShapeError, SimulationError
 from .limits import check_step_count
 from .lqr import central_jacobian
 from .motor import MotorEnvelope
+from .orientation import DEFAULT_ORIENTATION_TOLERANCE, check_orientation_tolerance
 from .reduced import ReducedModel
 from .text import distinct_numbers
 
@@ -52,13 +56,15 @@ class Violation:
     """The first constraint a run violates.
 
     Attributes:
-        constraint: ``"tracking"`` (Eq. 31), ``"torque"`` (Eq. 32: strict mode, or a
-            redundant or locked joint's motor overloaded, see :mod:`dlcc_pin.actuators`),
+        constraint: ``"tracking"`` (Eq. 31, position rows), ``"orientation"`` (Eq. 31 on the
+            orientation rows: the angle of the task frame's orientation error), ``"torque"``
+            (Eq. 32: strict mode, or a redundant or locked joint's motor overloaded, see
+            :mod:`dlcc_pin.actuators`),
             ``"position"`` (a URDF position limit left), ``"diverged"``, or ``"design"`` (the
             controller could not be designed for this payload; no run, ``detail`` says why).
         time: when [s].
-        value: tracking error [m] or torque [N m] at that time.
-        limit: the tolerance [m] or torque limit [N m].
+        value: tracking error [m], orientation error [rad] or torque [N m] at that time.
+        limit: the tolerance [m], the orientation tolerance [rad] or torque limit [N m].
         joint: the joint whose torque left the envelope (or saturated last before a tracking
             violation), if any.
     """
@@ -84,7 +90,9 @@ class Violation:
         if self.constraint == "design":
             return f"controller design failed: {self.detail}"
         j = f" ({self.joint})" if self.joint else ""
-        unit = {"tracking": "m", "position": "rad or m"}.get(self.constraint, "N m")
+        unit = {"tracking": "m", "orientation": "rad", "position": "rad or m"}.get(
+            self.constraint, "N m"
+        )
         if self.detail:
             j += f" [{self.detail}]"
         value, limit = distinct_numbers(self.value, self.limit)
@@ -106,7 +114,10 @@ class SimulationResult:
         tau, tau_cmd: applied (clipped) and commanded joint torques [N m], (K, m).
         tau_min, tau_max: motor envelope at the actual joint rates [N m], (K, m).
         ee, ee_des: actual and desired world position of the end-effector [m], (K, 3).
-        tracking_error: ||X_d - X|| over the task coordinates [m], (K,).
+        tracking_error: ||X_d - X|| over the task's position rows [m], (K,).
+        orientation_error: the orientation error over the task's orientation rows [rad], (K,)
+            (the angle |log3(R_d' R)| with all three rows), or None for a position-only task.
+        orientation_tolerance_rad: its limit [rad] (nan for a position-only task).
         base_forces: U_r, forces on the redundant coordinates [N, N m], (K, n_r); with the
             joints' motors checked (:func:`dlcc_pin.actuators.check_run`) only the root base
             joint's coordinates (``base_coordinate_names``), the redundant joints' torques
@@ -121,7 +132,8 @@ class SimulationResult:
         completed: the run reached the final time (False when stopped at a violation).
         saturated: fraction of steps with at least one torque clipped.
         margins: each checked constraint's largest ratio to its limit over the simulated time
-            (<= 1 when it holds): ``"tracking"`` max ||X_d - X|| / alpha, and in strict-torque
+            (<= 1 when it holds): ``"tracking"`` max ||X_d - X|| / alpha, ``"orientation"``
+            (orientation rows only) max angle / orientation tolerance, and in strict-torque
             mode ``"torque"`` 1 + max (distance of the command outside the envelope - 1e-12) /
             tau_s (negative distances inside). Continuous in the payload, unlike ``feasible``:
             what the DLCC root-finder searches on. Over the simulated part only (a run stopped
@@ -157,6 +169,8 @@ class SimulationResult:
     redundant_joint_names: tuple[str, ...] = ()
     locked_joint_names: tuple[str, ...] = ()
     margins: dict = field(default_factory=dict)
+    orientation_error: np.ndarray | None = None
+    orientation_tolerance_rad: float = float("nan")
 
     @property
     def margin(self) -> float:
@@ -166,6 +180,13 @@ class SimulationResult:
     @property
     def max_tracking_error(self) -> float:
         return float(np.max(self.tracking_error))
+
+    @property
+    def max_orientation_error(self) -> float:
+        """Largest orientation error [rad] (nan for a position-only task)."""
+        if self.orientation_error is None or not len(self.orientation_error):
+            return math.nan
+        return float(np.max(self.orientation_error))
 
     def torque_margin(self) -> np.ndarray:
         """min(tau - tau_min, tau_max - tau) of the applied torques [N m], (K, m)."""
@@ -189,6 +210,8 @@ class SimulationResult:
             "base_forces": self.base_forces,
             "x": self.x,
             **self._joint_arrays(),
+            **({} if self.orientation_error is None else
+               {"orientation_error": self.orientation_error}),
         }
 
     def _joint_arrays(self) -> dict[str, np.ndarray]:
@@ -211,6 +234,7 @@ def simulate(
     task: FrameTask,
     *,
     tolerance: float,
+    orientation_tolerance: float | None = None,
     dt: float | str = "auto",
     dt_max: float = 0.0025,
     safety: float = 2.0,
@@ -228,7 +252,12 @@ def simulate(
         controller: the tracking controller (its design model may differ from the plant).
         motors: envelope of the m non-redundant joints (Eq. 32-33).
         task: the end-effector task (its rows define the error of Eq. 31).
-        tolerance: alpha [m] of Eq. 31.
+        tolerance: alpha [m] of Eq. 31 (the task's position rows).
+        orientation_tolerance: the largest orientation error [rad] of a task with orientation
+            rows: the angle |log3(R_d' R)| of the task frame's rotation R from the desired R_d
+            (over the orientation rows, :meth:`StepTargets.orientation_angle`); Eq. 31 for
+            those rows. None: :data:`~dlcc_pin.orientation.DEFAULT_ORIENTATION_TOLERANCE`.
+            Ignored by a position-only task.
         dt: Runge-Kutta step [s], or ``"auto"``: the largest step <= ``dt_max`` with
             ``max |lambda| dt <= safety`` over the closed loop's linearisation along the motion
             (:func:`stable_step`; RK4 is stable up to |lambda| dt = 2.78 on the real axis).
@@ -250,6 +279,9 @@ def simulate(
         raise ShapeError("motor envelope", (m,), (motors.size,))
     if not tolerance > 0:
         raise ParameterError(f"must be > 0 m, got {tolerance}", "tolerance", tolerance)
+    beta = check_orientation_tolerance(
+        DEFAULT_ORIENTATION_TOLERANCE if orientation_tolerance is None else orientation_tolerance
+    )
     T_end = plant.motion.duration if duration is None else float(duration)
     if dt == "auto":
         dt = stable_step(plant, controller, T_end, dt_max=dt_max, safety=safety)
@@ -285,10 +317,13 @@ def simulate(
     alpha = float(tolerance)
     cap = math.inf if margin_cap is None or not stop_on_violation else float(margin_cap)
     rec_x, rec_u, rec_tau, rec_ee, rec_err, rec_base, rec_sat = [], [], [], [], [], [], []
+    rec_ang: list[float] = []  # orientation error [rad] (stays 0 without orientation rows)
+    oriented = targets.orientation_angle is not None
     violation: Violation | None = None
     k_cut: int | None = None  # recorded steps kept when the run goes on for its margins
     last_saturated_joint: str | None = None
     max_err = 0.0
+    max_ang = 0.0
     max_torque = -math.inf  # largest (excess over the envelope - 1e-12) / tau_s, strict mode
 
     def torque_excess(u, xs) -> float:
@@ -314,12 +349,13 @@ def simulate(
                     state=np.array(x),
                 )
             k1, u, tau, acc, ctx = stage(j, x)
-            ee, err, base = step_record(k, ctx, acc)
+            ee, err, ang, base = step_record(k, ctx, acc)
             rec_x.append(x)
             rec_u.append(u)
             rec_tau.append(tau)
             rec_ee.append(ee)
             rec_err.append(err)
+            rec_ang.append(ang)
             rec_base.append(base)
             clipped = False
             if u != tau:
@@ -331,11 +367,17 @@ def simulate(
             rec_sat.append(clipped)
             if err > max_err:
                 max_err = err
+            if ang > max_ang:
+                max_ang = ang
             if strict_torque:
                 max_torque = max(max_torque, torque_excess(u, x))
             if violation is None:
                 if err > alpha:
                     violation = Violation("tracking", float(t), err, alpha, last_saturated_joint)
+                elif ang > beta:
+                    violation = Violation(
+                        "orientation", float(t), ang, beta, last_saturated_joint
+                    )
                 elif strict_torque and clipped:
                     violation = _torque_violation(
                         motors, np.array(u), np.array(tau), x[m:], float(t)
@@ -343,7 +385,8 @@ def simulate(
                 if violation is not None:
                     k_cut = k + 1
             if violation is not None and stop_on_violation:
-                if max(max_err / alpha, 1.0 + max_torque) >= cap or cap == math.inf:
+                if max(max_err / alpha, max_ang / beta, 1.0 + max_torque) >= cap or \
+                        cap == math.inf:
                     break
             if err > divergence_error:
                 violation = violation or Violation("diverged", float(t), err, divergence_error)
@@ -379,12 +422,21 @@ def simulate(
     k_done = len(rec_x)
     k_keep = k_cut if (violation is not None and stop_on_violation and k_cut) else k_done
     margins = {"tracking": max_err / alpha}
+    if oriented:
+        margins["orientation"] = max_ang / beta
     if strict_torque:
         margins["torque"] = 1.0 + max_torque
-    return _result(
+    result = _result(
         plant, controller, motors, grid, targets, fast, alpha, violation, margins,
         rec_x[:k_keep], rec_u[:k_keep], rec_tau[:k_keep], rec_ee[:k_keep], rec_err[:k_keep],
         rec_base[:k_keep], rec_sat[:k_keep], completed=k_keep == K,
+    )
+    if not oriented:
+        return result
+    return replace(
+        result,
+        orientation_error=np.array(rec_ang[:k_keep], dtype=float),
+        orientation_tolerance_rad=beta,
     )
 
 
@@ -570,6 +622,22 @@ class StepTargets:
                 ee[k] = pin.updateFramePlacement(model, data, fid).translation
         ee[:, task.rows] = target
         self.desired_ee = ee
+        self.rot_rows = list(task.rot_rows)
+        #: ``orientation_angle(k, R)`` [rad], or None for a task without orientation rows
+        self.orientation_angle = None
+        if self.rot_rows:
+            R_d = np.asarray(task.orientation.evaluate(np.asarray(times, dtype=float))[0])
+            self._R_d_T = [np.ascontiguousarray(R.T) for R in R_d.reshape(-1, 3, 3)]
+            self.orientation_angle = self._angle
+
+    def _angle(self, k: int, R: np.ndarray) -> float:
+        """The orientation error at step k of a frame rotation R (world from frame): the length
+        of the task's orientation rows of e = log3(R R_d(t_k)') [rad] (the rotation vector the
+        task's rows drive to zero, :func:`dlcc_pin.orientation.orientation_error`). With all
+        three rows it is the angle of the rotation between R and R_d, |log3(R_d' R)|
+        (:func:`~dlcc_pin.orientation.orientation_angle`, with R_d' computed once)."""
+        e = pin.log3(R @ self._R_d_T[k])
+        return math.sqrt(sum(e.item(r) ** 2 for r in self.rot_rows))
 
 
 def stage_grid(plant: ReducedModel, n_steps: int, duration: float) -> StageGrid:
@@ -913,20 +981,24 @@ def _solver(m: int):
 def _step_recorder(
     plant: ReducedModel, task: FrameTask, grid: StageGrid, targets: StepTargets, fast: bool
 ):
-    """``record(k, ctx, qddot_nr) -> (ee, error, U_r)`` at step k from its first stage: the
-    frame position [m], the tracking error ||X_d - X|| over the task rows (Eq. 31) [m] and the
-    forces on the redundant coordinates (Pinocchio's frame on the fast path; see
-    :meth:`StageGrid.base_forces_to_paper`)."""
+    """``record(k, ctx, qddot_nr) -> (ee, error, angle, U_r)`` at step k from its first stage:
+    the frame position [m], the tracking error ||X_d - X|| over the task's position rows
+    (Eq. 31) [m], the orientation error over its orientation rows [rad] (0 without any; see
+    :meth:`StepTargets.orientation_angle`) and the forces on the redundant coordinates
+    (Pinocchio's frame on the fast path; see :meth:`StageGrid.base_forces_to_paper`)."""
     robot = plant.robot
     rows, target = targets.rows, targets.rows_target
+    angle = targets.orientation_angle
     sqrt = math.sqrt
     if not fast:
 
         def record_generic(k, terms, acc):
-            ee = robot.frame_position(terms.q, task.frame)
+            M = robot.frame_placement(terms.q, task.frame)
+            ee = M.translation
             tk = target[k]
             err = sqrt(sum((ee.item(r) - tk[i]) ** 2 for i, r in enumerate(rows)))
-            return ee.tolist(), err, terms.base_forces(acc).tolist()
+            ang = angle(k, M.rotation) if angle is not None else 0.0
+            return ee.tolist(), err, ang, terms.base_forces(acc).tolist()
 
         return record_generic
 
@@ -940,14 +1012,16 @@ def _step_recorder(
     def record(k, ctx, acc):
         qp, vp, j = ctx
         fk(model, data, qp)
-        ee = place(model, data, fid).translation.tolist()
+        M = place(model, data, fid)
+        ee = M.translation.tolist()
         tk = target[k]
         err = sqrt(sum((ee[r] - tk[i]) ** 2 for i, r in enumerate(rows)))
+        ang = angle(k, M.rotation) if angle is not None else 0.0
         a = W[j].copy()
         for i, p in enumerate(pv):
             a[p] = acc[i]
         U = rnea(model, data, qp, vp, a)
-        return ee, err, [U.item(p) for p in pr]
+        return ee, err, ang, [U.item(p) for p in pr]
 
     return record
 

@@ -32,7 +32,7 @@ from .dlcc import SEARCH_METHODS
 from .errors import DlccError, ScenarioError, ShapeError, SizeLimitError
 from .ghjb_controller import INPUT_MATRIX_MODES
 from .limits import check_search_size
-from .orientation import TASK_AXES, expand_axes
+from .orientation import DEFAULT_ORIENTATION_TOLERANCE, TASK_AXES, expand_axes
 from .robot import AXIS_VECTORS, BASE_TYPES
 from .text import quote
 from .trajectory import TRAJECTORY_KINDS
@@ -790,8 +790,14 @@ class ControllerSpec(Spec):
 
 @dataclass(frozen=True)
 class DlccSpec(Spec):
-    """``[dlcc]``: the tolerance alpha [m] (paper Eq. 31), the payload search [kg] and the time
-    grids [s] of the simulation and of the desired motion."""
+    """``[dlcc]``: the tolerance alpha [m] (paper Eq. 31), the orientation tolerance [rad] of a
+    task with orientation rows, the payload search [kg] and the time grids [s] of the
+    simulation and of the desired motion.
+
+    ``orientation_tolerance`` is stored as None when the file does not give it (the default
+    :data:`~dlcc_pin.orientation.DEFAULT_ORIENTATION_TOLERANCE` applies; tables and hashes of
+    scenarios without it are unchanged); :attr:`orientation_tolerance_rad` is the value used.
+    """
 
     tolerance: float
     precision: float = 0.01
@@ -803,6 +809,14 @@ class DlccSpec(Spec):
     dt_max: float = 0.0025
     motion_dt: float = 0.005
     monotone_check: int = 0
+    orientation_tolerance: float | None = None
+
+    @property
+    def orientation_tolerance_rad(self) -> float:
+        """The orientation tolerance in use [rad] (the default when not given)."""
+        if self.orientation_tolerance is None:
+            return DEFAULT_ORIENTATION_TOLERANCE
+        return self.orientation_tolerance
 
     @classmethod
     def from_table(cls, t: TableReader) -> DlccSpec:
@@ -830,6 +844,7 @@ class DlccSpec(Spec):
             t.number("dt_max", 0.0025, positive=True, unit="s"),
             t.number("motion_dt", 0.005, positive=True, unit="s"),
             t.integer("monotone_check", 0, minimum=0),
+            _orientation_tolerance(t),
         )
         t.finish(optional=("dt",))
         try:  # the size of the search, before anything runs (dlcc_pin.limits)
@@ -837,6 +852,17 @@ class DlccSpec(Spec):
         except SizeLimitError as exc:
             raise t.error(exc.field, str(exc)) from None
         return out
+
+
+def _orientation_tolerance(t: TableReader) -> float | None:
+    """``[dlcc] orientation_tolerance`` [rad]: finite, > 0, at most pi (None when absent)."""
+    value = t.number("orientation_tolerance", None, positive=True, unit="rad")
+    if value is not None and value > math.pi:
+        raise t.error(
+            "orientation_tolerance",
+            f"must be at most pi rad (the angle of a rotation never exceeds it), found {value:g}",
+        )
+    return value
 
 
 def _paper(top: TableReader) -> Table:

@@ -4,10 +4,11 @@ The plain loop evaluates paper Eq. 14-15 and 31-33 with numpy at every Runge-Kut
 ``ReducedModel.terms_from`` and ``Controller.command``; the fast one caches the desired motion in
 Pinocchio's coordinates per step size, reads M_nn and h_n from one crba and one rnea, and does the
 rest on Python floats. Same step, same payload: the recorded state, configurations, end-effector
-and tracking error agree to 1e-12 (m, rad, m/s), torques and base forces to 1e-9 N m (1e-12
-relative to their ~100 N m), and the verdict (feasible, violation, saturation) is the same, on
-every shipped scenario (the literal Puma one is refused by `dlcc check`), in both controller modes
-(payload-aware and designed once), with and without strict torques, for every controller kind.
+and tracking error (and orientation error [rad]) agree to 1e-12 (m, rad, m/s), torques and base
+forces to 1e-9 N m (1e-12 relative to their ~100 N m), and the verdict (feasible, violation,
+saturation) is the same, on every shipped scenario (the literal Puma one is refused by `dlcc
+check`), in both controller modes (payload-aware and designed once), with and without strict
+torques, for every controller kind.
 """
 
 from __future__ import annotations
@@ -60,6 +61,11 @@ def assert_same_run(fast, ref):
         np.testing.assert_allclose(a[key], b[key], rtol=0, atol=TRAJ_TOL, err_msg=key)
     for key in ("tau", "tau_cmd", "tau_min", "tau_max", "base_forces"):
         np.testing.assert_allclose(a[key], b[key], rtol=0, atol=TORQUE_TOL, err_msg=key)
+    assert ("orientation_error" in a) is ("orientation_error" in b)
+    if "orientation_error" in b:  # [rad]: a task with orientation rows (panda_whole_arm)
+        np.testing.assert_allclose(
+            a["orientation_error"], b["orientation_error"], rtol=0, atol=TRAJ_TOL
+        )
 
 
 def variant(study, *, aware, strict=False):

@@ -108,6 +108,7 @@ SECTION_VALUES: dict[str, dict[str, dict]] = {
         "dt_max": {"dt_max": 0.001},
         "motion_dt": {"motion_dt": 0.01},
         "monotone_check": {"monotone_check": 3},
+        "orientation_tolerance": {"orientation_tolerance": 0.02},
     },
     "paper": {"dlcc_kg": {"dlcc_kg": 5.04}},
 }

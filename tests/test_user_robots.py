@@ -602,16 +602,21 @@ motion_dt = 0.05
 """
 
 
-@pytest.mark.parametrize("strict", [False, True])
-def test_an_orientation_only_task_warns_that_nothing_is_tracked(tmp_path, capsys, strict):
+@pytest.mark.parametrize("given", [None, 0.02])
+def test_an_orientation_only_task_is_tracked_by_its_orientation_tolerance(tmp_path, capsys, given):
     """Kinova wrists on an orientation-only task got 'DLCC 12.70 kg' against an open-loop bound
-    of 4.77 kg with 99 % of steps saturated: the tolerance checks position rows only."""
-    text = ORIENTATION_ONLY + ("strict_torque = true\n" if strict else "")
+    of 4.77 kg with 99 % of steps saturated when the tolerance checked position rows only; the
+    orientation rows now have [dlcc] orientation_tolerance (tests/test_orientation_tracking.py
+    runs the search), which dlcc check names."""
+    text = ORIENTATION_ONLY + ("" if given is None else f"orientation_tolerance = {given}\n")
     path = _write(tmp_path, "ori.toml", text)
-    rc, _, err = _check(path, capsys)
+    rc, out, err = _check(path, capsys)
     assert rc == 0, err
-    assert ("has no position row" in err) is (not strict)
-    assert err.count("warning:") == (0 if strict else 1)
+    assert "warning:" not in err
+    beta = "0.01 rad = 0.573 deg ([dlcc] orientation_tolerance, the default)" if given is None \
+        else "0.02 rad = 1.15 deg ([dlcc] orientation_tolerance)"
+    assert ("ok  tracked (Eq. 31): orientation rows rx, ry, rz: angle of the task frame's "
+            f"orientation error within {beta}\n") in out
 
 
 def test_a_not_stabilising_design_is_reported_on_one_line():

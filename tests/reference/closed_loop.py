@@ -28,6 +28,7 @@ def reference_simulate(
     task: FrameTask,
     *,
     tolerance: float,
+    orientation_tolerance: float = 0.01,
     dt: float | str = "auto",
     dt_max: float = 0.0025,
     safety: float = 2.0,
@@ -37,7 +38,9 @@ def reference_simulate(
     stop_on_violation: bool = True,
     divergence_error: float = 1.0,
 ) -> SimulationResult:
-    """The closed loop of :func:`dlcc_pin.simulate.simulate` (same arguments, no margins)."""
+    """The closed loop of :func:`dlcc_pin.simulate.simulate` (same arguments, no margins). The
+    orientation error of a task with orientation rows is the length of the orientation rows of
+    ``FrameTask.residual`` (log3(R R_d') there) at each step."""
     m = plant.m
     if motors.size != m:
         raise ShapeError("motor envelope", (m,), (motors.size,))
@@ -76,6 +79,8 @@ def reference_simulate(
     rec_ee = np.empty((K, 3))
     rec_err = np.empty(K)
     rec_base = np.empty((K, len(plant.idx_r)))
+    rot_slots = [i for i, a in enumerate(task.axes) if a.startswith("r")]
+    rec_ang = np.zeros(K)
     sat_steps = 0
     violation: Violation | None = None
     last_saturated_joint: str | None = None
@@ -103,6 +108,8 @@ def reference_simulate(
         rec_x[k], rec_cmd[k], rec_tau[k] = x, u, tau
         rec_q[k], rec_v[k], rec_ee[k], rec_err[k] = q, qd, ee, err
         rec_base[k] = terms.base_forces(acc)
+        if rot_slots:
+            rec_ang[k] = np.linalg.norm(task.residual(robot, q, float(t))[rot_slots])
         clipped = np.abs(u - tau) > 1e-12
         if np.any(clipped):
             sat_steps += 1
@@ -112,6 +119,11 @@ def reference_simulate(
             if err > tolerance:
                 violation = Violation(
                     "tracking", float(t), err, float(tolerance), last_saturated_joint
+                )
+            elif rec_ang[k] > orientation_tolerance:
+                violation = Violation(
+                    "orientation", float(t), float(rec_ang[k]), orientation_tolerance,
+                    last_saturated_joint,
                 )
             elif strict_torque and np.any(clipped):
                 violation = _torque_violation(motors, u, tau, x[m:], float(t))
@@ -163,6 +175,8 @@ def reference_simulate(
         coordinate_names=robot.coordinate_names,
         joint_names=tuple(robot.coordinate_names[i] for i in idx_nr),
         tolerance_m=float(tolerance),
+        orientation_error=rec_ang[sl] if rot_slots else None,
+        orientation_tolerance_rad=orientation_tolerance if rot_slots else math.nan,
     )
 
 
