@@ -9,6 +9,7 @@ about a second each, and the grid sets the DLCC, so a row given to the wrong poi
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -83,50 +84,31 @@ def _stop(proc: subprocess.Popen) -> None:
             proc.wait(timeout=5)
 
 
-@pytest.fixture
-def external_cluster(tmp_path):
+@contextlib.contextmanager
+def _external(folder: Path, scheduler_env: dict | None = None):
     """``dask scheduler`` and ``dask worker --nworkers 1`` on 127.0.0.1, stopped afterwards."""
     from distributed import Client
 
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    logs = [open(tmp_path / name, "w") for name in ("scheduler.log", "worker.log")]
+    logs = [open(folder / name, "w") for name in ("scheduler.log", "worker.log")]
+    commands = [
+        ["scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+        ["worker", address, "--nworkers", "1", "--nthreads", "1", "--no-dashboard"],
+    ]
     procs = []
     try:
-        procs.append(
-            subprocess.Popen(
-                [
-                    str(DASK),
-                    "scheduler",
-                    "--host",
-                    "127.0.0.1",
-                    "--port",
-                    str(port),
-                    "--no-dashboard",
-                ],
-                env=env,
-                stdout=logs[0],
-                stderr=subprocess.STDOUT,
+        for k, (command, log) in enumerate(zip(commands, logs, strict=True)):
+            extra = scheduler_env if k == 0 and scheduler_env else {}
+            procs.append(
+                subprocess.Popen(
+                    [str(DASK), *command],
+                    env={**env, **extra},
+                    stdout=log,
+                    stderr=subprocess.STDOUT,
+                )
             )
-        )
-        procs.append(
-            subprocess.Popen(
-                [
-                    str(DASK),
-                    "worker",
-                    address,
-                    "--nworkers",
-                    "1",
-                    "--nthreads",
-                    "1",
-                    "--no-dashboard",
-                ],
-                env=env,
-                stdout=logs[1],
-                stderr=subprocess.STDOUT,
-            )
-        )
         with Client(address, timeout=60) as client:
             client.wait_for_workers(1, timeout=60)
         yield address
@@ -135,6 +117,12 @@ def external_cluster(tmp_path):
             _stop(proc)
         for fh in logs:
             fh.close()
+
+
+@pytest.fixture
+def external_cluster(tmp_path):
+    with _external(tmp_path) as address:
+        yield address
 
 
 def test_separate_scheduler_and_worker_processes_equal_serial(external_cluster, tmp_path):
@@ -168,6 +156,35 @@ def test_a_worker_killed_mid_point_is_retried_then_an_error_row(tmp_path):
     stored = [json.loads(x) for x in (tmp_path / "sweep.jsonl").read_text().splitlines()]
     assert len(stored) == 3 and sum(r["error_kind"] == "worker" for r in stored) == 1
     assert not bad.reusable  # the next run computes it again
+
+
+def test_an_existing_cluster_resubmits_a_point_lost_with_its_worker(tmp_path):
+    """On a separately started scheduler that tolerates no worker death (allowed-failures 0)
+    and one single-threaded worker (which queues a second point beside the running one): the
+    point that kills its worker is submitted once more (two deaths: one per submission), then an
+    error row; any point that died beside it is computed on its second submission."""
+    plan = plan_map(PUMA, CHEAP)
+
+    def dies_at_07(*args):
+        if args[3]["precision"] == 0.7:
+            os._exit(3)
+        return evaluate_point(*args)
+
+    env = {"DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "0"}
+    with _external(tmp_path, env) as address:
+        result = run_map(
+            plan,
+            tmp_path / "map",
+            DaskEngine(scheduler=address),
+            progress=False,
+            point_fn=dies_at_07,
+            figure=False,
+        )
+    bad = result.rows[2]
+    assert bad.error_kind == "worker" and "died 2 time(s)" in bad.error
+    assert result.failed == 1
+    for point, row in zip(plan.points[:2], result.rows[:2], strict=True):
+        assert row.ok and row.dlcc_kg == reference_dlcc(point.overrides)[0]
 
 
 CLIENT = """
