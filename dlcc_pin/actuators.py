@@ -96,6 +96,7 @@ class JointMotors:
     locked_joint_names: tuple[str, ...]
     unactuated: tuple[str, ...] = ()
     position_limits: bool = True
+    prismatic: tuple[str, ...] = ()
 
     @classmethod
     def build(
@@ -156,6 +157,7 @@ class JointMotors:
             locked_joint_names=tuple(locked),
             unactuated=tuple(unactuated),
             position_limits=position_limits,
+            prismatic=_prismatic_joints(robot, (*red, *locked)),
         )
 
     def describe(self) -> list[str]:
@@ -165,10 +167,23 @@ class JointMotors:
             if env is None:
                 continue
             for n, s, w in zip(env.names, env.stall_torque, env.no_load_speed, strict=True):
-                lines.append(f"{role} joint {n}: stall {s:g} N m, no-load {w:g} rad/s")
+                force, speed = ("N", "m/s") if n in self.prismatic else ("N m", "rad/s")
+                lines.append(f"{role} joint {n}: stall {s:g} {force}, no-load {w:g} {speed}")
         for n in self.unactuated:
             lines.append(f"unactuated joint {n}: not checked")
         return lines
+
+
+def _prismatic_joints(robot, names) -> tuple[str, ...]:
+    """The prismatic joints among ``names`` (their motors are in N and m/s)."""
+    model = robot.full_model if robot.full_model is not None else robot.model
+    out = []
+    for n in names:
+        if model.existJointName(n):
+            short = model.joints[model.getJointId(n)].shortname()
+            if short.startswith("JointModelP") and short != "JointModelPlanar":
+                out.append(n)
+    return tuple(out)
 
 
 @dataclass(frozen=True)

@@ -93,6 +93,9 @@ def test_tiago_axle_at_root_heading_prescribed(tmp_path, capsys):
     # free_joints locked the torso, the rest of the arm and the head; each keeps its motor
     for joint in ("torso_lift_joint", "arm_3_joint", "arm_5_joint", "head_2_joint"):
         assert f"locked joint {joint}:" in out
+    # the torso is prismatic: its motor in N and m/s (was 'stall 2000 N m, no-load 0.07 rad/s')
+    assert "locked joint torso_lift_joint: stall 2000 N, no-load 0.07 m/s" in out
+    assert "locked joint arm_3_joint: stall 17.86 N m, no-load 4.58 rad/s" in out
     assert "locked joint wheel_left_joint: stall" not in out  # declared unactuated
     # the motion really rolls without slip at L0 = 0 and turns as prescribed (independent rows)
     study = build_study(load_scenario(path))
