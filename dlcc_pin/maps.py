@@ -26,7 +26,6 @@ nothing is dropped, but computed again on the next run.
 from __future__ import annotations
 
 import csv
-import hashlib
 import io
 import itertools
 import json
@@ -253,17 +252,18 @@ def _current_vector(sc, name: str) -> list:
 
 
 def point_key(scenario_text: str, overrides: Mapping[str, Any], version: str | None = None) -> str:
-    """The identity of a map point: SHA-256 (hex, 20 characters) of the scenario text, the
-    point's overrides (sorted by field) and the package version."""
-    payload = json.dumps(
+    """The identity of a map point: the first 20 hex digits of
+    :func:`dlcc_pin.spec.content_hash` (sha256 of a canonical JSON: keys sorted, integers
+    written as floats) of the scenario text, the point's overrides and the package version."""
+    from .spec import content_hash
+
+    return content_hash(
         {
             "scenario": scenario_text,
-            "overrides": sorted([k, v] for k, v in overrides.items()),
+            "overrides": dict(overrides),
             "version": _version() if version is None else version,
-        },
-        sort_keys=True,
-    )
-    return hashlib.sha256(payload.encode()).hexdigest()[:20]
+        }
+    )[:20]
 
 
 # --- the plan ----------------------------------------------------------------------------------
