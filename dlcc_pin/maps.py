@@ -251,10 +251,17 @@ def _current_vector(sc, name: str) -> list:
     return list(value)
 
 
-def point_key(scenario_text: str, overrides: Mapping[str, Any], version: str | None = None) -> str:
+def point_key(
+    scenario_text: str,
+    overrides: Mapping[str, Any],
+    version: str | None = None,
+    robot_files: str = "",
+) -> str:
     """The identity of a map point: the first 20 hex digits of
     :func:`dlcc_pin.spec.content_hash` (sha256 of a canonical JSON: keys sorted, integers
-    written as floats) of the scenario text, the point's overrides and the package version."""
+    written as floats) of the scenario text, the point's overrides, the package version and
+    ``robot_files`` (:func:`robot_files_digest` of the point's robot: an edited URDF is a new
+    point, never a stale reused one)."""
     from .spec import content_hash
 
     return content_hash(
@@ -262,8 +269,23 @@ def point_key(scenario_text: str, overrides: Mapping[str, Any], version: str | N
             "scenario": scenario_text,
             "overrides": dict(overrides),
             "version": _version() if version is None else version,
+            "robot_files": robot_files,
         }
     )[:20]
+
+
+def robot_files_digest(sc) -> str:
+    """sha256 of the bytes of the URDF (or xacro) file a scenario's robot is read from (its
+    inertias, limits and geometry shape the DLCC); ``""`` where the source cannot be resolved
+    (the build then reports it)."""
+    from .cache import files_digest
+    from .robot import resolve_robot_source
+
+    try:
+        path, _ = resolve_robot_source(sc.robot)
+    except DlccError:
+        return ""
+    return files_digest([path])
 
 
 # --- the plan ----------------------------------------------------------------------------------
@@ -328,13 +350,15 @@ def plan_map(scenario: str | Path, sets: Iterable[str | Axis] = ()) -> MapPlan:
     sc = scenario_from_text(text, source, base_dir)
     axes = tuple(a if isinstance(a, Axis) else parse_axis(a) for a in sets)
     points = grid(axes)
+    version = _version()
+    keys = []
     for p in points:
         try:
-            apply_variant(sc, variant_of(p.overrides, sc))
+            variant = apply_variant(sc, variant_of(p.overrides, sc))
         except ScenarioError as exc:
             raise ScenarioError(f"point {p.name}: {exc.message}", exc.field, exc.source) from exc
-    version = _version()
-    keys = tuple(point_key(text, p.overrides, version) for p in points)
+        keys.append(point_key(text, p.overrides, version, robot_files_digest(variant)))
+    keys = tuple(keys)
     paper = sc.paper.get("dlcc_kg")
     return MapPlan(text, source, base_dir, axes, tuple(points), keys, version, paper)
 
@@ -443,6 +467,12 @@ def evaluate_point(
     overrides = dict(overrides)
     mine = _version()
     key = point_key(scenario_text, overrides, version or mine)
+    try:
+        base = scenario_from_text(scenario_text, source, base_dir)
+        sc = apply_variant(base, variant_of(overrides, base))
+    except DlccError as exc:
+        return error_result(key, overrides, "dlcc", str(exc), time.perf_counter() - t0)
+    key = point_key(scenario_text, overrides, version or mine, robot_files_digest(sc))
     if version is not None and version != mine:
         return error_result(
             key, overrides, "version", f"the worker runs dlcc_pin {mine}, the client {version}"
@@ -450,8 +480,6 @@ def evaluate_point(
     try:
         from .scenario import build_study
 
-        base = scenario_from_text(scenario_text, source, base_dir)
-        sc = apply_variant(base, variant_of(overrides, base))
         res = build_study(sc).search(progress=False)
     except DlccError as exc:
         return error_result(key, overrides, "dlcc", str(exc), time.perf_counter() - t0)
@@ -812,6 +840,7 @@ __all__ = [
     "parse_value",
     "plan_map",
     "point_key",
+    "robot_files_digest",
     "run_map",
     "scenario_from_text",
     "variant_of",

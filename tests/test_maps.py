@@ -117,6 +117,25 @@ def test_point_key_depends_on_text_overrides_and_version_only():
     )
 
 
+def test_point_key_reads_the_robot_file(tmp_path):
+    """An edited URDF makes every point new (a resumed map never reuses a stale DLCC)."""
+    import shutil
+
+    text = PUMA.read_text()
+    urdf_line = next(line for line in text.splitlines() if line.startswith("urdf"))
+    urdf = (PUMA.parent / urdf_line.split("=", 1)[1].split("#")[0].strip().strip('"')).resolve()
+    shutil.copy(urdf, tmp_path / "robot.urdf")
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(text.replace(urdf_line, 'urdf = "robot.urdf"'))
+    keys = plan_map(scenario, CHEAP).keys
+    assert plan_map(scenario, CHEAP).keys == keys  # same files: same points
+    (tmp_path / "robot.urdf").write_text(
+        (tmp_path / "robot.urdf").read_text().replace("</robot>", "<!-- edited -->\n</robot>")
+    )
+    edited = plan_map(scenario, CHEAP).keys
+    assert len(set(edited)) == len(keys) and not set(edited) & set(keys)
+
+
 def test_plan_refuses_a_bad_point_before_computing():
     with pytest.raises(ScenarioError, match="toleranse"):
         plan_map(PUMA, ["toleranse=0.1,0.2"])
@@ -193,10 +212,8 @@ def test_serial_map_equals_standalone_searches(cheap_map):
     assert result.computed == 3 and result.reused == 0 and result.failed == 0
     dlccs = [r.dlcc_kg for r in result.rows]
     assert len(set(dlccs)) == 3  # the grid sets the DLCC: rows cannot be swapped unseen
-    for point, row in zip(plan.points, result.rows, strict=True):
-        assert row.overrides == point.overrides and row.key == point_key(
-            plan.scenario_text, point.overrides
-        )
+    for point, key, row in zip(plan.points, plan.keys, result.rows, strict=True):
+        assert row.overrides == point.overrides and row.key == key
         assert (row.dlcc_kg, row.open_loop_bound_kg) == reference_dlcc(point.overrides)
         assert row.limiting_joint in ("joint1", "joint2", "joint3", "tracking")
 
