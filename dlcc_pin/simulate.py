@@ -34,7 +34,8 @@ from __future__ import annotations
 
 import gc
 import math
-from dataclasses import dataclass, field, replace
+from contextlib import contextmanager
+from dataclasses import dataclass, field, fields, replace
 from operator import add, mul, sub
 
 import numpy as np
@@ -227,71 +228,184 @@ class SimulationResult:
         return out
 
 
+@dataclass(frozen=True)
+class SimulationOptions:
+    """How :func:`simulate` integrates a run and what it checks (validated on creation).
+
+    Attributes:
+        tolerance: alpha [m] of Eq. 31 on the task's position rows (required, > 0).
+        dt: Runge-Kutta step [s], or ``"auto"``: the largest step <= ``dt_max`` with
+            ``max |lambda| dt <= safety`` over the closed loop's linearisation along the motion
+            (:func:`stable_step`; RK4 is stable up to |lambda| dt = 2.78 on the real axis).
+        dt_max: largest step for ``"auto"`` [s].
+        safety: bound on ``max |lambda| dt`` for ``"auto"`` [-].
+        duration: simulated time [s] (None: the desired motion's).
+        strict_torque: also count a command outside the envelope as a violation (Eq. 32).
+        stop_on_violation: stop at the first violation.
+        divergence_error: a tracking error above this [m] stops the run even when
+            ``stop_on_violation`` is False (the run is meaningless past it).
+        margin_cap: with ``stop_on_violation``, go on past the first violation to measure the
+            margins (:attr:`SimulationResult.margins`) until one reaches ``margin_cap`` [-] or
+            the run ends; the recorded arrays still end at the first violation, exactly as a
+            run that stopped there (what the DLCC root-finder needs). None: stop there.
+        orientation_tolerance: the largest orientation error [rad] of a task with orientation
+            rows: the angle |log3(R_d' R)| of the task frame's rotation R from the desired R_d
+            (over the orientation rows, :meth:`StepTargets.orientation_angle`); Eq. 31 for
+            those rows. None (stored as the value): the default
+            :data:`~dlcc_pin.orientation.DEFAULT_ORIENTATION_TOLERANCE`. Ignored by a
+            position-only task.
+    """
+
+    tolerance: float | None = None
+    dt: float | str = "auto"
+    dt_max: float = 0.0025
+    safety: float = 2.0
+    duration: float | None = None
+    strict_torque: bool = False
+    stop_on_violation: bool = True
+    divergence_error: float = 1.0
+    margin_cap: float | None = None
+    orientation_tolerance: float | None = None
+
+    def __post_init__(self) -> None:
+        beta = self.orientation_tolerance
+        beta = check_orientation_tolerance(DEFAULT_ORIENTATION_TOLERANCE if beta is None else beta)
+        object.__setattr__(self, "orientation_tolerance", beta)
+        tol = self.tolerance
+        if tol is None or not _positive(tol):
+            raise ParameterError(f"must be > 0 m, got {tol}", "tolerance", tol)
+        object.__setattr__(self, "tolerance", float(tol))
+        if self.dt != "auto":
+            if isinstance(self.dt, str) or not _positive(self.dt):
+                raise ParameterError(
+                    f"time step must be > 0 s or 'auto', got {self.dt}", "dt", self.dt
+                )
+            object.__setattr__(self, "dt", float(self.dt))
+        for name, unit in (("dt_max", "s"), ("safety", ""), ("divergence_error", "m")):
+            value = getattr(self, name)
+            if not _positive(value):
+                raise ParameterError(f"must be > 0 {unit}".rstrip() + f", got {value}", name, value)
+            object.__setattr__(self, name, float(value))
+        for name, unit in (("duration", "s"), ("margin_cap", "")):
+            value = getattr(self, name)
+            if value is not None:
+                if not _positive(value):
+                    raise ParameterError(
+                        f"must be > 0 {unit}".rstrip() + f" or None, got {value}", name, value
+                    )
+                object.__setattr__(self, name, float(value))
+
+
+def _positive(value) -> bool:
+    """A real number > 0 (inf allowed, nan and non-numbers not)."""
+    try:
+        return float(value) > 0.0
+    except (TypeError, ValueError):
+        return False
+
+
+def options_with(cls, options, changes: dict):
+    """``options`` (an instance of the frozen options dataclass ``cls``, or None for its
+    defaults) with the fields named in ``changes`` replaced; an unknown name is refused with
+    the valid ones listed."""
+    valid = [f.name for f in fields(cls)]
+    unknown = sorted(set(changes) - set(valid))
+    if unknown:
+        raise ParameterError(
+            f"unknown option {unknown[0]!r} of {cls.__name__}; valid: {', '.join(valid)}",
+            unknown[0],
+            changes[unknown[0]],
+        )
+    if options is None:
+        return cls(**changes)
+    if not isinstance(options, cls):
+        raise ParameterError(
+            f"must be a {cls.__name__}, got {type(options).__name__}", "options", options
+        )
+    return replace(options, **changes) if changes else options
+
+
 def simulate(
     plant: ReducedModel,
     controller: Controller,
     motors: MotorEnvelope,
     task: FrameTask,
+    options: SimulationOptions | None = None,
     *,
-    tolerance: float,
-    orientation_tolerance: float | None = None,
-    dt: float | str = "auto",
-    dt_max: float = 0.0025,
-    safety: float = 2.0,
-    duration: float | None = None,
     x0: np.ndarray | None = None,
-    strict_torque: bool = False,
-    stop_on_violation: bool = True,
-    divergence_error: float = 1.0,
-    margin_cap: float | None = None,
+    **changes,
 ) -> SimulationResult:
-    """Simulate the closed loop along the plant's desired motion.
+    """Simulate the closed loop along the plant's desired motion (paper Eq. 31-33).
 
     Args:
         plant: reduced model of the robot with its payload.
         controller: the tracking controller (its design model may differ from the plant).
         motors: envelope of the m non-redundant joints (Eq. 32-33).
         task: the end-effector task (its rows define the error of Eq. 31).
-        tolerance: alpha [m] of Eq. 31 (the task's position rows).
-        orientation_tolerance: the largest orientation error [rad] of a task with orientation
-            rows: the angle |log3(R_d' R)| of the task frame's rotation R from the desired R_d
-            (over the orientation rows, :meth:`StepTargets.orientation_angle`); Eq. 31 for
-            those rows. None: :data:`~dlcc_pin.orientation.DEFAULT_ORIENTATION_TOLERANCE`.
-            Ignored by a position-only task.
-        dt: Runge-Kutta step [s], or ``"auto"``: the largest step <= ``dt_max`` with
-            ``max |lambda| dt <= safety`` over the closed loop's linearisation along the motion
-            (:func:`stable_step`; RK4 is stable up to |lambda| dt = 2.78 on the real axis).
-        dt_max: largest step for ``"auto"`` [s].
-        safety: bound on ``max |lambda| dt`` for ``"auto"``.
-        duration: simulated time [s] (default: the desired motion's).
-        x0: initial state (default: the desired state at t = 0).
-        strict_torque: also count a command outside the envelope as a violation.
-        stop_on_violation: stop at the first violation.
-        divergence_error: a tracking error above this [m] stops the run even when
-            ``stop_on_violation`` is False (the run is meaningless past it).
-        margin_cap: with ``stop_on_violation``, go on past the first violation to measure the
-            margins (:attr:`SimulationResult.margins`) until one reaches ``margin_cap`` or the
-            run ends; the recorded arrays still end at the first violation, exactly as a run
-            that stopped there (what the DLCC root-finder needs).
+        options: :class:`SimulationOptions`; keyword ``changes`` (``tolerance=`` [m],
+            ``dt=`` [s], ``strict_torque=``, ``margin_cap=``, ...) replace some of its fields
+            (``simulate(plant, ctrl, motors, task, tolerance=0.01)`` is the short form).
+        x0: initial state [q_nr, qdot_nr] (default: the desired state at t = 0).
     """
+    opts = options_with(SimulationOptions, options, changes)
+    run = _prepare(plant, controller, motors, task, opts, x0)
+    return _result(run, _integrate(run, opts))
+
+
+@dataclass
+class _Run:
+    """What a run's loop works from, prepared by :func:`_prepare`."""
+
+    plant: ReducedModel
+    controller: Controller
+    motors: MotorEnvelope
+    grid: StageGrid
+    targets: StepTargets
+    fast: bool
+    stage: object  # stage(j, x) of _stage_function
+    step_record: object  # record(k, ctx, acc) of _step_recorder
+    x: list  # the initial state
+    alpha: float  # the tracking tolerance [m]
+    beta: float  # the orientation tolerance [rad]
+
+
+@dataclass
+class _Recording:
+    """The lists a run's loop recorded at every kept step, its verdict and its margins."""
+
+    xs: list
+    us: list
+    taus: list
+    ees: list
+    errs: list
+    bases: list
+    sats: list
+    violation: Violation | None
+    margins: dict
+    completed: bool
+    angs: list | None = None  # orientation errors [rad] (None: a position-only task)
+
+
+def _prepare(
+    plant: ReducedModel,
+    controller: Controller,
+    motors: MotorEnvelope,
+    task: FrameTask,
+    opts: SimulationOptions,
+    x0,
+) -> _Run:
+    """Check the inputs, choose the step, fetch the stage grid, prepare the controller on it
+    and build the stage and step-recording functions."""
     m = plant.m
     if motors.size != m:
         raise ShapeError("motor envelope", (m,), (motors.size,))
-    if not tolerance > 0:
-        raise ParameterError(f"must be > 0 m, got {tolerance}", "tolerance", tolerance)
-    beta = check_orientation_tolerance(
-        DEFAULT_ORIENTATION_TOLERANCE if orientation_tolerance is None else orientation_tolerance
-    )
-    T_end = plant.motion.duration if duration is None else float(duration)
+    T_end = plant.motion.duration if opts.duration is None else opts.duration
+    dt = opts.dt
     if dt == "auto":
-        dt = stable_step(plant, controller, T_end, dt_max=dt_max, safety=safety)
-    dt = float(dt)
-    if not dt > 0:
-        raise ParameterError(f"time step must be > 0 s or 'auto', got {dt}", "dt", dt)
+        dt = stable_step(plant, controller, T_end, dt_max=opts.dt_max, safety=opts.safety)
     check_step_count(T_end, dt)
     n_steps = max(1, math.ceil(T_end / dt - 1e-9))
     grid = stage_grid(plant, n_steps, T_end)
-    dt = grid.dt
     if not controller.is_prepared(grid.stage_times, plant):
         controller.prepare(grid.stage_times, plant)
     targets = grid.task_targets(task)
@@ -308,16 +422,26 @@ def simulate(
     fast = grid.fast and law.kind != "generic"
     stage = _stage_function(plant, controller, law, motors, grid, fast)
     step_record = _step_recorder(plant, task, grid, targets, fast)
-    ts, slope = motors.stall_torque.tolist(), motors.slope.tolist()
-    names = motors.names
-    half = grid.half
-    n_half = grid.n_half
-    K = n_steps + 1
+    return _Run(
+        plant, controller, motors, grid, targets, fast, stage, step_record, x, opts.tolerance,
+        opts.orientation_tolerance,
+    )
+
+
+def _integrate(run: _Run, opts: SimulationOptions) -> _Recording:
+    """The RK4 loop: record every step, check it (Eq. 31-32), measure the margins."""
+    m = run.plant.m
+    motors, grid, stage, step_record, x = run.motors, run.grid, run.stage, run.step_record, run.x
+    strict_torque, stop_on_violation = opts.strict_torque, opts.stop_on_violation
+    divergence_error, margin_cap = opts.divergence_error, opts.margin_cap
+    ts, slope, names = motors.stall_torque.tolist(), motors.slope.tolist(), motors.names
+    half, n_half, dt = grid.half, grid.n_half, grid.dt
+    K = grid.n_steps + 1
     h2, h6 = 0.5 * dt, dt / 6.0
-    alpha = float(tolerance)
+    alpha, beta, targets = run.alpha, opts.orientation_tolerance, run.targets
     cap = math.inf if margin_cap is None or not stop_on_violation else float(margin_cap)
-    rec_x, rec_u, rec_tau, rec_ee, rec_err, rec_base, rec_sat = [], [], [], [], [], [], []
-    rec_ang: list[float] = []  # orientation error [rad] (stays 0 without orientation rows)
+    rows: list[tuple] = []  # per step: x, u, tau, ee, error, angle (0 with no rotation rows),
+    # U_r, clipped
     oriented = targets.orientation_angle is not None
     violation: Violation | None = None
     k_cut: int | None = None  # recorded steps kept when the run goes on for its margins
@@ -327,44 +451,20 @@ def simulate(
     max_torque = -math.inf  # largest (excess over the envelope - 1e-12) / tau_s, strict mode
 
     def torque_excess(u, xs) -> float:
-        worst = -math.inf
-        for i in range(m):
-            shift = slope[i] * xs[m + i]
-            lo, hi = -ts[i] - shift, ts[i] - shift
-            worst = max(worst, (max(u[i] - hi, lo - u[i]) - _CLIP_TOL) / ts[i])
-        return worst
+        return _torque_excess(u, xs, ts, slope)
 
-    # the loop allocates many small lists and no reference cycles: the cyclic garbage
-    # collector, which would walk every recorded list again and again, waits until it ends
-    gc_enabled = gc.isenabled()
-    gc.disable()
-    try:
+    with _gc_paused():
         for k in range(K):
             j = 2 * k
             t = half[j]
             if not math.isfinite(sum(x)):
-                raise SimulationError(
-                    f"non-finite state at t = {t:.4f} s: x = {np.array(x)}",
-                    t=float(t),
-                    state=np.array(x),
-                )
+                raise _non_finite(t, x)
             k1, u, tau, acc, ctx = stage(j, x)
             ee, err, ang, base = step_record(k, ctx, acc)
-            rec_x.append(x)
-            rec_u.append(u)
-            rec_tau.append(tau)
-            rec_ee.append(ee)
-            rec_err.append(err)
-            rec_ang.append(ang)
-            rec_base.append(base)
-            clipped = False
-            if u != tau:
-                gaps = [abs(a - b) for a, b in zip(u, tau, strict=True)]
-                worst = max(gaps)
-                if worst > _CLIP_TOL:
-                    clipped = True
-                    last_saturated_joint = names[gaps.index(worst)]
-            rec_sat.append(clipped)
+            clipped = u != tau and (joint := _clipped_joint(u, tau, names)) is not None
+            if clipped:
+                last_saturated_joint = joint
+            rows.append((x, u, tau, ee, err, ang, base, clipped))
             if err > max_err:
                 max_err = err
             if ang > max_ang:
@@ -414,33 +514,61 @@ def simulate(
                         k_cut = k + 1
                         if stop_on_violation and (1.0 + max_torque >= cap or cap == math.inf):
                             break
-    finally:
-        if gc_enabled:
-            gc.enable()
 
-
-    k_done = len(rec_x)
+    k_done = len(rows)
     k_keep = k_cut if (violation is not None and stop_on_violation and k_cut) else k_done
     margins = {"tracking": max_err / alpha}
     if oriented:
         margins["orientation"] = max_ang / beta
     if strict_torque:
         margins["torque"] = 1.0 + max_torque
-    result = _result(
-        plant, controller, motors, grid, targets, fast, alpha, violation, margins,
-        rec_x[:k_keep], rec_u[:k_keep], rec_tau[:k_keep], rec_ee[:k_keep], rec_err[:k_keep],
-        rec_base[:k_keep], rec_sat[:k_keep], completed=k_keep == K,
-    )
-    if not oriented:
-        return result
-    return replace(
-        result,
-        orientation_error=np.array(rec_ang[:k_keep], dtype=float),
-        orientation_tolerance_rad=beta,
+    xs, us, taus, ees, errs, angs, bases, sats = map(list, zip(*rows[:k_keep], strict=True))
+    return _Recording(
+        xs, us, taus, ees, errs, bases, sats, violation, margins, completed=k_keep == K,
+        angs=angs if oriented else None,
     )
 
 
 _CLIP_TOL = 1e-12  # [N m]: a command farther than this from the envelope counts as clipped
+
+
+def _torque_excess(u: list, xs: list, ts: list, slope: list) -> float:
+    """The largest distance of the command u outside the envelope at the state xs, less
+    :data:`_CLIP_TOL`, over the stall torque [-] (negative inside; strict-torque margin)."""
+    m = len(u)
+    worst = -math.inf
+    for i in range(m):
+        shift = slope[i] * xs[m + i]
+        lo, hi = -ts[i] - shift, ts[i] - shift
+        worst = max(worst, (max(u[i] - hi, lo - u[i]) - _CLIP_TOL) / ts[i])
+    return worst
+
+
+def _clipped_joint(u: list, tau: list, names) -> str | None:
+    """The joint whose command u was clipped most (to tau), if by more than :data:`_CLIP_TOL`."""
+    gaps = [abs(a - b) for a, b in zip(u, tau, strict=True)]
+    worst = max(gaps)
+    return names[gaps.index(worst)] if worst > _CLIP_TOL else None
+
+
+def _non_finite(t: float, x: list) -> SimulationError:
+    """The error of a state that left the finite numbers at time t [s]."""
+    return SimulationError(
+        f"non-finite state at t = {t:.4f} s: x = {np.array(x)}", t=float(t), state=np.array(x)
+    )
+
+
+@contextmanager
+def _gc_paused():
+    """Pause the cyclic garbage collector: the loop allocates many small lists and no reference
+    cycles, and the collector would walk every recorded list again and again."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 def _torque_violation(
@@ -454,24 +582,22 @@ def _torque_violation(
     return Violation("torque", t, float(u[i]), float(lim), motors.names[i])
 
 
-def _result(
-    plant, controller, motors, grid, targets, fast, alpha, violation, margins,
-    xs, us, taus, ees, errs, bases, sats, *, completed,
-) -> SimulationResult:
-    """Assemble the recorded lists of the first ``len(xs)`` steps into a SimulationResult."""
+def _result(run: _Run, rec: _Recording) -> SimulationResult:
+    """Assemble the recorded lists of the kept steps into a SimulationResult."""
+    plant, grid = run.plant, run.grid
     m = plant.m
-    K = len(xs)
+    K = len(rec.xs)
     idx_nr = plant.idx_nr
     robot = plant.robot
-    X = np.array(xs, dtype=float).reshape(K, 2 * m)
+    X = np.array(rec.xs, dtype=float).reshape(K, 2 * m)
     steps = slice(0, 2 * K, 2)
     q_des, v_des = grid.q_d[steps].copy(), grid.qd_d[steps].copy()
     q, v = q_des.copy(), v_des.copy()
     q[:, idx_nr] = X[:, :m]
     v[:, idx_nr] = X[:, m:]
-    lo, hi = motors.limits(X[:, m:])
-    base = np.array(bases, dtype=float).reshape(K, len(plant.idx_r))
-    if fast:
+    lo, hi = run.motors.limits(X[:, m:])
+    base = np.array(rec.bases, dtype=float).reshape(K, len(plant.idx_r))
+    if run.fast:
         base = grid.base_forces_to_paper(base, K)
     return SimulationResult(
         t=grid.half[steps],
@@ -480,26 +606,27 @@ def _result(
         v=v,
         q_des=q_des,
         v_des=v_des,
-        tau=np.array(taus, dtype=float).reshape(K, m),
-        tau_cmd=np.array(us, dtype=float).reshape(K, m),
+        tau=np.array(rec.taus, dtype=float).reshape(K, m),
+        tau_cmd=np.array(rec.us, dtype=float).reshape(K, m),
         tau_min=lo,
         tau_max=hi,
-        ee=np.array(ees, dtype=float).reshape(K, 3),
-        ee_des=targets.desired_ee[:K],
-        tracking_error=np.array(errs, dtype=float),
+        ee=np.array(rec.ees, dtype=float).reshape(K, 3),
+        ee_des=run.targets.desired_ee[:K],
+        tracking_error=np.array(rec.errs, dtype=float),
         base_forces=base,
         payload_kg=robot.payload_mass,
-        feasible=violation is None,
-        violation=violation,
-        completed=completed,
-        saturated=sum(sats) / max(K, 1),
-        controller=controller.describe(),
+        feasible=rec.violation is None,
+        violation=rec.violation,
+        completed=rec.completed,
+        saturated=sum(rec.sats) / max(K, 1),
+        controller=run.controller.describe(),
         coordinate_names=robot.coordinate_names,
         joint_names=tuple(robot.coordinate_names[i] for i in idx_nr),
-        tolerance_m=float(alpha),
-        margins=margins,
+        tolerance_m=float(run.alpha),
+        margins=rec.margins,
+        orientation_error=None if rec.angs is None else np.array(rec.angs, dtype=float),
+        orientation_tolerance_rad=math.nan if rec.angs is None else run.beta,
     )
-
 
 # --- what does not depend on the payload or the state, once per motion and step -----------------
 
