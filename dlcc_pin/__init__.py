@@ -87,7 +87,9 @@ _LAZY = {  # public name -> module that defines it (imported on first use, PEP 5
     "ReducedModel": "reduced",
     "RobotModel": "robot",
     "Scenario": "scenario",
+    "SimulationOptions": "simulate",
     "SimulationResult": "simulate",
+    "SearchOptions": "dlcc",
     "Study": "scenario",
     "build_study": "scenario",
     "check_scenario": "scenario",
@@ -106,7 +108,14 @@ if TYPE_CHECKING:  # what static analysis sees (the names above, imported eagerl
     from .basis import CustomBasis, MonomialBasis, monomial_basis
     from .constraints import ConstraintSet, CoordinatePath, FrameTask, JointCombination, NoSlip
     from .controllers import ComputedTorqueController, Controller, LqrController
-    from .dlcc import DlccProblem, DlccResult, OpenLoopBound, find_dlcc, open_loop_bound
+    from .dlcc import (
+        DlccProblem,
+        DlccResult,
+        OpenLoopBound,
+        SearchOptions,
+        find_dlcc,
+        open_loop_bound,
+    )
     from .ghjb import GhjbOptions, GhjbProblem, GhjbSolution, solve_ghjb
     from .ghjb_controller import GhjbController, GhjbDesignOptions
     from .lqr import lqr_gain
@@ -117,7 +126,7 @@ if TYPE_CHECKING:  # what static analysis sees (the names above, imported eagerl
     from .reduced import ReducedModel
     from .robot import RobotModel, load_robot
     from .scenario import Scenario, Study, build_study, check_scenario, load_scenario
-    from .simulate import SimulationResult, simulate
+    from .simulate import SimulationOptions, SimulationResult, simulate
 
 
 def __getattr__(name: str):
@@ -200,8 +209,10 @@ __all__ = [
     "RobotModel",
     "Scenario",
     "ScenarioError",
+    "SearchOptions",
     "ShapeError",
     "SimulationError",
+    "SimulationOptions",
     "SimulationResult",
     "SingularGalerkinError",
     "SingularJacobianError",

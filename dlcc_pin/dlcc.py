@@ -66,9 +66,8 @@ from .controllers import Controller
 from .errors import ControllerError, DlccError, NoFeasiblePayloadError
 from .limits import check_search_size
 from .motor import MotorEnvelope
-from .orientation import DEFAULT_ORIENTATION_TOLERANCE, check_orientation_tolerance
 from .reduced import ReducedModel
-from .simulate import SimulationResult, Violation, simulate
+from .simulate import SimulationOptions, SimulationResult, Violation, options_with, simulate
 
 #: the payload search methods of :func:`find_dlcc` (``[dlcc] method``, ``dlcc run --method``)
 SEARCH_METHODS = ("bisection", "scan")
@@ -263,17 +262,16 @@ class DlccProblem:
         task: the end-effector task (for Eq. 31).
         motors: motor envelope of the non-redundant joints.
         controller_factory: builds a controller from a design model.
-        tolerance: alpha [m] (the task's position rows, Eq. 31).
-        orientation_tolerance: the largest orientation error [rad] of a task with orientation
-            rows (:func:`~dlcc_pin.simulate.simulate`); None: the default
-            :data:`~dlcc_pin.orientation.DEFAULT_ORIENTATION_TOLERANCE`.
+        options: how every trial is simulated
+            (:class:`~dlcc_pin.simulate.SimulationOptions`: ``tolerance`` alpha [m],
+            ``strict_torque``, ``dt`` [s] or ``"auto"``, ``dt_max`` [s], ...); keyword
+            ``changes`` replace some of its fields (``DlccProblem(..., tolerance=0.01)``).
+            ``stop_on_violation`` and ``margin_cap`` are set by each trial; its
+            ``orientation_tolerance`` [rad] bounds a task's orientation rows.
         payload_aware: design the controller with each trial payload in its model (False, the
             default: designed once, before the search, for ``design_payload_kg``).
         design_payload_kg: payload [kg] in the model of the designed-once controller (the
             scenario's ``m_min`` when larger than 0, else the empty robot).
-        strict_torque: a command outside the envelope is a violation too.
-        dt: simulation step [s] or ``"auto"`` (see :func:`~dlcc_pin.simulate.stable_step`).
-        dt_max: largest step for ``"auto"`` [s].
         joint_motors: motors of the redundant and locked joints
             (:class:`~dlcc_pin.actuators.JointMotors`), checked after every run
             (:func:`~dlcc_pin.actuators.check_run`); None: not checked.
@@ -285,16 +283,14 @@ class DlccProblem:
         task: FrameTask,
         motors: MotorEnvelope,
         controller_factory: ControllerFactory,
+        options: SimulationOptions | None = None,
         *,
-        tolerance: float,
-        orientation_tolerance: float | None = None,
         payload_aware: bool = False,
         design_payload_kg: float = 0.0,
-        strict_torque: bool = False,
-        dt: float | str = "auto",
-        dt_max: float = 0.0025,
         joint_motors=None,
+        **changes,
     ):
+        self.options = options_with(SimulationOptions, options, changes)
         self.joint_motors = joint_motors
         if empty.robot.payload_mass != 0.0:
             empty = empty.with_robot(empty.robot.with_payload(0.0))
@@ -302,19 +298,36 @@ class DlccProblem:
         self.task = task
         self.motors = motors
         self.controller_factory = controller_factory
-        self.tolerance = float(tolerance)
-        beta = orientation_tolerance
-        self.orientation_tolerance = check_orientation_tolerance(
-            DEFAULT_ORIENTATION_TOLERANCE if beta is None else beta
-        )
         self.payload_aware = bool(payload_aware)
         self.design_payload_kg = float(design_payload_kg)
         if not (self.design_payload_kg >= 0.0 and math.isfinite(self.design_payload_kg)):
             raise DlccError(f"design_payload_kg must be >= 0 kg, got {design_payload_kg}")
-        self.strict_torque = bool(strict_torque)
-        self.dt = dt if dt == "auto" else float(dt)
-        self.dt_max = float(dt_max)
         self._empty_controller: Controller | None = None
+
+    @property
+    def tolerance(self) -> float:
+        """alpha [m] of Eq. 31."""
+        return self.options.tolerance
+
+    @property
+    def strict_torque(self) -> bool:
+        """A command outside the envelope is a violation too (Eq. 32)."""
+        return self.options.strict_torque
+
+    @property
+    def dt(self) -> float | str:
+        """Simulation step [s] or ``"auto"``."""
+        return self.options.dt
+
+    @property
+    def dt_max(self) -> float:
+        """Largest step for ``"auto"`` [s]."""
+        return self.options.dt_max
+
+    @property
+    def orientation_tolerance(self) -> float:
+        """The largest orientation error [rad] of a task with orientation rows (Eq. 31)."""
+        return self.options.orientation_tolerance
 
     def controller_for(self, plant: ReducedModel) -> Controller:
         """The controller for a run on ``plant``: designed for it (payload-aware) or the one
@@ -364,11 +377,7 @@ class DlccProblem:
             ctrl,
             self.motors,
             self.task,
-            tolerance=self.tolerance,
-            orientation_tolerance=self.orientation_tolerance,
-            dt=self.dt,
-            dt_max=self.dt_max,
-            strict_torque=self.strict_torque,
+            self.options,
             stop_on_violation=stop_on_violation,
             margin_cap=margin_cap,
         )
@@ -390,91 +399,126 @@ def _orientation_tolerance(problem) -> float | None:
 MARGIN_CAP = 2.0  # infeasible root-finding trials run on until their margin reaches this
 
 
-def find_dlcc(
-    problem: DlccProblem,
-    *,
-    precision: float = 0.01,
-    method: str = "bisection",
-    m_min: float = 0.0,
-    m_max: float = 1000.0,
-    monotone_check: int = 0,
-    progress: bool = True,
-    root_finding: bool = True,
-    workers: int = 0,
-) -> DlccResult:
-    """Largest feasible payload to ``precision`` [kg] (see the module docstring).
+@dataclass(frozen=True)
+class SearchOptions:
+    """How :func:`find_dlcc` searches the payload grid ``m_min + k * precision`` (validated on
+    creation; see the module docstring).
 
-    Args:
+    Attributes:
+        precision: grid step [kg] (> 0).
+        method: one of :data:`SEARCH_METHODS`.
+        m_min, m_max: the search range [kg]; m_min must be feasible.
+        monotone_check: simulate this many extra payloads below the answer and report any
+            infeasible one (``DlccResult.non_monotone``).
+        progress: show a progress bar.
         root_finding: with ``method="bisection"``, narrow the bracket by root finding on the
             trials' margins (Illinois), falling back to bisection where they are ill-behaved;
             False: plain bisection.
         workers: with root finding, simulate two trial payloads per round (the smallest one
             and the start; then, once the root estimate settles, the grid points on both sides
-            of it) in
-            this many forked worker processes (>= 2; 0: one at a time, here). Same answer as
-            the serial search; the trials differ. Off where ``fork`` is not available or with
-            a single core. The processes are stopped when the search ends.
+            of it) in this many forked worker processes (>= 2; 0: one at a time, here). Same
+            answer as the serial search; the trials differ. Off where ``fork`` is not
+            available or with a single core. The processes are stopped when the search ends.
+    """
+
+    precision: float = 0.01
+    method: str = "bisection"
+    m_min: float = 0.0
+    m_max: float = 1000.0
+    monotone_check: int = 0
+    progress: bool = True
+    root_finding: bool = True
+    workers: int = 0
+
+    def __post_init__(self) -> None:
+        if self.method not in SEARCH_METHODS:
+            raise DlccError(
+                f"unknown search method {self.method!r}; valid: {', '.join(SEARCH_METHODS)}"
+            )
+        if not self.precision > 0:
+            raise DlccError(f"precision must be > 0 kg, got {self.precision}")
+        check_search_size(self.precision, self.m_min, self.m_max, self.method, self.monotone_check)
+
+
+def find_dlcc(problem: DlccProblem, options: SearchOptions | None = None, **changes) -> DlccResult:
+    """Largest feasible payload to ``options.precision`` [kg] (see the module docstring).
+
+    Args:
+        problem: the trials' plant, controller and checks.
+        options: :class:`SearchOptions`; keyword ``changes`` (``precision=`` [kg],
+            ``method=``, ``m_min=``, ``m_max=`` [kg], ``workers=``, ...) replace some of its
+            fields (``find_dlcc(problem, precision=0.01)`` is the short form).
 
     Raises:
         NoFeasiblePayloadError: ``m_min`` itself is infeasible (the message says why).
     """
-    if method not in SEARCH_METHODS:
-        raise DlccError(f"unknown search method {method!r}; valid: {', '.join(SEARCH_METHODS)}")
-    if not precision > 0:
-        raise DlccError(f"precision must be > 0 kg, got {precision}")
-    check_search_size(precision, m_min, m_max, method, monotone_check)
-    start = time.perf_counter()
-    bound = problem.open_loop_bound()
-    trials: list[Trial] = []
-    runs: dict[int, SimulationResult] = {}
-    bar = _progress(progress, method)
-    use_margins = root_finding and method == "bisection"
-    cap = MARGIN_CAP if use_margins else None
+    opts = options_with(SearchOptions, options, changes)
+    search = _Search(problem, opts)
+    try:
+        lo, hi, found_by, fallback = _search_grid(search)
+        non_mono = search.monotone_check(lo)
+    finally:
+        search.close()
+    return search.result(lo, hi, found_by, fallback, non_mono)
 
-    def grid(k: int) -> float:
-        return round(m_min + k * precision, 10)
 
-    failed_designs: dict[int, Violation] = {}
+class _Search:
+    """The trials of one :func:`find_dlcc`: each grid index simulated once (in the worker pool
+    when there is one), recorded as a :class:`Trial`, shown on the progress bar."""
 
-    pool = _WorkerPool(problem, workers if use_margins else 0, cap)
+    def __init__(self, problem: DlccProblem, opts: SearchOptions):
+        self.start = time.perf_counter()
+        self.problem, self.opts = problem, opts
+        self.bound = problem.open_loop_bound()
+        self.trials: list[Trial] = []
+        self.runs: dict[int, SimulationResult] = {}
+        self.failed_designs: dict[int, Violation] = {}
+        self.bar = _progress(opts.progress, opts.method)
+        self.use_margins = opts.root_finding and opts.method == "bisection"
+        self.cap = MARGIN_CAP if self.use_margins else None
+        self.pool = _WorkerPool(problem, opts.workers if self.use_margins else 0, self.cap)
 
-    def run_batch(ks: list[int]) -> list[bool]:
+    def grid(self, k: int) -> float:
+        """The payload [kg] of grid index k."""
+        return round(self.opts.m_min + k * self.opts.precision, 10)
+
+    def run_batch(self, ks: list[int]) -> list[bool]:
         """Simulate the grid indices ks (in the pool, when there is one); their verdicts."""
-        todo = [k for k in dict.fromkeys(ks) if k not in runs and k not in failed_designs]
-        if pool.size and len(todo) > 1:
-            for k, (res, elapsed) in zip(todo, pool.map([grid(k) for k in todo]), strict=True):
-                record(k, res, elapsed)
-        return [run(k) for k in ks]
+        todo = [k for k in dict.fromkeys(ks) if k not in self.runs and k not in self.failed_designs]
+        if self.pool.size and len(todo) > 1:
+            masses = [self.grid(k) for k in todo]
+            for k, (res, elapsed) in zip(todo, self.pool.map(masses), strict=True):
+                self.record(k, res, elapsed)
+        return [self.run(k) for k in ks]
 
-    def run(k: int, margin: bool = True) -> bool:
+    def run(self, k: int, margin: bool = True) -> bool:
         """Simulate grid index k (once); ``margin=False``: an infeasible run may stop at its
         violation (its margin will not be used)."""
-        if k in runs:
-            return runs[k].feasible
-        if k in failed_designs:
+        if k in self.runs:
+            return self.runs[k].feasible
+        if k in self.failed_designs:
             return False
         t0 = time.perf_counter()
         try:
-            res = problem.simulate(grid(k), margin_cap=cap if margin else None)
+            res = self.problem.simulate(self.grid(k), margin_cap=self.cap if margin else None)
         except ControllerError as exc:
             res = exc
-        return record(k, res, time.perf_counter() - t0)
+        return self.record(k, res, time.perf_counter() - t0)
 
-    def record(k: int, res, elapsed: float) -> bool:
+    def record(self, k: int, res, elapsed: float) -> bool:
+        """Keep the run (or the design failure) of grid index k; its verdict."""
+        mass = self.grid(k)
         if isinstance(res, ControllerError):
-            exc = res
             # the method cannot carry a payload its controller cannot be designed for
-            v = Violation("design", 0.0, math.nan, math.nan, None, str(exc))
-            failed_designs[k] = v
-            trials.append(Trial(grid(k), False, v, math.nan, math.nan, elapsed))
-            if bar is not None:
-                bar.update(1)
-                bar.set_postfix_str(f"{grid(k):.3f} kg design failed")
+            v = Violation("design", 0.0, math.nan, math.nan, None, str(res))
+            self.failed_designs[k] = v
+            self.trials.append(Trial(mass, False, v, math.nan, math.nan, elapsed))
+            self._show(f"{mass:.3f} kg design failed")
             return False
-        runs[k] = res
-        trials.append(
+        self.runs[k] = res
+        self.trials.append(
             Trial(
-                grid(k),
+                mass,
                 res.feasible,
                 res.violation,
                 res.max_tracking_error,
@@ -483,84 +527,95 @@ def find_dlcc(
                 res.margin,
             )
         )
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix_str(f"{grid(k):.3f} kg {'ok' if res.feasible else 'infeasible'}")
+        self._show(f"{mass:.3f} kg {'ok' if res.feasible else 'infeasible'}")
         return res.feasible
 
-    k_cap = math.floor((m_max - m_min) / precision + 1e-9)
-    capped = False
-    found_by, fallback = method, None
-    guess = bound.mass_kg if math.isfinite(bound.mass_kg) else 1.0
-    first = min(max(1, math.ceil((guess * 1.02 - m_min) / precision)), k_cap)
-    try:
-        if pool.size:
-            run_batch([0, first])
-        if not run(0):
-            v = runs[0].violation if 0 in runs else failed_designs[0]
-            raise NoFeasiblePayloadError(
-                f"infeasible already at the smallest payload {m_min:g} kg: {v}", reason=v
-            )
-        if method == "scan":
-            k = 0
-            while k < k_cap and run(k + 1):
-                k += 1
-            lo, hi = k, (k + 1 if k < k_cap else None)
+    def _show(self, text: str) -> None:
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.set_postfix_str(text)
+
+    def monotone_check(self, lo: int) -> list[float]:
+        """The payloads [kg] below grid index lo (``opts.monotone_check`` of them, evenly
+        spread) found infeasible."""
+        n = self.opts.monotone_check
+        if n <= 0 or lo <= 0:
+            return []
+        ks = np.unique(np.linspace(0, lo, n + 2)[1:-1].round().astype(int))
+        return [self.grid(int(k)) for k in ks if not self.run(int(k))]
+
+    def close(self) -> None:
+        self.pool.close()
+        if self.bar is not None:
+            self.bar.close()
+
+    def result(self, lo: int, hi: int | None, found_by: str, fallback, non_mono) -> DlccResult:
+        """The :class:`DlccResult` of a search that ended with lo feasible and hi infeasible
+        (None: capped at m_max)."""
+        full = self.runs[lo]
+        limiting_run = self.runs.get(hi) if hi is not None else None
+        if limiting_run is not None:
+            limiting = limiting_run.violation
         else:
-            if use_margins:
-                pair = run_batch if pool.size else None
-                lo, hi, fallback = _root_search(run, runs, first, k_cap, pair)
-                found_by = "illinois" if fallback is None else "bisection"
+            limiting = self.failed_designs.get(hi) if hi is not None else None
+        return DlccResult(
+            dlcc_kg=self.grid(lo),
+            precision_kg=float(self.opts.precision),
+            next_infeasible_kg=None if hi is None else self.grid(hi),
+            limiting=limiting,
+            open_loop=self.bound,
+            trials=tuple(self.trials),
+            full_load=full,
+            no_load=self.runs[0],
+            limiting_run=limiting_run,
+            method=self.opts.method,
+            elapsed_s=time.perf_counter() - self.start,
+            tracking_tolerance_m=self.problem.tolerance,
+            orientation_tolerance_rad=_orientation_tolerance(self.problem),
+            controller={**full.controller, **_design_mode(self.problem)},
+            non_monotone=tuple(non_mono),
+            capped=hi is None,
+            found_by=found_by,
+            fallback=fallback,
+        )
+
+
+def _search_grid(s: _Search) -> tuple[int, int | None, str, str | None]:
+    """Run the search's method on the grid: ``(lo, hi, found_by, fallback)``, lo the largest
+    feasible index found, hi the infeasible one above it (None: capped at m_max)."""
+    opts = s.opts
+    k_cap = math.floor((opts.m_max - opts.m_min) / opts.precision + 1e-9)
+    found_by, fallback = opts.method, None
+    guess = s.bound.mass_kg if math.isfinite(s.bound.mass_kg) else 1.0
+    first = min(max(1, math.ceil((guess * 1.02 - opts.m_min) / opts.precision)), k_cap)
+    if s.pool.size:
+        s.run_batch([0, first])
+    if not s.run(0):
+        v = s.runs[0].violation if 0 in s.runs else s.failed_designs[0]
+        raise NoFeasiblePayloadError(
+            f"infeasible already at the smallest payload {opts.m_min:g} kg: {v}", reason=v
+        )
+    if opts.method == "scan":
+        k = 0
+        while k < k_cap and s.run(k + 1):
+            k += 1
+        return k, (k + 1 if k < k_cap else None), found_by, fallback
+    if s.use_margins:
+        pair = s.run_batch if s.pool.size else None
+        lo, hi, fallback = _root_search(s.run, s.runs, first, k_cap, pair)
+        found_by = "illinois" if fallback is None else "bisection"
+    else:
+        lo, hi = _bracket(s.run, 0, first, k_cap)
+    if hi is not None:
+        if s.bar is not None:
+            s.bar.total = len(s.trials) + max(1, math.ceil(math.log2(max(hi - lo, 1))))
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if s.run(mid):
+                lo = mid
             else:
-                lo, hi = _bracket(run, 0, first, k_cap)
-            if hi is not None:
-                if bar is not None:
-                    bar.total = len(trials) + max(1, math.ceil(math.log2(max(hi - lo, 1))))
-                while hi - lo > 1:
-                    mid = (lo + hi) // 2
-                    if run(mid):
-                        lo = mid
-                    else:
-                        hi = mid
-        if hi is None:
-            capped = True
-        non_mono = []
-        if monotone_check > 0 and lo > 0:
-            for k in np.unique(np.linspace(0, lo, monotone_check + 2)[1:-1].round().astype(int)):
-                if not run(int(k)):
-                    non_mono.append(grid(int(k)))
-    finally:
-        pool.close()
-        if bar is not None:
-            bar.close()
-    full = runs[lo]
-    limiting_run = runs.get(hi) if hi is not None else None
-    return DlccResult(
-        dlcc_kg=grid(lo),
-        precision_kg=float(precision),
-        next_infeasible_kg=None if hi is None else grid(hi),
-        limiting=(
-            limiting_run.violation
-            if limiting_run is not None
-            else failed_designs.get(hi)
-            if hi is not None
-            else None
-        ),
-        open_loop=bound,
-        trials=tuple(trials),
-        full_load=full,
-        no_load=runs[0],
-        limiting_run=limiting_run,
-        method=method,
-        elapsed_s=time.perf_counter() - start,
-        tracking_tolerance_m=problem.tolerance,
-        orientation_tolerance_rad=_orientation_tolerance(problem),
-        controller={**full.controller, **_design_mode(problem)},
-        non_monotone=tuple(non_mono),
-        capped=capped,
-        found_by=found_by,
-        fallback=fallback,
-    )
+                hi = mid
+    return lo, hi, found_by, fallback
 
 
 def _bracket(run, lo: int, hi: int, k_cap: int) -> tuple[int, int | None]:
@@ -734,6 +789,7 @@ __all__ = [
     "DlccProblem",
     "DlccResult",
     "OpenLoopBound",
+    "SearchOptions",
     "Trial",
     "find_dlcc",
     "open_loop_bound",

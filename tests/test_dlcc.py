@@ -16,7 +16,7 @@ import math
 import numpy as np
 import pytest
 
-from dlcc_pin.dlcc import DlccProblem, OpenLoopBound, find_dlcc, open_loop_bound
+from dlcc_pin.dlcc import DlccProblem, OpenLoopBound, SearchOptions, find_dlcc, open_loop_bound
 from dlcc_pin.errors import DlccError, NoFeasiblePayloadError
 from dlcc_pin.motor import MotorEnvelope
 from dlcc_pin.reduced import ReducedModel
@@ -212,6 +212,18 @@ def test_bad_search_arguments(lqr_study):
         find_dlcc(lqr_study.problem, method="golden", progress=False)
     with pytest.raises(DlccError, match="precision must be > 0"):
         find_dlcc(lqr_study.problem, precision=0.0, progress=False)
+    with pytest.raises(DlccError, match="valid: precision, method, m_min"):
+        find_dlcc(lqr_study.problem, precission=0.1, progress=False)
+    with pytest.raises(DlccError, match="m_max"):
+        SearchOptions(m_min=2.0, m_max=1.0)  # validated on creation, before any trial
+
+
+def test_search_options_and_keywords_are_the_same_search(short_problem):
+    opts = SearchOptions(precision=1.0, m_max=50.0, progress=False)
+    a = find_dlcc(short_problem, opts)
+    b = find_dlcc(short_problem, precision=1.0, m_max=50.0, progress=False)
+    assert (a.dlcc_kg, a.simulations, a.found_by) == (b.dlcc_kg, b.simulations, b.found_by)
+    assert [t.payload_kg for t in a.trials] == [t.payload_kg for t in b.trials]
 
 
 # --- search logic on a short motion ---------------------------------------------------------------

@@ -22,9 +22,9 @@ import numpy as np
 import pytest
 
 from dlcc_pin.controllers import LqrController
-from dlcc_pin.errors import ShapeError
+from dlcc_pin.errors import ParameterError, ShapeError
 from dlcc_pin.motor import MotorEnvelope
-from dlcc_pin.simulate import simulate
+from dlcc_pin.simulate import SimulationOptions, options_with, simulate
 from tests.reference import paper_paths as pp
 
 NR = [3, 4]
@@ -226,3 +226,43 @@ def test_short_run_from_an_offset_stays_recorded(planar_study):
     assert res.tracking_error[0] == pytest.approx(np.linalg.norm(fk - [0.5, 0.5]), abs=1e-12)
     assert res.tracking_error[0] > 1e-3
     assert res.tracking_error[-1] < res.tracking_error[0]  # the feedback pulls it back
+
+
+@pytest.mark.parametrize(
+    "changes, name",
+    [
+        ({}, "tolerance"),  # required
+        ({"tolerance": -1.0}, "tolerance"),
+        ({"tolerance": float("nan")}, "tolerance"),
+        ({"tolerance": 0.01, "dt": 0.0}, "dt"),
+        ({"tolerance": 0.01, "dt": "fast"}, "dt"),
+        ({"tolerance": 0.01, "dt_max": -0.001}, "dt_max"),
+        ({"tolerance": 0.01, "safety": 0.0}, "safety"),
+        ({"tolerance": 0.01, "duration": 0.0}, "duration"),
+        ({"tolerance": 0.01, "divergence_error": 0.0}, "divergence_error"),
+        ({"tolerance": 0.01, "margin_cap": -2.0}, "margin_cap"),
+        ({"tolerance": 0.01, "step": 0.002}, "step"),  # not an option: the valid ones listed
+    ],
+)
+def test_simulation_options_refuse_bad_values(changes, name):
+    with pytest.raises(ParameterError, match=rf"^\[{name}\]") as err:
+        options_with(SimulationOptions, None, changes)
+    assert err.value.field == name
+    if name == "step":
+        assert "valid: tolerance, dt, dt_max" in str(err.value)
+
+
+def test_simulation_options_and_keywords_are_the_same_run(planar_study):
+    empty = planar_study.empty
+    ctrl = LqrController(empty, 1.0, 1e-4)
+    args = (empty, ctrl, planar_study.motors, planar_study.task)
+    opts = SimulationOptions(tolerance=0.01, dt=0.002, duration=0.2)
+    assert opts.dt == 0.002 and isinstance(opts.dt, float)
+    a = simulate(*args, opts)
+    b = simulate(*args, tolerance=0.01, dt=0.002, duration=0.2)
+    c = simulate(*args, SimulationOptions(tolerance=0.5, dt=0.002), tolerance=0.01, duration=0.2)
+    assert len(a.t) == 101
+    np.testing.assert_array_equal(a.x, b.x)
+    np.testing.assert_array_equal(a.x, c.x)
+    with pytest.raises(ParameterError, match="SimulationOptions"):
+        simulate(*args, {"tolerance": 0.01})
