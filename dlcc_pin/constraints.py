@@ -102,6 +102,11 @@ def _memo_target(owner, trajectory: TrajectoryLike, t: float):
     accelerations, residuals). The arrays are returned read-only, so a caller cannot alter the
     cache."""
     t = float(t)
+    preloaded = owner.__dict__.get("_preloaded")
+    if preloaded is not None:
+        hit = preloaded.get(t)
+        if hit is not None:
+            return hit
     memo = owner.__dict__.setdefault("_memo", {})
     hit = memo.get(t)
     if hit is None:
@@ -113,6 +118,22 @@ def _memo_target(owner, trajectory: TrajectoryLike, t: float):
             memo.clear()
         memo[t] = hit
     return hit
+
+
+def _preload_targets(owner, trajectory: TrajectoryLike | None, times: np.ndarray | None) -> None:
+    """Remember ``trajectory.evaluate`` at every one of ``times`` [s] from ONE batched call
+    (rows equal to the scalar calls' values), so that :func:`_memo_target` at those times is a
+    look-up; None: forget them."""
+    if times is None or trajectory is None:
+        owner.__dict__.pop("_preloaded", None)
+        return
+    times = np.asarray(times, dtype=float)
+    p, v, a = (np.array(x, dtype=float).reshape(len(times), -1) for x in trajectory.evaluate(times))
+    for x in (p, v, a):
+        x.flags.writeable = False
+    owner.__dict__["_preloaded"] = {
+        t: (p[k], v[k], a[k]) for k, t in enumerate(times.tolist())
+    }
 
 
 def _check_trajectory(traj: TrajectoryLike, dim: int, owner: str) -> None:
@@ -546,6 +567,14 @@ class ConstraintSet:
     def drift(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         """``Jdot_a qdot``, shape (n_s,)."""
         return np.concatenate([c.drift(self.robot, q, qdot) for c in self.constraints])
+
+    def preload_targets(self, times: np.ndarray | None) -> None:
+        """Evaluate every constraint's target trajectory at all of ``times`` [s] in one batched
+        call each and remember the values (the same numbers as the scalar calls), so that
+        :meth:`targets` and :meth:`position_residual` at those times are look-ups (the
+        desired-motion solver asks for every sample time several times); None: forget them."""
+        for c in self.constraints:
+            _preload_targets(c, getattr(c, "trajectory", None), times)
 
     def targets(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Stacked right-hand sides at time t: positions (holonomic rows; 0 elsewhere),

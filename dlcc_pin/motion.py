@@ -571,25 +571,30 @@ def _samples(cset: ConstraintSet, y: np.ndarray, times: np.ndarray, tol: float) 
     nonhol_rows = [
         i for i, name in enumerate(cset.row_owner) if name in {c.name for c in cset.nonholonomic}
     ]
-    for k, t in enumerate(times):
-        qk = project(cset, y[:, k], float(t), tol=tol)
-        J = cset.jacobian(qk)
-        cond[k] = cset.check_condition(J, qk, float(t))
-        _, vel, acc = cset.targets(float(t))
-        qd = np.linalg.solve(J, vel)
-        drift = cset.drift(qk, qd)
-        qdd = np.linalg.solve(J, acc - drift)
-        q[k], qdot[k], qddot[k] = qk, qd, qdd
-        # left-hand limit: the target acceleration just before t (junctions of pieces)
-        acc_left = cset.targets(float(t) - 1e-9)[2] if k > 0 else acc
-        jump = np.max(np.abs(acc_left - acc), initial=0.0)
-        qddot_left[k] = np.linalg.solve(J, acc_left - drift) if jump > 1e-7 else qdd
-        ee[k] = robot.frame_position(qk)
-        hres[k] = np.max(np.abs(cset.position_residual(qk, float(t))))
-        r = J @ qd - vel
-        vres[k] = np.max(np.abs(r))
-        if nonhol_rows:
-            nres[k] = np.max(np.abs(r[nonhol_rows]))
+    # every target below is at a sample time or just before it: batched once, then looked up
+    cset.preload_targets(np.concatenate([times, times[1:] - 1e-9]))
+    try:
+        for k, t in enumerate(times):
+            qk = project(cset, y[:, k], float(t), tol=tol)
+            J = cset.jacobian(qk)
+            cond[k] = cset.check_condition(J, qk, float(t))
+            _, vel, acc = cset.targets(float(t))
+            qd = np.linalg.solve(J, vel)
+            drift = cset.drift(qk, qd)
+            qdd = np.linalg.solve(J, acc - drift)
+            q[k], qdot[k], qddot[k] = qk, qd, qdd
+            # left-hand limit: the target acceleration just before t (junctions of pieces)
+            acc_left = cset.targets(float(t) - 1e-9)[2] if k > 0 else acc
+            jump = np.max(np.abs(acc_left - acc), initial=0.0)
+            qddot_left[k] = np.linalg.solve(J, acc_left - drift) if jump > 1e-7 else qdd
+            ee[k] = robot.frame_position(qk)
+            hres[k] = np.max(np.abs(cset.position_residual(qk, float(t))))
+            r = J @ qd - vel
+            vres[k] = np.max(np.abs(r))
+            if nonhol_rows:
+                nres[k] = np.max(np.abs(r[nonhol_rows]))
+    finally:
+        cset.preload_targets(None)
     if not np.all(np.isfinite(q)):
         bad = int(np.argmax(~np.isfinite(q).all(axis=1)))
         raise SingularJacobianError(

@@ -39,6 +39,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from abc import ABC, abstractmethod
+from bisect import bisect_right
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -427,6 +428,12 @@ def evaluate_held(evaluate, duration: float, t: ArrayLike):
     times) at scalar or 1-D ``t`` [s], holding the end values at rest outside the interval
     (rates 0 there); a scalar ``t`` drops the first axis."""
     t_arr = np.asarray(t, dtype=float)
+    if t_arr.ndim == 0 and math.isfinite(t_arr):  # one time: the same numbers, less overhead
+        tf = float(t_arr)
+        pos, vel, acc = evaluate(np.array([min(max(tf, 0.0), duration)]))
+        if 0.0 <= tf <= duration:
+            return pos[0], vel[0], acc[0]
+        return pos[0], np.zeros_like(vel[0]), np.zeros_like(acc[0])
     if t_arr.ndim > 1:
         raise ShapeError("t", "scalar or (n,)", t_arr.shape)
     tt = np.atleast_1d(t_arr)
@@ -516,6 +523,11 @@ def _evaluate_pieces(pieces: Sequence[Trajectory], starts: FloatArray, t: FloatA
                      dim: int) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Evaluate consecutive pieces; piece k covers ``[starts[k], starts[k+1])``."""
     n = t.shape[0]
+    if n == 1:  # one time (the desired-motion integrator's calls): no masks
+        k = min(max(bisect_right(starts, float(t[0])) - 1, 0), len(pieces) - 1)
+        p, v, a = pieces[k]._evaluate(np.clip(t - starts[k], 0.0, pieces[k].duration))
+        return (np.array(p, dtype=float).reshape(1, dim), np.array(v, dtype=float).reshape(1, dim),
+                np.array(a, dtype=float).reshape(1, dim))
     pos = np.empty((n, dim))
     vel = np.empty((n, dim))
     acc = np.empty((n, dim))

@@ -554,3 +554,24 @@ def test_motion_grid_covers_the_whole_duration(curved_case):
     assert coarse.dt <= 0.3 + 1e-12
     np.testing.assert_allclose(np.diff(coarse.t), coarse.dt, rtol=0, atol=1e-12)
     np.testing.assert_allclose(coarse.ee[-1, :2], ee.evaluate(4.0)[0], rtol=0, atol=1e-9)
+
+
+def test_preloaded_targets_are_the_scalar_ones(planar_study):
+    """ConstraintSet.preload_targets (the desired-motion solver batches its sample times) gives
+    exactly the scalar targets and residuals, and None forgets the preloaded times."""
+    cset = planar_study.constraints
+    q = planar_study.motion.q[7]
+    times = np.linspace(0.0, 12.0, 41)
+    times = np.concatenate([times, times[1:] - 1e-9])
+    scalar = [cset.targets(float(t)) for t in times]
+    res = [cset.position_residual(q, float(t)) for t in times]
+    cset.preload_targets(times)
+    try:
+        assert sum("_preloaded" in c.__dict__ for c in cset.constraints) == 2  # task, base path
+        for k, t in enumerate(times):
+            for a, b in zip(cset.targets(float(t)), scalar[k], strict=True):
+                np.testing.assert_array_equal(a, b)
+            np.testing.assert_array_equal(cset.position_residual(q, float(t)), res[k])
+    finally:
+        cset.preload_targets(None)
+    assert not any("_preloaded" in c.__dict__ for c in cset.constraints)

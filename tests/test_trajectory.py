@@ -171,6 +171,25 @@ def test_evaluate_shapes_and_holding_outside() -> None:
         traj.evaluate(np.nan)
 
 
+@pytest.mark.parametrize("name", list(_examples()))
+def test_one_time_equals_its_row_of_a_batch(name: str) -> None:
+    """A scalar time (the fast one-time path of evaluate_held / _evaluate_pieces) gives exactly
+    the numbers of the same time inside a batch, at junctions, ends and outside [0, T] too."""
+    traj = _examples()[name]
+    T = traj.duration
+    times = np.concatenate([
+        [-0.5, 0.0, T, T + 1.0, T - 1e-9],
+        np.array(traj.breakpoints) - 1e-9, np.array(traj.breakpoints),
+        np.linspace(0.0, T, 37) + 0.0123,
+    ])
+    batch = traj.evaluate(times)
+    for k, t in enumerate(times):
+        one = traj.evaluate(float(t))
+        for x, rows in zip(one, batch, strict=True):
+            assert x.shape == (traj.dim,)
+            np.testing.assert_array_equal(x, rows[k])
+
+
 def test_rest_to_rest_polyline_is_continuous_at_junctions() -> None:
     traj = _examples()["polyline"]
     for b in traj.breakpoints:
