@@ -17,7 +17,7 @@ import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from dlcc_pin.robot import inspect_urdf, load_robot, resolve_robot_source  # noqa: E402
+from dlcc_pin.robot import inspect_urdf, load_robot, resolve_robot_source
 
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"
 
