@@ -58,11 +58,18 @@ def distinct_numbers(value: float, limit: float, digits: int = 4) -> tuple[str, 
     return a, b
 
 
+def first_few(items: list[str], n: int = 3) -> str:
+    """``"a, b, c and 4 more"``: the first ``n`` of ``items`` joined, and how many are left out."""
+    more = f" and {len(items) - n} more" if len(items) > n else ""
+    return ", ".join(items[:n]) + more
+
+
 __all__ = [
     "LINE_LIMIT",
     "VALUE_LIMIT",
     "distinct_numbers",
     "escape_controls",
+    "first_few",
     "quote",
     "shorten",
     "terminal_line",

@@ -47,7 +47,7 @@ import numpy as np
 from lxml import etree
 
 from .errors import MeshOutsideError, MissingMeshWarning, UrdfError, UrdfWarning
-from .text import quote
+from .text import first_few, quote
 
 #: the largest URDF read [bytes]; real robots are well below 1 MB
 MAX_URDF_BYTES = 64 * 1024 * 1024
@@ -526,10 +526,9 @@ def check_urdf(
     unphysical = _physics(path, urdf.robot, frozenset(locked_joints) | still)
     visual_text, missing = _visual_text(path, root, resolver)
     if missing and warn:
-        shown = ", ".join(f"link {quote(link)}: {quote(ref)}" for link, ref in missing[:3])
-        more = f" and {len(missing) - 3} more" if len(missing) > 3 else ""
+        shown = first_few([f"link {quote(link)}: {quote(ref)}" for link, ref in missing])
         warnings.warn(
-            f"{path}: {len(missing)} visual mesh file(s) not found ({shown}{more}); the robot "
+            f"{path}: {len(missing)} visual mesh file(s) not found ({shown}); the robot "
             "loads without them",
             MissingMeshWarning,
             stacklevel=3,

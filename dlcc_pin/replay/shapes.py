@@ -24,6 +24,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import MissingMeshWarning, UrdfWarning
+from ..text import first_few
 
 SKELETON_RGBA = np.array([0.55, 0.6, 0.7, 1.0])
 """Colour of the skeleton's balls and cylinders (RGBA in [0, 1])."""
@@ -95,10 +96,9 @@ def with_stand_ins(robot):
     if not joints and not gone:
         return visual
     if gone:
-        shown = ", ".join(f"{o.name}: {o.meshPath}" for o in gone[:3])
-        more = f" and {len(gone) - 3} more" if len(gone) > 3 else ""
+        shown = first_few([f"{o.name}: {o.meshPath}" for o in gone])
         warnings.warn(
-            f"{len(gone)} visual mesh file(s) not found ({shown}{more}); the replay draws "
+            f"{len(gone)} visual mesh file(s) not found ({shown}); the replay draws "
             "stand-in shapes for them",
             MissingMeshWarning,
             stacklevel=3,
