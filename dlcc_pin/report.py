@@ -177,6 +177,14 @@ def _orientation_rows(result: DlccResult) -> list[tuple[str, str]]:
     ]
 
 
+def _found_by(result: DlccResult) -> str:
+    """How the search found its answer, in words (``[dlcc] method`` and what answered)."""
+    found = result.found_by or result.method
+    if found == "illinois":
+        return f"{result.method}: root finding on the margin, ends verified"
+    return found
+
+
 def summary_table(result: DlccResult, *, name: str = "", paper_kg: float | None = None) -> str:
     """A plain-text summary of a DLCC search."""
     ol = result.open_loop
@@ -204,7 +212,7 @@ def summary_table(result: DlccResult, *, name: str = "", paper_kg: float | None 
         ("full-load max error", f"{result.full_load.max_tracking_error:.4g} m"),
         *_orientation_rows(result),
         ("full-load saturation", f"{100 * result.full_load.saturated:.1f} % of steps"),
-        ("simulations", f"{result.simulations} ({result.method}), {result.elapsed_s:.1f} s"),
+        ("simulations", f"{result.simulations} ({_found_by(result)}), {result.elapsed_s:.1f} s"),
     ]
     if paper_kg is not None:
         rows.append(("paper", f"{paper_kg:g} kg"))
