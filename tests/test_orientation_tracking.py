@@ -27,6 +27,7 @@ from dlcc_pin.orientation import (
     orientation_angle,
 )
 from dlcc_pin.scenario import Scenario, build_study
+from tests.reference.small_urdf import user_arm3_text
 
 
 def _scenario(text: str, folder: Path | None = None) -> Scenario:
@@ -79,28 +80,7 @@ def test_the_default_is_used_when_the_key_is_absent():
 
 # --- a planar pose task (x, z, ry) whose weak wrist twists under load -----------------------
 
-ARM3_URDF = """<?xml version="1.0"?>
-<robot name="arm3">
-  <link name="base"><inertial><mass value="1.0"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
-  <joint name="shoulder" type="revolute">
-    <parent link="base"/><child link="upper"/><origin xyz="0 0 0.3"/><axis xyz="0 1 0"/>
-    <limit lower="-3" upper="3" effort="60" velocity="3"/>
-  </joint>
-  <link name="upper"><inertial><origin xyz="0.15 0 0"/><mass value="1.0"/><inertia ixx="0.001" iyy="0.008" izz="0.008" ixy="0" ixz="0" iyz="0"/></inertial></link>
-  <joint name="elbow" type="revolute">
-    <parent link="upper"/><child link="fore"/><origin xyz="0.3 0 0"/><axis xyz="0 1 0"/>
-    <limit lower="-2.5" upper="2.5" effort="40" velocity="3"/>
-  </joint>
-  <link name="fore"><inertial><origin xyz="0.125 0 0"/><mass value="0.3"/><inertia ixx="0.0002" iyy="0.0016" izz="0.0016" ixy="0" ixz="0" iyz="0"/></inertial></link>
-  <joint name="wrist" type="revolute">
-    <parent link="fore"/><child link="hand"/><origin xyz="0.25 0 0"/><axis xyz="0 1 0"/>
-    <limit lower="-2.5" upper="2.5" effort="0.5" velocity="3"/>
-  </joint>
-  <link name="hand"><inertial><origin xyz="0.05 0 0"/><mass value="0.1"/><inertia ixx="0.00005" iyy="0.0001" izz="0.0001" ixy="0" ixz="0" iyz="0"/></inertial></link>
-  <joint name="tool_joint" type="fixed"><parent link="hand"/><child link="tool"/><origin xyz="0.1 0 0"/></joint>
-  <link name="tool"/>
-</robot>
-"""
+ARM3_URDF = user_arm3_text(elbow=40, wrist=0.5)  # a weak wrist
 
 PLANAR_POSE = """
 [robot]

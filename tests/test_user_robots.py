@@ -30,6 +30,7 @@ import pytest
 
 from dlcc_pin import cli
 from dlcc_pin.scenario import build_study, check_scenario, load_scenario
+from tests.reference.small_urdf import user_arm3_text
 
 DATA = Path(__file__).resolve().parent / "data"
 ARM7 = DATA / "arm7.urdf"
@@ -380,28 +381,7 @@ def test_long_name_lists_of_dlcc_info_are_not_cut(capsys):
 
 # --- a weak locked elbow limits the payload, named ----------------------------------------------
 
-ARM3_URDF = """<?xml version="1.0"?>
-<robot name="arm3">
-  <link name="base"><inertial><mass value="1.0"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
-  <joint name="shoulder" type="revolute">
-    <parent link="base"/><child link="upper"/><origin xyz="0 0 0.3"/><axis xyz="0 1 0"/>
-    <limit lower="-3" upper="3" effort="60" velocity="3"/>
-  </joint>
-  <link name="upper"><inertial><origin xyz="0.15 0 0"/><mass value="1.0"/><inertia ixx="0.001" iyy="0.008" izz="0.008" ixy="0" ixz="0" iyz="0"/></inertial></link>
-  <joint name="elbow" type="revolute">
-    <parent link="upper"/><child link="fore"/><origin xyz="0.3 0 0"/><axis xyz="0 1 0"/>
-    <limit lower="-2.5" upper="2.5" effort="3" velocity="3"/>
-  </joint>
-  <link name="fore"><inertial><origin xyz="0.125 0 0"/><mass value="0.3"/><inertia ixx="0.0002" iyy="0.0016" izz="0.0016" ixy="0" ixz="0" iyz="0"/></inertial></link>
-  <joint name="wrist" type="revolute">
-    <parent link="fore"/><child link="hand"/><origin xyz="0.25 0 0"/><axis xyz="0 1 0"/>
-    <limit lower="-2.5" upper="2.5" effort="20" velocity="3"/>
-  </joint>
-  <link name="hand"><inertial><origin xyz="0.05 0 0"/><mass value="0.1"/><inertia ixx="0.00005" iyy="0.0001" izz="0.0001" ixy="0" ixz="0" iyz="0"/></inertial></link>
-  <joint name="tool_joint" type="fixed"><parent link="hand"/><child link="tool"/><origin xyz="0.1 0 0"/></joint>
-  <link name="tool"/>
-</robot>
-"""
+ARM3_URDF = user_arm3_text()  # the elbow holds 3 N m
 
 WEAK = """
 [robot]

@@ -1,3 +1,4 @@
+# ruff: noqa: E501  (the user-written URDF text below keeps one element a line)
 """Small hand-written URDFs for the tests: a three-link arm in the vertical x-z plane.
 
 Joints j1, j2, j3 turn about the world y axis; links of length 0.5, 0.4, 0.3 m along x (rods,
@@ -48,3 +49,34 @@ def arm_urdf(
     path = Path(folder) / f"{name}.urdf"
     path.write_text("\n".join(parts) + "\n")
     return path
+
+
+_USER_ARM3 = """<?xml version="1.0"?>
+<robot name="arm3">
+  <link name="base"><inertial><mass value="1.0"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="shoulder" type="revolute">
+    <parent link="base"/><child link="upper"/><origin xyz="0 0 0.3"/><axis xyz="0 1 0"/>
+    <limit lower="-3" upper="3" effort="{shoulder}" velocity="3"/>
+  </joint>
+  <link name="upper"><inertial><origin xyz="0.15 0 0"/><mass value="1.0"/><inertia ixx="0.001" iyy="0.008" izz="0.008" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="elbow" type="revolute">
+    <parent link="upper"/><child link="fore"/><origin xyz="0.3 0 0"/><axis xyz="0 1 0"/>
+    <limit lower="-2.5" upper="2.5" effort="{elbow}" velocity="3"/>
+  </joint>
+  <link name="fore"><inertial><origin xyz="0.125 0 0"/><mass value="0.3"/><inertia ixx="0.0002" iyy="0.0016" izz="0.0016" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="wrist" type="revolute">
+    <parent link="fore"/><child link="hand"/><origin xyz="0.25 0 0"/><axis xyz="0 1 0"/>
+    <limit lower="-2.5" upper="2.5" effort="{wrist}" velocity="3"/>
+  </joint>
+  <link name="hand"><inertial><origin xyz="0.05 0 0"/><mass value="0.1"/><inertia ixx="0.00005" iyy="0.0001" izz="0.0001" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="tool_joint" type="fixed"><parent link="hand"/><child link="tool"/><origin xyz="0.1 0 0"/></joint>
+  <link name="tool"/>
+</robot>
+"""
+
+
+def user_arm3_text(*, shoulder: float = 60, elbow: float = 3, wrist: float = 20) -> str:
+    """A three-joint arm written by hand as a user would (base, upper, fore, hand and a fixed
+    ``tool`` frame; joints about y), with the joints' URDF efforts [N m] as parameters: the
+    default is the weak-elbow arm of tests/test_user_robots.py."""
+    return _USER_ARM3.format(shoulder=shoulder, elbow=elbow, wrist=wrist)
