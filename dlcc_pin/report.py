@@ -216,6 +216,15 @@ def summary_table(result: DlccResult, *, name: str = "", paper_kg: float | None 
     ]
     if paper_kg is not None:
         rows.append(("paper", f"{paper_kg:g} kg"))
+    if result.limiting is not None and result.limiting.constraint == "design":
+        rows.append(
+            (
+                "NOTE",
+                "limited by the method, not the robot: the controller could not be designed "
+                "for the next payload (its motors and tolerance may allow more; try another "
+                "[controller] box, basis or type)",
+            )
+        )
     if result.non_monotone:
         rows.append(
             (

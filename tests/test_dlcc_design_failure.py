@@ -7,6 +7,7 @@ import pytest
 from dlcc_pin.controllers import LqrController
 from dlcc_pin.dlcc import DlccProblem, find_dlcc
 from dlcc_pin.errors import DivergenceError, NoFeasiblePayloadError
+from dlcc_pin.report import summary_table
 
 
 def _problem(study, fail_above_kg: float) -> DlccProblem:
@@ -34,6 +35,10 @@ def test_design_failure_bounds_the_dlcc(planar_study):
     ]
     assert failed and all(t.payload_kg > 5.0 and not t.feasible for t in failed)
     assert result.to_dict()["limiting"]["constraint"] == "design"
+    summary = summary_table(result)  # a method limit is not shown as the robot's capacity
+    assert "limited by the method, not the robot" in summary
+    free = find_dlcc(_problem(planar_study, 1e9), precision=1.0, m_max=3.0, progress=False)
+    assert "limited by the method" not in summary_table(free)
 
 
 def test_design_failure_at_the_smallest_payload(planar_study):
