@@ -219,6 +219,11 @@ class DlccResult:
     def simulations(self) -> int:
         return len(self.trials)
 
+    @property
+    def answered_by(self) -> str:
+        """The method that found the answer: :attr:`found_by`, else the requested method."""
+        return self.found_by or self.method
+
     def to_dict(self) -> dict:
         """The JSON-ready summary (``result.json``)."""
         lim = self.limiting
@@ -235,7 +240,7 @@ class DlccResult:
             "controller": self.controller,
             "method": self.method,
             "search": {
-                "found_by": self.found_by or self.method,
+                "found_by": self.answered_by,
                 "simulations": self.simulations,
                 "fallback": self.fallback,
             },

@@ -179,10 +179,9 @@ def _orientation_rows(result: DlccResult) -> list[tuple[str, str]]:
 
 def _found_by(result: DlccResult) -> str:
     """How the search found its answer, in words (``[dlcc] method`` and what answered)."""
-    found = result.found_by or result.method
-    if found == "illinois":
+    if result.answered_by == "illinois":
         return f"{result.method}: root finding on the margin, ends verified"
-    return found
+    return result.answered_by
 
 
 def summary_table(result: DlccResult, *, name: str = "", paper_kg: float | None = None) -> str:
