@@ -102,6 +102,14 @@ def np_solve(**kw) -> GhjbSolution:
     )
 
 
+def chain_solve(degrees=(2,), **kw) -> GhjbSolution:
+    """The two-link pendulum chain (4 states) with Q = I4, R = 0.01 I2 and a monomial basis of
+    ``degrees``: the GHJB's standard nonlinear test problem here."""
+    f, g, fb, gb, box = pendulum_chain(2)
+    basis = monomial_basis(4, degrees)
+    return solve(f, g, np.eye(4), 0.01 * np.eye(2), basis, box, f_batch=fb, g_batch=gb, **kw)
+
+
 # --- basis -------------------------------------------------------------------------------------
 
 
@@ -359,18 +367,7 @@ def test_negative_running_cost_is_refused() -> None:
 
 
 def test_cost_non_increasing_and_history_recorded() -> None:
-    f, g, fb, gb, box = pendulum_chain(2)
-    sol = solve(
-        f,
-        g,
-        np.eye(4),
-        0.01 * np.eye(2),
-        monomial_basis(4, (2,)),
-        box,
-        f_batch=fb,
-        g_batch=gb,
-        tol=1e-9,
-    )
+    sol = chain_solve(tol=1e-9)
     assert sol.converged and sol.iterations > 0
     assert sol.history.shape == (sol.iterations + 1, 10)
     np.testing.assert_array_equal(sol.history[-1], sol.coefficients)
@@ -379,18 +376,7 @@ def test_cost_non_increasing_and_history_recorded() -> None:
     assert np.all(np.diff(sol.costs) <= 1e-9 * np.abs(sol.costs[:-1]))
     # from a poor (but stabilising) start the pointwise value decreases too
     K = np.array([[20.0, 8.0, 0.0, 0.0], [0.0, 0.0, 20.0, 8.0]])
-    poor = solve(
-        f,
-        g,
-        np.eye(4),
-        0.01 * np.eye(2),
-        monomial_basis(4, (2,)),
-        box,
-        u0=K,
-        f_batch=fb,
-        g_batch=gb,
-        tol=1e-9,
-    )
+    poor = chain_solve(u0=K, tol=1e-9)
     V = np.array([sol.basis.values(sol.rule.nodes) @ c for c in poor.history])
     assert np.all(np.diff(poor.costs) <= 1e-9 * np.abs(poor.costs[:-1]))
     assert np.all(V[1:] <= V[:-1] + 1e-9 * np.abs(V[:-1]).max())
@@ -440,20 +426,9 @@ def test_batched_model_is_used_instead_of_single_calls() -> None:
 
 
 def test_solution_evaluation_paths_agree() -> None:
-    f, g, fb, gb, box = pendulum_chain(2)
+    g = pendulum_chain(2)[1]
     for degrees, p in [((2,), 4), ((2, 4), 6)]:
-        sol = solve(
-            f,
-            g,
-            np.eye(4),
-            0.01 * np.eye(2),
-            monomial_basis(4, degrees),
-            box,
-            f_batch=fb,
-            g_batch=gb,
-            tol=1e-8,
-            nodes_per_dim=p,
-        )
+        sol = chain_solve(degrees, tol=1e-8, nodes_per_dim=p)
         X = RNG.uniform(-1, 1, size=(6, 4))
         ctl = sol.controller()
         Rinv = np.linalg.inv(sol.problem.R)
@@ -598,11 +573,8 @@ def test_max_iter_raises_with_history_or_reports() -> None:
 
 
 def test_gauss_and_sobol_agree_on_four_state_problem() -> None:
-    f, g, fb, gb, box = pendulum_chain(2)
-    common = dict(f_batch=fb, g_batch=gb, tol=1e-10)
-    args = (f, g, np.eye(4), 0.01 * np.eye(2), monomial_basis(4, (2,)), box)
-    gauss = solve(*args, quadrature="gauss", nodes_per_dim=8, **common)
-    sobol = solve(*args, quadrature="sobol", n_points=2**14, seed=1, **common)
+    gauss = chain_solve(tol=1e-10, quadrature="gauss", nodes_per_dim=8)
+    sobol = chain_solve(tol=1e-10, quadrature="sobol", n_points=2**14, seed=1)
     assert (gauss.quadrature, gauss.n_nodes, sobol.quadrature, sobol.n_nodes) == (
         "gauss",
         8**4,
@@ -615,8 +587,8 @@ def test_gauss_and_sobol_agree_on_four_state_problem() -> None:
     X = RNG.uniform([-1, -2, -1, -2], [1, 2, 1, 2], size=(200, 4))
     np.testing.assert_allclose(sobol.values(X), gauss.values(X), rtol=2e-3, atol=1e-3)
     # default rules (gauss 5^4 nodes, sobol 2^13): 1e-2 relative (observed ~2e-3)
-    d_gauss = solve(*args, quadrature="gauss", **common)
-    d_sobol = solve(*args, quadrature="sobol", **common)
+    d_gauss = chain_solve(tol=1e-10, quadrature="gauss")
+    d_sobol = chain_solve(tol=1e-10, quadrature="sobol")
     assert d_gauss.n_nodes == 625 and d_sobol.n_nodes == 2**13
     assert np.abs(d_gauss.coefficients - gauss.coefficients).max() <= 1e-2 * scale
     assert np.abs(d_sobol.coefficients - gauss.coefficients).max() <= 1e-2 * scale
@@ -633,18 +605,7 @@ def test_solution_residual_and_is_converged() -> None:
     assert sol.residual(X) < 1e-8  # the exact value function is in the span
     assert sol.is_converged() and sol.is_converged(residual_rtol=1e-8)
     assert sol.value_min.shape == (sol.iterations + 1,) and sol.value_min.min() >= -1e-12
-    f, g, fb, gb, box = pendulum_chain(2)
-    chain = solve(
-        f,
-        g,
-        np.eye(4),
-        0.01 * np.eye(2),
-        monomial_basis(4, (2,)),
-        box,
-        f_batch=fb,
-        g_batch=gb,
-        tol=1e-8,
-    )
+    chain = chain_solve(tol=1e-8)
     r = chain.residual()
     assert r == pytest.approx(chain.residual_relative, rel=1e-9)
     assert chain.is_converged(residual_rtol=2 * r) and not chain.is_converged(residual_rtol=r / 2)
