@@ -157,7 +157,7 @@ class JointMotors:
             locked_joint_names=tuple(locked),
             unactuated=tuple(unactuated),
             position_limits=position_limits,
-            prismatic=_prismatic_joints(robot, (*red, *locked)),
+            prismatic=prismatic_joints(robot, (*red, *locked)),
         )
 
     def describe(self) -> list[str]:
@@ -174,7 +174,7 @@ class JointMotors:
         return lines
 
 
-def _prismatic_joints(robot, names) -> tuple[str, ...]:
+def prismatic_joints(robot, names) -> tuple[str, ...]:
     """The prismatic joints among ``names`` (their motors are in N and m/s)."""
     model = robot.full_model if robot.full_model is not None else robot.model
     out = []
@@ -356,4 +356,5 @@ __all__ = [
     "check_run",
     "first_overload",
     "open_loop_torques",
+    "prismatic_joints",
 ]

@@ -60,7 +60,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .actuators import check_run, open_loop_torques
+from .actuators import check_run, open_loop_torques, prismatic_joints
 from .constraints import FrameTask
 from .controllers import Controller
 from .errors import ControllerError, DlccError, NoFeasiblePayloadError
@@ -76,6 +76,46 @@ ControllerFactory = Callable[[ReducedModel], Controller]
 
 
 @dataclass(frozen=True)
+class EnvelopeExcess:
+    """Where the empty robot's inverse-dynamics torque first leaves a motor's envelope (paper
+    Eq. 32) along the desired motion: the numbers behind "no payload is feasible".
+
+    Attributes:
+        joint: the joint; time: when [s].
+        torque: the torque the motion needs there [N m, N for a prismatic joint].
+        limit: the envelope's bound it passes at that rate (tau_max when above, tau_min when
+            below) [N m or N].
+        rate: the joint's desired rate [rad/s or m/s] (0 for a locked joint).
+        stall_torque, no_load_speed: the motor's tau_s [N m or N] and omega_nl [rad/s or m/s].
+        prismatic: the joint slides (units N and m/s).
+    """
+
+    joint: str
+    time: float
+    torque: float
+    limit: float
+    rate: float
+    stall_torque: float
+    no_load_speed: float
+    prismatic: bool = False
+
+    @property
+    def excess(self) -> float:
+        """How far beyond the envelope [N m or N], > 0."""
+        return abs(self.torque - self.limit)
+
+    def __str__(self) -> str:
+        force, speed = ("N", "m/s") if self.prismatic else ("N m", "rad/s")
+        side = "at most" if self.torque > self.limit else "at least"
+        return (
+            f"{self.joint} at t = {self.time:.3f} s needs {self.torque:.4g} {force}, its motor "
+            f"gives {side} {self.limit:.4g} {force} at {self.rate:.4g} {speed} "
+            f"({self.excess:.4g} {force} beyond; stall {self.stall_torque:.4g} {force}, "
+            f"no-load {self.no_load_speed:.4g} {speed})"
+        )
+
+
+@dataclass(frozen=True)
 class OpenLoopBound:
     """Largest payload the motors can drive along the desired motion with perfect tracking.
 
@@ -87,6 +127,10 @@ class OpenLoopBound:
         feasible_at_zero: the empty robot's inverse-dynamics torques fit the envelope.
         tau0, tau1: torques of the empty robot and per kg of payload [N m, N m / kg], (N, m).
         t: sample times [s], (N,).
+        excess: when not ``feasible_at_zero``, the torque, limit, rate and motor data at
+            (joint, time), the first sample outside (:class:`EnvelopeExcess`); None otherwise.
+        worst_excess: likewise at the sample furthest outside (relative to the motor's stall
+            torque): by how much the motors fall short.
     """
 
     mass_kg: float
@@ -96,6 +140,8 @@ class OpenLoopBound:
     tau0: np.ndarray
     tau1: np.ndarray
     t: np.ndarray
+    excess: EnvelopeExcess | None = None
+    worst_excess: EnvelopeExcess | None = None
 
     def to_dict(self) -> dict:
         return {
@@ -104,6 +150,25 @@ class OpenLoopBound:
             "time_s": self.time,
             "feasible_at_zero": self.feasible_at_zero,
         }
+
+    def infeasible_error(self) -> NoFeasiblePayloadError:
+        """The error for a bound that is not ``feasible_at_zero``: where the empty robot first
+        leaves the envelope and where it is furthest outside, with the torques, limits, rates
+        and motor data (``reason``: :attr:`worst_excess`)."""
+        first, worst = self.excess, self.worst_excess
+        far = ""
+        if worst is not None and (worst.joint, worst.time) != (first.joint, first.time):
+            unit = "N" if worst.prismatic else "N m"
+            far = (
+                f"; furthest outside: {worst.joint} at t = {worst.time:.3f} s, "
+                f"{worst.excess:.4g} {unit} beyond ({worst.torque:.4g} {unit} against "
+                f"{worst.limit:.4g} {unit})"
+            )
+        return NoFeasiblePayloadError(
+            "the empty robot already exceeds the motor envelope along the desired motion: "
+            f"{first}{far}: no payload is feasible",
+            reason=worst,
+        )
 
 
 def open_loop_bound(
@@ -129,20 +194,34 @@ def open_loop_bound(
     tau1 = unit.feedforward(t) - tau0
     qd = empty.desired_state(t)[0][:, empty.m :]
     lo, hi = motors.limits(qd)
-    names = list(motors.names)
+    groups = [(motors, qd)]
     a0, a1, alo, ahi = tau0, tau1, lo, hi
     if joint_motors is not None:  # the redundant and locked joints' motors too
         for env, e0, e1, rate in open_loop_torques(joint_motors, empty, t):
             elo, ehi = env.limits(rate)
             a0, a1 = np.hstack([a0, e0]), np.hstack([a1, e1])
             alo, ahi = np.hstack([alo, elo]), np.hstack([ahi, ehi])
-            names += list(env.names)
+            groups.append((env, rate))
+    names = [n for env, _ in groups for n in env.names]
     ok0 = bool(np.all(a0 <= ahi + 1e-9) & np.all(a0 >= alo - 1e-9))
     with np.errstate(divide="ignore", invalid="ignore"):
         up = np.where(a1 > 0, (ahi - a0) / a1, np.where(a1 < 0, (alo - a0) / a1, np.inf))
     if not ok0:
-        bad = np.argwhere((a0 > ahi + 1e-9) | (a0 < alo - 1e-9))[0]
-        return OpenLoopBound(0.0, names[bad[1]], float(t[bad[0]]), False, tau0, tau1, t)
+        over = np.maximum(a0 - ahi, alo - a0)  # > 0 outside the envelope [N m or N]
+        stall = np.hstack([env.stall_torque for env, _ in groups])
+        no_load = np.hstack([env.no_load_speed for env, _ in groups])
+        rates = np.hstack([r for _, r in groups])
+        slides = prismatic_joints(empty.robot, names)
+
+        def at(k: int, j: int) -> EnvelopeExcess:
+            limit = ahi[k, j] if a0[k, j] > ahi[k, j] else alo[k, j]
+            return EnvelopeExcess(names[j], float(t[k]), float(a0[k, j]), float(limit),
+                                  float(rates[k, j]), float(stall[j]), float(no_load[j]),
+                                  names[j] in slides)
+
+        first = at(*np.argwhere(over > 1e-9)[0])
+        worst = at(*np.unravel_index(int(np.argmax(over / stall)), over.shape))
+        return OpenLoopBound(0.0, first.joint, first.time, False, tau0, tau1, t, first, worst)
     k, j = np.unravel_index(int(np.argmin(up)), up.shape)
     m = float(max(up[k, j], 0.0))
     if not math.isfinite(m):
@@ -793,6 +872,7 @@ __all__ = [
     "SEARCH_METHODS",
     "DlccProblem",
     "DlccResult",
+    "EnvelopeExcess",
     "OpenLoopBound",
     "SearchOptions",
     "Trial",

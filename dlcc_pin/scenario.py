@@ -697,11 +697,7 @@ def check_scenario(sc: Scenario) -> CheckReport:
             lines.append(f"ok  {line}{checked}")
         ol = study.problem.open_loop_bound()
         if not ol.feasible_at_zero:
-            raise DlccError(
-                f"the empty robot already exceeds the motor envelope along the "
-                f"desired motion ({ol.joint} at t = {ol.time:.3f} s): no payload "
-                "is feasible"
-            )
+            raise ol.infeasible_error()
         where = (
             f" ({ol.joint} at t = {ol.time:.3f} s)"
             if ol.joint is not None

@@ -135,6 +135,21 @@ def test_console_script_exit_status(case, tmp_path):
     assert_one_error_line(proc.stderr, EXPECTED[case])
 
 
+def test_check_weak_motor_says_by_how_much(tmp_path, capsys):
+    """A 0.1 N m joint2 cannot move the empty arm: the one error line gives the torque needed,
+    the envelope's limit at that rate, the rate and the motor's data, where it first leaves the
+    envelope and where it is furthest outside."""
+    path = tmp_path / "weak.toml"
+    path.write_text(replace_once(planar_text(), "stall_torque = [34.67, 12.21]",
+                                 "stall_torque = [34.67, 0.1]"))
+    rc = main(["check", str(path)])
+    _, err = capsys.readouterr()
+    assert rc == 2
+    assert_one_error_line(err, ["exceeds the motor envelope", "joint2 at t = ", " needs ",
+                                " N m beyond", "stall 0.1 N m, no-load 5.09 rad/s",
+                                "furthest outside", "no payload is feasible"])
+
+
 def test_run_missing_scenario(tmp_path, capsys):
     rc = main(["run", str(tmp_path / "nope.toml"), "--no-progress"])
     _, err = capsys.readouterr()

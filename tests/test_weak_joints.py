@@ -123,3 +123,57 @@ def test_a_simulated_motion_leaving_a_position_limit_is_infeasible(tmp_path):
     assert (v.constraint, v.joint, v.time, v.limit) == ("position", "j2", 0.0, -1.25)
     assert v.value == pytest.approx(-1.28)
     assert run.margins["position"] > 1.0
+
+
+def test_a_locked_joint_too_weak_for_the_empty_arm_says_by_how_much(tmp_path):
+    """j3's motor (0.5 N m, 3 rad/s) cannot hold link 3 itself: the open-loop bound is not
+    feasible at zero, and its excess gives the holding torque (hand-computed static
+    m3 g L3 / 2 |cos(phi)|, within 3 %: the slow motion adds little), the limit +-0.5 N m at
+    rate 0, the motor's stall torque and no-load speed, all in the error message."""
+    from dlcc_pin.errors import NoFeasiblePayloadError
+
+    robot = load_robot(arm_urdf(tmp_path, efforts=(400.0, 300.0, 0.5)), base="fixed",
+                       visuals=False, locked_joints={"j3": 0.2})
+    q0 = np.array([0.3, -0.6])
+    motion, problem = _problem(robot, ConstraintSet(robot, [_line(robot, q0)]), q0, ("j1", "j2"))
+    bound = problem.open_loop_bound()
+    assert not bound.feasible_at_zero and bound.mass_kg == 0.0
+    first, worst = bound.excess, bound.worst_excess
+    hold = MASSES[2] * G * LENGTHS[2] / 2  # [N m] at |cos(phi)| = 1
+    for e in (first, worst):
+        assert (e.joint, e.rate, e.stall_torque, e.no_load_speed) == ("j3", 0.0, 0.5, 3.0)
+        assert abs(e.limit) == 0.5 and np.sign(e.limit) == np.sign(e.torque)
+        cos = abs(math.cos(motion.sample(e.time)[0].sum() + 0.2))
+        assert abs(e.torque) == pytest.approx(hold * cos, rel=0.03)
+        assert e.excess == pytest.approx(abs(e.torque) - 0.5, abs=1e-12)
+    assert first.time == 0.0  # already outside at the start
+    cos_max = float(np.max(np.abs(np.cos(motion.q.sum(axis=1) + 0.2))))
+    assert worst.excess == pytest.approx(hold * cos_max - 0.5, rel=0.03)
+    err = bound.infeasible_error()
+    assert isinstance(err, NoFeasiblePayloadError) and err.reason == worst
+    text = str(err)
+    for words in (f"j3 at t = 0.000 s needs {first.torque:.4g} N m",
+                  f"at {'most' if first.torque > 0 else 'least'} {first.limit:.4g} N m at 0 rad/s",
+                  f"{first.excess:.4g} N m beyond", "stall 0.5 N m, no-load 3 rad/s"):
+        assert words in text, (words, text)
+
+
+def test_a_commanded_joint_too_weak_for_the_empty_arm_says_by_how_much(tmp_path):
+    """j2's motor (1 N m, 3 rad/s) cannot carry the arm: the excess at the first sample outside
+    is the full model's inverse dynamics there (rnea on the desired motion) against the
+    envelope's line tau_s (+-1 - qdot / omega_nl) at the desired rate (Eq. 32, by hand)."""
+    robot = load_robot(arm_urdf(tmp_path, efforts=(400.0, 1.0, 60.0)), base="fixed",
+                       visuals=False, locked_joints={"j3": 0.2})
+    q0 = np.array([0.3, -0.6])
+    motion, problem = _problem(robot, ConstraintSet(robot, [_line(robot, q0)]), q0, ("j1", "j2"))
+    bound = problem.open_loop_bound()
+    e = bound.excess
+    assert not bound.feasible_at_zero and e.joint == "j2"
+    assert (e.stall_torque, e.no_load_speed) == (1.0, 3.0)
+    q, qd, qdd = (a[0] for a in motion.sample(np.array([e.time])))
+    assert e.torque == pytest.approx(robot.rnea(q, qd, qdd)[1], rel=1e-9, abs=1e-9)
+    assert e.rate == pytest.approx(qd[1], abs=1e-12)
+    side = 1.0 if e.torque > 0 else -1.0
+    assert e.limit == pytest.approx(side * 1.0 - qd[1] / 3.0, abs=1e-12)
+    assert side * (e.torque - e.limit) > 0
+    assert str(e).startswith(f"j2 at t = {e.time:.3f} s needs {e.torque:.4g} N m")
