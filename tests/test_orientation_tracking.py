@@ -1,4 +1,3 @@
-# ruff: noqa: E501  (the TOML and URDF texts below are kept one entry a line)
 """The closed loop checks the orientation rows of a task (``[dlcc] orientation_tolerance``).
 
 Acceptance found a wrong answer: the tracking tolerance (Eq. 31) saw only the position rows, so a
@@ -28,6 +27,7 @@ from dlcc_pin.orientation import (
 )
 from dlcc_pin.scenario import Scenario, build_study
 from tests.reference.small_urdf import user_arm3_text
+from tests.reference.user_scenarios import kinova_wrists_text
 
 
 def _scenario(text: str, folder: Path | None = None) -> Scenario:
@@ -146,28 +146,9 @@ def test_a_position_only_run_records_no_orientation(planar_study):
 
 # --- acceptance's Kinova wrists on an orientation-only task -----------------------------------
 
-KINOVA_WRISTS = """
-[robot]
-urdf = "kinova"
-base = "fixed"
-ee_frame = "j2s6s200_end_effector"
-free_joints = ["j2s6s200_joint_4", "j2s6s200_joint_5", "j2s6s200_joint_6"]
-initial_configuration = { j2s6s200_joint_1 = 0.0, j2s6s200_joint_2 = 2.9, j2s6s200_joint_3 = 1.3, j2s6s200_joint_4 = 4.2, j2s6s200_joint_5 = 1.4, j2s6s200_joint_6 = 0.0 }
-[task]
-axes = ["rx", "ry", "rz"]
-[task.orientation]
-start = "initial"
-turn = [0.05, 0.0, 0.075]
-duration = 0.5
-[controller]
-type = "lqr"
-R = 0.01
-[dlcc]
-tolerance = 0.005
-motion_dt = 0.05
-precision = 0.05
-m_max = 6.0
-"""
+KINOVA_WRISTS = kinova_wrists_text(
+    duration=0.5, turn=(0.05, 0.0, 0.075), R=0.01, dlcc="precision = 0.05\nm_max = 6.0\n"
+)
 
 
 def test_an_orientation_only_task_is_limited_by_its_orientation(tmp_path):

@@ -31,6 +31,7 @@ import pytest
 from dlcc_pin import cli
 from dlcc_pin.scenario import build_study, check_scenario, load_scenario
 from tests.reference.small_urdf import user_arm3_text
+from tests.reference.user_scenarios import kinova_wrists_text
 
 DATA = Path(__file__).resolve().parent / "data"
 ARM7 = DATA / "arm7.urdf"
@@ -564,25 +565,7 @@ def test_a_misspelt_free_joint_names_its_key(tmp_path, capsys):
     assert rc == 2 and "[robot.free_joints] unknown joint 'wrsit'; valid joint names: elbow, shoulder, wrist" in err
 
 
-ORIENTATION_ONLY = """
-[robot]
-urdf = "kinova"
-base = "fixed"
-ee_frame = "j2s6s200_end_effector"
-free_joints = ["j2s6s200_joint_4", "j2s6s200_joint_5", "j2s6s200_joint_6"]
-initial_configuration = { j2s6s200_joint_1 = 0.0, j2s6s200_joint_2 = 2.9, j2s6s200_joint_3 = 1.3, j2s6s200_joint_4 = 4.2, j2s6s200_joint_5 = 1.4, j2s6s200_joint_6 = 0.0 }
-[task]
-axes = ["rx", "ry", "rz"]
-[task.orientation]
-start = "initial"
-turn = [0.2, 0.0, 0.3]
-duration = 2.0
-[controller]
-type = "lqr"
-[dlcc]
-tolerance = 0.005
-motion_dt = 0.05
-"""
+ORIENTATION_ONLY = kinova_wrists_text(duration=2.0)
 
 
 @pytest.mark.parametrize("given", [None, 0.02])

@@ -9,6 +9,8 @@
   gravity torque formula.
 - :mod:`tests.reference.pendulum_chain`: a chain of coupled inverted pendulums of any even state
   dimension, the nonlinear reference system of the GHJB tests and of ``bench/ghjb.py``.
+- :mod:`tests.reference.small_urdf`, :mod:`tests.reference.user_scenarios`: URDF and scenario
+  texts written by hand, as a user would, shared by several test files.
 
 They share the numbers of the URDFs in ``robots/`` but none of their code; see
 ``robots/README.md`` for the modelling choices both sides follow.
