@@ -461,28 +461,30 @@ def evaluate_point(
     ``version`` is the client's package version: a worker running another version refuses the
     point (error kind ``"version"``) instead of mixing results of two codes.
     """
+    from .scenario import build_study
     from .sweep import apply_variant
 
     t0 = time.perf_counter()
     overrides = dict(overrides)
     mine = _version()
-    key = point_key(scenario_text, overrides, version or mine)
+    keyed = version or mine  # the version in the client's keys
+
+    def failed(key: str, kind: str, message: str) -> PointResult:
+        return error_result(key, overrides, kind, message, time.perf_counter() - t0)
+
     try:
         base = scenario_from_text(scenario_text, source, base_dir)
         sc = apply_variant(base, variant_of(overrides, base))
-    except DlccError as exc:
-        return error_result(key, overrides, "dlcc", str(exc), time.perf_counter() - t0)
-    key = point_key(scenario_text, overrides, version or mine, robot_files_digest(sc))
+    except DlccError as exc:  # no scenario, so no robot file to digest into the key
+        return failed(point_key(scenario_text, overrides, keyed), "dlcc", str(exc))
+    key = point_key(scenario_text, overrides, keyed, robot_files_digest(sc))
     if version is not None and version != mine:
-        return error_result(
-            key, overrides, "version", f"the worker runs dlcc_pin {mine}, the client {version}"
-        )
+        message = f"the worker runs dlcc_pin {mine}, the client {version}"
+        return error_result(key, overrides, "version", message)  # refused: no time spent
     try:
-        from .scenario import build_study
-
         res = build_study(sc).search(progress=False)
     except DlccError as exc:
-        return error_result(key, overrides, "dlcc", str(exc), time.perf_counter() - t0)
+        return failed(key, "dlcc", str(exc))
     lim = res.limiting
     return PointResult(
         key,

@@ -361,3 +361,25 @@ def test_time_scale_map_point_at_one_is_the_scenario_itself(tmp_path):
     assert (result.rows[1].dlcc_kg, result.rows[1].open_loop_bound_kg) == reference_dlcc(plain)
     bounds = [r.open_loop_bound_kg for r in result.rows]
     assert bounds[0] < bounds[1] < bounds[2]  # a faster cycle needs more torque per kg
+
+
+def test_a_workers_error_rows_carry_the_clients_keys():
+    """evaluate_point without a search: a client of another version gets a 'version' row under
+    the key that client plans (its version, the robot file digested); a point the worker cannot
+    parse gets a 'dlcc' row under the key of the text and overrides alone (no robot to
+    digest)."""
+    from dlcc_pin.maps import evaluate_point, robot_files_digest, scenario_from_text
+
+    plan = plan_map(PUMA, ["tolerance=0.002,0.003"])
+    digest = robot_files_digest(scenario_from_text(plan.scenario_text, plan.source, plan.base_dir))
+    assert plan.keys[1] == point_key(plan.scenario_text, {"tolerance": 0.003}, plan.version, digest)
+    args = list(plan.task(1))
+    args[4] = "0.0-other"
+    refused = evaluate_point(*args)
+    assert refused.key == point_key(plan.scenario_text, {"tolerance": 0.003}, "0.0-other", digest)
+    assert refused.error_kind == "version" and refused.elapsed_s == 0.0
+    assert "the client 0.0-other" in refused.error
+    bad = evaluate_point(plan.scenario_text, plan.source, plan.base_dir, {"tolerance": -1.0},
+                         plan.version)
+    assert bad.error_kind == "dlcc" and "tolerance" in bad.error
+    assert bad.key == point_key(plan.scenario_text, {"tolerance": -1.0}, plan.version)
