@@ -668,76 +668,81 @@ def run_map(
     :meth:`MapPlan.task`). ``log`` receives one-line notes (how many points were reused). On
     Ctrl-C the store keeps every finished point and the engine is closed; the final files are
     not written (the next run resumes).
+
+    The folder is locked for the whole map (:func:`~dlcc_pin.outputs.exclusive_folder`): a
+    second client on the same ``out_dir`` raises :class:`~dlcc_pin.errors.OutputError` before
+    it reads or writes anything there, so two clients never interleave ``sweep.jsonl``.
     """
-    from .outputs import check_output_folder
+    from .outputs import check_output_folder, exclusive_folder
 
     t_start = time.perf_counter()
     out = check_output_folder(out_dir, (JSONL_NAME, *MAP_FILES))
-    engine = SerialEngine() if engine is None else engine
-    store = PointStore(out / JSONL_NAME)
-    contents = store.load()
-    done: dict[int, PointResult] = {}
-    todo: list[int] = []
-    for i, key in enumerate(plan.keys):
-        row = contents.rows.get(key)
-        if row is not None and row.reusable:
-            done[i] = row
-        else:
-            todo.append(i)
-    reused = len(done)
-    note = log or (lambda s: None)
-    retried = sum(1 for i in todo if plan.keys[i] in contents.rows)
-    if contents.rows or contents.ignored_lines:
-        note(
-            f"reused {reused} of {len(plan.points)} points from {store.path}"
-            + (f"; {retried} stored error rows computed again" if retried else "")
-            + (
-                f"; {contents.ignored_lines} incomplete line(s) ignored"
-                if contents.ignored_lines
-                else ""
+    with exclusive_folder(out, "dlcc sweep"):  # one client per store, for the whole map
+        engine = SerialEngine() if engine is None else engine
+        store = PointStore(out / JSONL_NAME)
+        contents = store.load()
+        done: dict[int, PointResult] = {}
+        todo: list[int] = []
+        for i, key in enumerate(plan.keys):
+            row = contents.rows.get(key)
+            if row is not None and row.reusable:
+                done[i] = row
+            else:
+                todo.append(i)
+        reused = len(done)
+        note = log or (lambda s: None)
+        retried = sum(1 for i in todo if plan.keys[i] in contents.rows)
+        if contents.rows or contents.ignored_lines:
+            note(
+                f"reused {reused} of {len(plan.points)} points from {store.path}"
+                + (f"; {retried} stored error rows computed again" if retried else "")
+                + (
+                    f"; {contents.ignored_lines} incomplete line(s) ignored"
+                    if contents.ignored_lines
+                    else ""
+                )
             )
-        )
-    failed = sum(1 for r in done.values() if not r.ok)
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
+        failed = sum(1 for r in done.values() if not r.ok)
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
 
-        bar = tqdm(total=len(plan.points), initial=reused, desc="DLCC map", unit="point")
-        bar.set_postfix(failed=failed, reused=reused)
-    workers = None
-    description = getattr(engine, "description", type(engine).__name__)
-    try:
-        with store:
-            if todo:
-                with engine:
-                    description = engine.description
-                    workers = engine.workers
-                    t0 = time.perf_counter()
-                    for i, outcome in engine.run(point_fn, [(i, plan.task(i)) for i in todo]):
-                        row = _as_row(plan, i, outcome, t0)
-                        store.append(row)
-                        done[i] = row
-                        failed += not row.ok
-                        if bar is not None:
-                            bar.update(1)
-                            bar.set_postfix(failed=failed, reused=reused)
-    finally:
-        if bar is not None:
-            bar.close()
-    rows = tuple(done[i] for i in range(len(plan.points)))
-    result = MapResult(
-        plan,
-        rows,
-        reused,
-        len(todo),
-        failed,
-        contents.ignored_lines,
-        description,
-        workers,
-        time.perf_counter() - t_start,
-    )
-    paths = write_map_outputs(result, out, figure=figure)
-    return MapResult(**{**result.__dict__, "paths": paths})
+            bar = tqdm(total=len(plan.points), initial=reused, desc="DLCC map", unit="point")
+            bar.set_postfix(failed=failed, reused=reused)
+        workers = None
+        description = getattr(engine, "description", type(engine).__name__)
+        try:
+            with store:
+                if todo:
+                    with engine:
+                        description = engine.description
+                        workers = engine.workers
+                        t0 = time.perf_counter()
+                        for i, outcome in engine.run(point_fn, [(i, plan.task(i)) for i in todo]):
+                            row = _as_row(plan, i, outcome, t0)
+                            store.append(row)
+                            done[i] = row
+                            failed += not row.ok
+                            if bar is not None:
+                                bar.update(1)
+                                bar.set_postfix(failed=failed, reused=reused)
+        finally:
+            if bar is not None:
+                bar.close()
+        rows = tuple(done[i] for i in range(len(plan.points)))
+        result = MapResult(
+            plan,
+            rows,
+            reused,
+            len(todo),
+            failed,
+            contents.ignored_lines,
+            description,
+            workers,
+            time.perf_counter() - t_start,
+        )
+        paths = write_map_outputs(result, out, figure=figure)
+        return MapResult(**{**result.__dict__, "paths": paths})
 
 
 # --- the final files -----------------------------------------------------------------------------

@@ -16,6 +16,9 @@ an array ``run_id``), so a reader can tell which files belong together.
   either the previous complete run or the new complete one. Files of the previous run that the
   new run does not write (listed in the previous ``result.json``) are removed; files the tool
   did not write are never touched.
+- :func:`exclusive_folder` holds an exclusive lock on an output folder for as long as one
+  process appends to it (``dlcc sweep``): a second process on the same folder gets an
+  :class:`~dlcc_pin.errors.OutputError` before it reads or writes anything there.
 - :func:`terminate_as_interrupt` turns SIGTERM into :class:`KeyboardInterrupt` while a run
   writes, so that the clean-up runs (Python's default SIGTERM action kills without it).
 """
@@ -24,6 +27,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import fcntl
 import hashlib
 import json
 import os
@@ -286,6 +290,59 @@ def _signals_held() -> Iterator[None]:
                 signal.raise_signal(pending[0])
 
 
+def lock_path(folder: Path) -> Path:
+    """The lock file of an existing output folder: ``.NAME.dlcc-lock`` beside it (its real
+    path, so a symlink and its target share one lock), or ``.dlcc-lock`` inside it when its
+    parent cannot be written. Left in place after use: it holds no data, and removing it would
+    let a third process lock a new file while a second still holds the old one."""
+    real = Path(folder).resolve()
+    if real.parent != real and os.access(real.parent, os.W_OK | os.X_OK):
+        return real.parent / f".{real.name}.dlcc-lock"
+    return real / ".dlcc-lock"
+
+
+@contextlib.contextmanager
+def exclusive_folder(out: str | Path, what: str = "dlcc sweep") -> Iterator[Path]:
+    """Hold an exclusive lock on the folder ``out`` (created if missing) while the block runs;
+    yields the lock file (:func:`lock_path`).
+
+    The lock is ``fcntl.flock`` on the lock file, taken without waiting; the holder writes its
+    pid into it. The kernel releases it when the file is closed: at the end of the block, or
+    when the process ends in any way (SIGKILL included), so a dead holder never blocks the
+    folder. (A child forked while the lock is held shares it until that child ends too.)
+
+    Raises:
+        OutputError: another process holds the lock (the message gives its pid, as it wrote
+            it, and says what to do), or the lock file cannot be created.
+    """
+    folder = Path(out)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        path = lock_path(folder)
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+    except OSError as exc:
+        raise OutputError(
+            f"output folder {quote(str(folder))}: cannot create its lock file: "
+            f"{exc.strerror or exc}", folder
+        ) from exc
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode("ascii", "replace").strip()
+            pid = f", pid {holder}" if holder.isdigit() else ""
+            raise OutputError(
+                f"output folder {quote(str(folder))} is in use by another {what}{pid} (one "
+                "process writes a folder at a time): wait for it to end, or give another --out",
+                folder,
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield path
+    finally:
+        os.close(fd)  # releases the lock
+
+
 def _raise_interrupt(signum, frame) -> None:
     raise KeyboardInterrupt(f"signal {signum}")
 
@@ -308,7 +365,9 @@ __all__ = [
     "SWEEP_FILES",
     "OutputFolder",
     "check_output_folder",
+    "exclusive_folder",
     "file_manifest",
+    "lock_path",
     "new_run_id",
     "previous_run_files",
     "terminate_as_interrupt",

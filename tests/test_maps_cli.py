@@ -5,6 +5,7 @@ sweep.png; the same command again reuses every point; bad input is one ``error:`
 from __future__ import annotations
 
 import json
+import os
 
 import pytest
 from test_maps import PUMA, reference_dlcc
@@ -79,3 +80,62 @@ def test_sweep_help_names_ranges_and_engines(capsys):
         main(["sweep", "--help"])
     text = capsys.readouterr().out
     assert "START:STOP:N" in text and "--scheduler" in text and "sweep.jsonl" in text
+
+
+_HOLDER = (
+    "import sys\n"
+    "from dlcc_pin.outputs import exclusive_folder\n"
+    "with exclusive_folder(sys.argv[1]):\n"
+    "    print('locked', flush=True)\n"
+    "    sys.stdin.read()\n"
+)
+
+
+def _holder(folder):
+    """Another process holding ``folder``'s sweep lock until its stdin closes."""
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-c", _HOLDER, str(folder)], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline() == "locked\n"
+    return proc
+
+
+def test_a_second_client_on_a_locked_folder_is_refused(tmp_path, capsys):
+    """While another process holds the folder, ``dlcc sweep`` into it is one error line naming
+    that process, exit 2, and the folder's files are byte for byte as they were (even a torn
+    last line, which a client holding the folder would cut); once that process ends (closed
+    normally, or SIGKILLed: flock is released by the kernel) the folder can be taken again."""
+    import signal
+
+    from dlcc_pin.outputs import exclusive_folder, lock_path
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "sweep.jsonl").write_bytes(b'{"key": "abc", "name": "x"}\n{"key": "de')
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    proc = _holder(out)
+    try:
+        code = main(["sweep", str(PUMA), *SETS, "--workers", "0", "--no-progress",
+                     "--out", str(out)])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and "Traceback" not in "\n".join(err)
+        errors = [line for line in err if line.startswith("error: ")]
+        assert len(errors) == 1 and errors == err[-1:]
+        assert f"is in use by another dlcc sweep, pid {proc.pid} (one process" in errors[0]
+        assert "give another --out" in errors[0]
+        assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    finally:
+        proc.stdin.close()
+        proc.wait(timeout=30)
+    with exclusive_folder(out) as path:  # released at the holder's end
+        assert path == lock_path(out) and path.parent == tmp_path
+        assert path.read_text() == f"{os.getpid()}\n"
+    proc = _holder(out)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+    proc.stdin.close()
+    with exclusive_folder(out):
+        pass
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
