@@ -22,12 +22,15 @@ command never leaves the envelope. The DLCC is the largest feasible payload, fou
 its *margin* (:attr:`SimulationResult.margin`: the largest ratio of a checked quantity to its
 limit, max ||X_d - X|| / alpha and, in strict-torque mode, the command against the envelope),
 which is continuous in the payload and crosses 1 where feasibility is lost. With
-``root_finding=True`` (the default) the bisection brackets and narrows on ``margin - 1`` with the
-Illinois variant of regula falsi on the payload grid (infeasible trials run on past their
-violation, up to a margin of ``MARGIN_CAP``, so that their margin is measured too; once a
-trial is infeasible, the search follows the margin it exceeds, since another one, a joint limit
-the arm leaves as the payload grows, need not increase), with a
-bisection step whenever an interval fails to halve in two steps; it ends, like the bisection, with
+``root_finding=True`` (the default) the bisection brackets and narrows on ``margin - 1`` on the
+payload grid: inverse quadratic interpolation through the three trials nearest the root whose
+margin is exact (as in Brent's method), the Illinois variant of regula falsi on the bracket when
+fewer are known or the estimate falls outside it, and a bisection step whenever a move between
+trials is not less than half the move before the last (Brent's safeguard). Infeasible trials run
+on past their violation, up to a margin of ``MARGIN_CAP``, so that their margin is measured too
+(a run stopped there gives only a lower bound, used by regula falsi but never interpolated);
+once a trial is infeasible, the search follows the margin it exceeds, since another one, a joint
+limit the arm leaves as the payload grows, need not increase. It ends, like the bisection, with
 a verified feasible grid point and a verified infeasible one a grid step above. Where the margins
 are ill-behaved (a trial whose margin disagrees with its verdict, a design failure, margins that
 do not increase with the payload) it falls back to plain bisection for the rest of the search.
@@ -269,7 +272,7 @@ class DlccResult:
         method: ``"bisection"`` or ``"scan"`` (what was asked for).
         elapsed_s: wall time of the search [s].
         non_monotone: payloads below the DLCC found infeasible by ``monotone_check``.
-        found_by: ``"illinois"`` (root finding on the margin), ``"bisection"`` or ``"scan"``.
+        found_by: ``"brent"`` (root finding on the margin, Brent-style), ``"bisection"`` or ``"scan"``.
         fallback: why root finding gave way to bisection, if it did.
         orientation_tolerance_rad: the orientation tolerance [rad] of a task with orientation
             rows (None for a position-only task).
@@ -480,7 +483,12 @@ def _orientation_tolerance(problem) -> float | None:
     return problem.orientation_tolerance if rows else None
 
 
-MARGIN_CAP = 2.0  # infeasible root-finding trials run on until their margin reaches this
+#: Infeasible root-finding trials run on until their margin reaches this [-]. A higher cap
+#: measures more margins exactly (and a censored end divides the bracket by about the cap), a
+#: lower one stops infeasible runs sooner. 3 took the fewest simulations over the shipped
+#: scenarios in both controller modes (2: 70 in all, 3: 62, 4 and 8: more on the steep margins
+#: of the payload-aware designs; bench/dlcc_search.py prints the counts).
+MARGIN_CAP = 3.0
 
 
 @dataclass(frozen=True)
@@ -687,7 +695,7 @@ def _search_grid(s: _Search) -> tuple[int, int | None, str, str | None]:
     if s.use_margins:
         pair = s.run_batch if s.pool.size else None
         lo, hi, fallback = _root_search(s.run, s.runs, first, k_cap, pair)
-        found_by = "illinois" if fallback is None else "bisection"
+        found_by = "brent" if fallback is None else "bisection"
     else:
         lo, hi = _bracket(s.run, 0, first, k_cap)
     if hi is not None:
@@ -740,14 +748,25 @@ def _root_search(
             # crosses 1 at the answer; others (a joint limit that relaxes with the payload,
             # say) need not grow with the payload
             searched.append(max(res.margins, key=res.margins.get))
-        margin = res.margins.get(searched[0], math.nan) if searched else res.margin
-        phi = min(margin, MARGIN_CAP) - 1.0  # a run stopped at the cap: censored there
+        phi, _ = value(k)
         if not math.isfinite(phi) or (phi <= 0.0) != ok:
             return ok, None, (
-                f"the margin at trial {k} ({margin:.6g}) disagrees with its verdict "
+                f"the margin at trial {k} ({phi + 1.0:.6g}) disagrees with its verdict "
                 f"({'feasible' if ok else res.violation})"
             )
         return ok, phi, None
+
+    def value(k: int) -> tuple[float, bool]:
+        """(margin - 1 of run k on the searched margin, whether it is exact): a run stopped
+        before its end (at the cap, or diverged) has only a lower bound, censored at the cap."""
+        res = runs[k]
+        margin = res.margins.get(searched[0], math.nan) if searched else res.margin
+        exact = getattr(res, "completed", True) and margin < MARGIN_CAP
+        return min(margin, MARGIN_CAP) - 1.0, exact
+
+    def measured() -> list[tuple[int, float]]:
+        """The trials whose margin is exact, (grid index, margin - 1)."""
+        return [(i, phi) for i in runs for phi, exact in [value(i)] if exact]
 
     lo, f_lo = 0, f(0)[1]
     if f_lo is None:
@@ -772,20 +791,18 @@ def _root_search(
         return lo, hi, f"no usable {searched[0]!r} margin at trial {lo}"
     side, r_last = 0, math.inf
     w_lo, w_hi = f_lo, f_hi  # Illinois-weighted end values
-    window, width = 0, hi - lo
+    steps = [math.inf, math.inf]  # the last two moves between trials [grid steps]
+    k_last = hi
     while hi - lo > 1:
-        bisect = False
-        if window == 3:  # three steps since the last look: bisect once if it did not halve
-            bisect, window, width = hi - lo > width / 2, 0, hi - lo
-        window += 1
-        if bisect:
+        # the grid point at or below the estimated root: the answer if the estimate is right
+        r = _estimate_root(measured(), lo, hi, lo + (hi - lo) * (-w_lo) / (w_hi - w_lo))
+        k = min(max(math.floor(r), lo + 1), hi - 1)
+        if abs(k - k_last) > steps[-2] / 2:  # Brent's safeguard: moves must shrink
             k = (lo + hi) // 2
-        else:  # the grid point at or below the interpolated root: the answer if it is right
-            r = lo + (hi - lo) * (-w_lo) / (w_hi - w_lo)
-            k = min(max(math.floor(r), lo + 1), hi - 1)
-            if pair is not None and k + 1 < hi and abs(r - r_last) < 2.0:
-                pair([k, k + 1])  # the estimate has settled: its neighbour decides next
-            r_last = r
+        elif pair is not None and k + 1 < hi and abs(r - r_last) < 2.0:
+            pair([k, k + 1])  # the estimate has settled: its neighbour decides next
+        r_last = r
+        steps, k_last = [steps[-1], abs(k - k_last)], k
         ok, phi, why = f(k, last=k == lo + 1)
         if why is not None:
             if ok:
@@ -806,6 +823,33 @@ def _root_search(
             w_lo = w_lo / 2 if side == 1 else f_lo
             side = 1
     return lo, hi, None
+
+
+def _estimate_root(points: list[tuple[int, float]], lo: int, hi: int, fallback: float) -> float:
+    """The payload grid index where ``margin - 1`` is estimated to cross zero inside (lo, hi):
+    inverse quadratic interpolation through the three exact trials nearest the root (smallest
+    ``|margin - 1|``, as in Brent's method), a secant through two when only two are known,
+    ``fallback`` (the Illinois regula falsi on the bracket) when there are fewer or the
+    estimate falls outside the bracket."""
+    near: list[tuple[int, float]] = []
+    for k, phi in sorted(points, key=lambda p: abs(p[1])):
+        if all(phi != other for _, other in near):
+            near.append((k, phi))
+        if len(near) == 3:
+            break
+    if len(near) == 3:
+        (a, fa), (b, fb), (c, fc) = near
+        r = (
+            a * fb * fc / ((fa - fb) * (fa - fc))
+            + b * fa * fc / ((fb - fa) * (fb - fc))
+            + c * fa * fb / ((fc - fa) * (fc - fb))
+        )
+    elif len(near) == 2:
+        (a, fa), (b, fb) = near
+        r = a - fa * (b - a) / (fb - fa)
+    else:
+        return fallback
+    return r if math.isfinite(r) and lo < r < hi else fallback
 
 
 def _design_mode(problem) -> dict:

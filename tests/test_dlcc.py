@@ -398,7 +398,7 @@ def test_root_finding_equals_bisection_on_the_short_motion(short_problem, short_
     when it is feasible, and grows with the payload."""
     fast = find_dlcc(short_problem, precision=0.1, progress=False)
     plain = find_dlcc(short_problem, precision=0.1, progress=False, root_finding=False)
-    assert fast.found_by == "illinois" and fast.fallback is None
+    assert fast.found_by == "brent" and fast.fallback is None
     assert plain.found_by == "bisection"
     assert fast.dlcc_kg == pytest.approx(plain.dlcc_kg, abs=1e-9)
     assert fast.next_infeasible_kg == pytest.approx(plain.next_infeasible_kg, abs=1e-9)
@@ -410,7 +410,7 @@ def test_root_finding_equals_bisection_on_the_short_motion(short_problem, short_
     margins = [t.margin for t in trials if t.feasible]
     assert margins == sorted(margins)
     d = fast.to_dict()["search"]
-    assert d == {"found_by": "illinois", "simulations": fast.simulations, "fallback": None}
+    assert d == {"found_by": "brent", "simulations": fast.simulations, "fallback": None}
     # the limiting run is recorded up to its first violation, as a stopped run would be
     run = fast.limiting_run
     assert run.tracking_error[-1] > run.tolerance_m and not run.completed
@@ -471,7 +471,7 @@ def test_root_finding_finds_the_largest_feasible_grid_point(margin):
     best = max(m for m in grid if margin(m) <= 1.0)
     assert res.dlcc_kg == pytest.approx(best, abs=1e-9)
     assert res.next_infeasible_kg == pytest.approx(best + 0.01, abs=1e-9)
-    assert res.found_by == "illinois"
+    assert res.found_by == "brent"
     plain = find_dlcc(_SyntheticProblem(margin), precision=0.01, progress=False,
                       root_finding=False)
     assert plain.dlcc_kg == pytest.approx(best, abs=1e-9)
@@ -507,7 +507,7 @@ def test_worker_processes_give_the_serial_answer(short_problem):
     parallel = find_dlcc(short_problem, precision=0.1, progress=False, workers=2)
     assert parallel.dlcc_kg == serial.dlcc_kg
     assert parallel.next_infeasible_kg == serial.next_infeasible_kg
-    assert parallel.found_by == serial.found_by == "illinois"
+    assert parallel.found_by == serial.found_by == "brent"
     verdicts = {t.payload_kg: t.feasible for t in parallel.trials}
     for t in serial.trials:
         assert verdicts[t.payload_kg] == t.feasible
@@ -529,6 +529,6 @@ def test_root_finding_searches_the_margin_the_infeasible_end_exceeds():
 
     prob = TwoMargins(lambda m: 0.01 + 0.004 * m**2)  # tracking crosses 1 at 15.73 kg
     res = find_dlcc(prob, precision=0.01, progress=False)
-    assert res.found_by == "illinois", res.fallback
+    assert res.found_by == "brent", res.fallback
     assert res.dlcc_kg == pytest.approx(15.73, abs=1e-9)
     assert res.simulations <= 10

@@ -21,6 +21,6 @@ def test_strict_dlcc_matches_the_open_loop_bound(planar_scenario, planar_study):
     assert result.limiting is not None and result.limiting.constraint == "torque"
     assert result.limiting.joint == result.open_loop.joint
     # found by root finding on the torque margin (1 + command's excess over the envelope / tau_s)
-    assert result.found_by == "illinois", result.fallback
+    assert result.found_by == "brent", result.fallback
     for t in result.trials:
         assert (t.margin <= 1.0) == t.feasible
