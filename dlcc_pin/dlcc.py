@@ -272,7 +272,8 @@ class DlccResult:
         method: ``"bisection"`` or ``"scan"`` (what was asked for).
         elapsed_s: wall time of the search [s].
         non_monotone: payloads below the DLCC found infeasible by ``monotone_check``.
-        found_by: ``"brent"`` (root finding on the margin, Brent-style), ``"bisection"`` or ``"scan"``.
+        found_by: ``"brent"`` (root finding on the margin, Brent-style), ``"bisection"`` or
+            ``"scan"``.
         fallback: why root finding gave way to bisection, if it did.
         orientation_tolerance_rad: the orientation tolerance [rad] of a task with orientation
             rows (None for a position-only task).
