@@ -494,9 +494,9 @@ def _integrate(run: _Run, opts: SimulationOptions) -> _Recording:
                 break
             if k == K - 1:
                 break
-            k2 = stage(j + 1, [a + h2 * b for a, b in zip(x, k1, strict=True)])[0]
-            k3 = stage(j + 1, [a + h2 * b for a, b in zip(x, k2, strict=True)])[0]
-            k4 = stage(n_half + k, [a + dt * b for a, b in zip(x, k3, strict=True)])[0]
+            k2 = stage(j + 1, x, h2, k1)[0]  # at x + h2 k1
+            k3 = stage(j + 1, x, h2, k2)[0]
+            k4 = stage(n_half + k, x, dt, k3)[0]
             x = [
                 a + h6 * (b + 2.0 * c + 2.0 * d + e)
                 for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)
@@ -640,8 +640,9 @@ class StageSamples:
         x_d: the desired non-redundant state there, rows as lists.
         fast: the non-redundant coordinates are plain Pinocchio coordinates (not part of a
             planar joint), so a stage only writes them into the precomputed Pinocchio vectors:
-        qp_rows, vp_rows: Pinocchio q and v at each stage time (non-redundant entries to be
-            overwritten by the state);
+        qp_rows, vp_rows: Pinocchio q and v at each stage time, the redundant entries from the
+            desired motion; scratch rows: a stage writes its state into the non-redundant
+            entries (all of them, every time) instead of copying the row;
         w_rows: ``T qddot_r + Tdot qdot``: the Pinocchio acceleration whose RNEA gives
             ``h_n = M_nr qddot_r + C_n + G_n`` (paper Eq. 12) on the non-redundant rows.
     """
@@ -708,7 +709,10 @@ class StageGrid(StageSamples):
         hit = self._targets.get(id(task))
         if hit is None or hit[0] is not task:
             steps = slice(0, self.n_half, 2)
-            qp = self.qp_rows[steps] if self.fast else None
+            qp = None  # not the scratch qp_rows: their non-redundant entries are a run's
+            if self.fast:
+                at = (self.q_d[steps], self.qd_d[steps], self.qdd_d[steps])
+                qp = self._robot.to_pinocchio_batch(*at)[0]
             targets = StepTargets(self._robot, task, self.half[steps], self.q_d[steps], qp)
             hit = (task, targets)
             self._targets[id(task)] = hit
@@ -791,9 +795,11 @@ def _stage_function(
     grid: StageSamples,
     fast: bool,
 ):
-    """``stage(j, x) -> (xdot, u, tau, qddot_nr, ctx)`` at stage index j and state x (lists of
-    floats): the command u of the controller, the applied torque tau (Eq. 33) and the
-    derivative (Eq. 14-15). ``ctx`` is what the step's recording needs (Pinocchio q and v).
+    """``stage(j, x, h=0, d=None) -> (xdot, u, tau, qddot_nr, ctx)`` at stage index j and state
+    x (lists of floats), or at ``x + h d`` when the Runge-Kutta increment d is given (the sum
+    made inside, on scalars where the stage is written out): the command u of the controller,
+    the applied torque tau (Eq. 33) and the derivative (Eq. 14-15). ``ctx`` is what the step's
+    recording needs (Pinocchio q and v).
 
     On the fast path (``grid.fast``) a stage makes one ``crba`` and one ``rnea`` on the plant
     (plus the design model's, when the controller's differs and its law needs them) and
@@ -841,13 +847,15 @@ def _stage_function(
     if m == 3 and not angle:
         return _stage_three(locals())
 
-    def stage(j, x):
-        qp = QP[j].copy()
+    def stage(j, x, h=0.0, d=None):
+        if d is not None:
+            x = [a + h * b for a, b in zip(x, d, strict=True)]
+        qp = QP[j]  # scratch row: every non-redundant entry is written
         for i, iq in same:
             qp[iq] = x[i]
         for i, iq in angle:
             qp[iq], qp[iq + 1] = cos(x[i]), sin(x[i])
-        vp = VP[j].copy()
+        vp = VP[j]
         for i, p in vel:
             vp[p] = x[i]
         Mp = crba(model, data, qp)
@@ -877,7 +885,7 @@ def _stage_function(
             ui = u[i]
             tau.append(hi if ui > hi else (lo if ui < lo else ui))
         acc = solve(M, list(map(sub, tau, h)))
-        return x[m:] + acc, u, tau, acc, (qp, vp, j)
+        return x[m:] + acc, u, tau, acc, (qp, Mp, hp)
 
     return stage
 
@@ -909,12 +917,15 @@ def _stage_two(env: dict):
     else:
         QDD, (kp0, kp1), (kd0, kd1) = env["QDD"], env["kp"], env["kd"]
 
-    def stage(j, x):
+    def stage(j, x, h=0.0, d=None):
         x0, x1, x2, x3 = x
-        qp = QP[j].copy()
+        if d is not None:
+            d0, d1, d2, d3 = d
+            x0, x1, x2, x3 = x0 + h * d0, x1 + h * d1, x2 + h * d2, x3 + h * d3
+        qp = QP[j]  # scratch row: every non-redundant entry is written
         qp[s0] = x0
         qp[s1] = x1
-        vp = VP[j].copy()
+        vp = VP[j]
         vp[p0] = x2
         vp[p1] = x3
         Mp = crba(model, data, qp)
@@ -965,7 +976,7 @@ def _stage_two(env: dict):
         b0, b1 = t0 - h0, t1 - h1
         det = m00 * m11 - m01 * m01
         acc = [(m11 * b0 - m01 * b1) / det, (m00 * b1 - m01 * b0) / det]
-        return [x2, x3, *acc], [u0, u1], [t0, t1], acc, (qp, vp, j)
+        return [x2, x3, *acc], [u0, u1], [t0, t1], acc, (qp, Mp, hp)
 
     return stage
 
@@ -976,7 +987,9 @@ def _generic_stage(plant, controller, motors, grid):
     m = plant.m
     q_d, qd_d, qdd_d = grid.q_d, grid.qd_d, grid.qdd_d
 
-    def stage(j, x):
+    def stage(j, x, h=0.0, d=None):
+        if d is not None:
+            x = [a + h * b for a, b in zip(x, d, strict=True)]
         xs = np.array(x)
         terms = plant.terms_from(xs, q_d[j], qd_d[j], qdd_d[j])
         u = controller.command(j, xs, terms)
@@ -1026,11 +1039,15 @@ def _stage_three(env: dict):
         hi, lo = ts - shift, -ts - shift
         return hi if u > hi else (lo if u < lo else u)
 
-    def stage(j, x):
+    def stage(j, x, h=0.0, d=None):
         x0, x1, x2, x3, x4, x5 = x
-        qp = QP[j].copy()
+        if d is not None:
+            d0, d1, d2, d3, d4, d5 = d
+            x0, x1, x2 = x0 + h * d0, x1 + h * d1, x2 + h * d2
+            x3, x4, x5 = x3 + h * d3, x4 + h * d4, x5 + h * d5
+        qp = QP[j]  # scratch row: every non-redundant entry is written
         qp[s0], qp[s1], qp[s2] = x0, x1, x2
-        vp = VP[j].copy()
+        vp = VP[j]
         vp[p0], vp[p1], vp[p2] = x3, x4, x5
         Mp = crba(model, data, qp)
         hp = rnea(model, data, qp, vp, W[j])
@@ -1070,7 +1087,7 @@ def _stage_three(env: dict):
                 u2 = uff[2] - (r20 * y0 + r21 * y1 + r22 * y2)
         t0, t1, t2 = clip(u0, ts0, sl0 * x3), clip(u1, ts1, sl1 * x4), clip(u2, ts2, sl2 * x5)
         acc = list(solve(*M, t0 - h0, t1 - h1, t2 - h2))
-        return [x3, x4, x5, *acc], [u0, u1, u2], [t0, t1, t2], acc, (qp, vp, j)
+        return [x3, x4, x5, *acc], [u0, u1, u2], [t0, t1, t2], acc, (qp, Mp, hp)
 
     return stage
 
@@ -1105,6 +1122,22 @@ def _solver(m: int):
     return lambda A, b: np.linalg.solve(np.reshape(A, (m, m)), b).tolist()
 
 
+def _distance(rows: list[int]):
+    """``err(ee, target) = sqrt(sum((ee[r] - target[i])**2))`` over the task's position rows
+    (Eq. 31) [m], written out for the usual one to three rows (the same sum, in order)."""
+    sqrt = math.sqrt
+    if len(rows) == 2:
+        r0, r1 = rows
+        return lambda ee, tk: sqrt((ee[r0] - tk[0]) ** 2 + (ee[r1] - tk[1]) ** 2)
+    if len(rows) == 3:
+        r0, r1, r2 = rows
+        return lambda ee, tk: sqrt(
+            (ee[r0] - tk[0]) ** 2 + (ee[r1] - tk[1]) ** 2 + (ee[r2] - tk[2]) ** 2
+        )
+    pairs = list(enumerate(rows))
+    return lambda ee, tk: sqrt(sum((ee[r] - tk[i]) ** 2 for i, r in pairs))
+
+
 def _step_recorder(
     plant: ReducedModel, task: FrameTask, grid: StageGrid, targets: StepTargets, fast: bool
 ):
@@ -1131,24 +1164,27 @@ def _step_recorder(
 
     model, data = robot.model, robot.data
     fid = robot.frame_id(task.frame)
-    W = grid.w_rows
     pv = [int(i) for i in plant.idx_nr]
     pr = [int(i) for i in plant.idx_r]
-    fk, place, rnea = pin.forwardKinematics, pin.updateFramePlacement, pin.rnea
+    fk, place = pin.forwardKinematics, pin.updateFramePlacement
+
+    # U = rnea(q, v, a) is affine in a, and a differs from the stage's W[j] only on the
+    # non-redundant rows (W is 0 there), by qddot_nr: U_r = h_r + M_rn qddot_nr, from the
+    # stage's own crba (upper triangle) and rnea
+    cross = [[(min(p, c), max(p, c)) for c in pv] for p in pr]
+    err_of = _distance(rows)
 
     def record(k, ctx, acc):
-        qp, vp, j = ctx
+        qp, Mp, hp = ctx
         fk(model, data, qp)
         M = place(model, data, fid)
         ee = M.translation.tolist()
-        tk = target[k]
-        err = sqrt(sum((ee[r] - tk[i]) ** 2 for i, r in enumerate(rows)))
+        err = err_of(ee, target[k])
         ang = angle(k, M.rotation) if angle is not None else 0.0
-        a = W[j].copy()
-        for i, p in enumerate(pv):
-            a[p] = acc[i]
-        U = rnea(model, data, qp, vp, a)
-        return ee, err, ang, [U.item(p) for p in pr]
+        return ee, err, ang, [
+            hp.item(p) + sum([Mp.item(ix) * a for ix, a in zip(row, acc, strict=True)])
+            for p, row in zip(pr, cross, strict=True)
+        ]
 
     return record
 

@@ -174,3 +174,36 @@ def test_margins_are_continuous_and_match_the_verdict(planar_study):
     light = simulate(plant.with_robot(plant.robot.with_payload(1.0)), ctrl, problem.motors,
                      problem.task, **kw)
     assert light.feasible and light.margin <= 1.0
+
+
+class _OnlyX:
+    """The planar task's x row alone (its other attributes the task's): the desired y of its
+    targets then comes from forward kinematics of the desired motion."""
+
+    def __init__(self, task):
+        self.__dict__.update(task.__dict__)
+        self.rows, self._task = [0], task
+
+    def target_batch(self, times):
+        return (self._task.target_batch(times)[0][:, :1],)
+
+
+def test_scratch_rows_do_not_leak_into_the_desired_motion(planar_study):
+    """A stage writes its state into the step grid's Pinocchio rows (scratch rows, not copied):
+    after a run that leaves the desired motion, the grid's targets for another task are still
+    the desired motion's (forward kinematics of the paper coordinates, to 1e-12 m)."""
+    from dlcc_pin.simulate import StepTargets, stage_grid
+
+    problem = variant(planar_study, aware=False)
+    plant = problem.empty.with_robot(problem.empty.robot.with_payload(8.0))
+    ctrl = problem.controller_for(plant)
+    run = simulate(plant, ctrl, problem.motors, problem.task, tolerance=problem.tolerance,
+                   dt=0.0025, duration=3.0, stop_on_violation=False)
+    assert np.abs(run.ee[:, 1] - run.ee_des[:, 1]).max() > 1e-3  # the run left the motion in y
+    grid = stage_grid(plant, round(3.0 / 0.0025), 3.0)
+    only_x = _OnlyX(problem.task)
+    later = grid.task_targets(only_x)
+    steps = slice(0, grid.n_half, 2)
+    plain = StepTargets(plant.robot, only_x, grid.half[steps], grid.q_d[steps])
+    np.testing.assert_allclose(later.desired_ee, plain.desired_ee, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(later.desired_ee[:, 1], run.ee_des[:, 1], rtol=0, atol=1e-9)
