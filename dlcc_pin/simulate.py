@@ -885,7 +885,7 @@ def _stage_function(
             ui = u[i]
             tau.append(hi if ui > hi else (lo if ui < lo else ui))
         acc = solve(M, list(map(sub, tau, h)))
-        return x[m:] + acc, u, tau, acc, (qp, Mp, hp)
+        return x[m:] + acc, u, tau, acc, (qp, vp, j, Mp, hp)
 
     return stage
 
@@ -976,7 +976,7 @@ def _stage_two(env: dict):
         b0, b1 = t0 - h0, t1 - h1
         det = m00 * m11 - m01 * m01
         acc = [(m11 * b0 - m01 * b1) / det, (m00 * b1 - m01 * b0) / det]
-        return [x2, x3, *acc], [u0, u1], [t0, t1], acc, (qp, Mp, hp)
+        return [x2, x3, *acc], [u0, u1], [t0, t1], acc, (qp, vp, j, Mp, hp)
 
     return stage
 
@@ -1087,7 +1087,7 @@ def _stage_three(env: dict):
                 u2 = uff[2] - (r20 * y0 + r21 * y1 + r22 * y2)
         t0, t1, t2 = clip(u0, ts0, sl0 * x3), clip(u1, ts1, sl1 * x4), clip(u2, ts2, sl2 * x5)
         acc = list(solve(*M, t0 - h0, t1 - h1, t2 - h2))
-        return [x3, x4, x5, *acc], [u0, u1, u2], [t0, t1, t2], acc, (qp, Mp, hp)
+        return [x3, x4, x5, *acc], [u0, u1, u2], [t0, t1, t2], acc, (qp, vp, j, Mp, hp)
 
     return stage
 
@@ -1138,6 +1138,53 @@ def _distance(rows: list[int]):
     return lambda ee, tk: sqrt(sum((ee[r] - tk[i]) ** 2 for i, r in pairs))
 
 
+def _base_forces(W: list, pv: list[int], pr: list[int], model, data):
+    """``base(ctx, qddot_nr) -> U_r``: the forces on the redundant coordinates at a step's first
+    stage (``ctx = (qp, vp, j, Mp, hp)``, that stage's Pinocchio q, v, stage index, crba and
+    rnea) [N, N m]. RNEA is affine in the acceleration, and the step's acceleration differs
+    from the stage's ``W[j]`` only on the non-redundant rows (0 in W), by qddot_nr: so
+    ``U_r = h_r + M_rn qddot_nr`` from the stage's own crba (upper triangle) and rnea, written
+    out for two and three non-redundant joints; above that a second rnea is cheaper."""
+
+    def ix(a: int, b: int) -> tuple[int, int]:
+        return (min(a, b), max(a, b))
+
+    if len(pv) == 2:
+        c0, c1 = pv
+        two = [(p, ix(p, c0), ix(p, c1)) for p in pr]
+
+        def base_two(ctx, acc):
+            Mp, hp = ctx[3], ctx[4]
+            a0, a1 = acc
+            return [hp.item(p) + Mp.item(i0) * a0 + Mp.item(i1) * a1 for p, i0, i1 in two]
+
+        return base_two
+    if len(pv) == 3:
+        c0, c1, c2 = pv
+        three = [(p, ix(p, c0), ix(p, c1), ix(p, c2)) for p in pr]
+
+        def base_three(ctx, acc):
+            Mp, hp = ctx[3], ctx[4]
+            a0, a1, a2 = acc
+            return [
+                hp.item(p) + Mp.item(i0) * a0 + Mp.item(i1) * a1 + Mp.item(i2) * a2
+                for p, i0, i1, i2 in three
+            ]
+
+        return base_three
+    rnea = pin.rnea
+
+    def base_rnea(ctx, acc):
+        qp, vp, j = ctx[0], ctx[1], ctx[2]
+        a = W[j].copy()
+        for i, p in enumerate(pv):
+            a[p] = acc[i]
+        U = rnea(model, data, qp, vp, a)
+        return [U.item(p) for p in pr]
+
+    return base_rnea
+
+
 def _step_recorder(
     plant: ReducedModel, task: FrameTask, grid: StageGrid, targets: StepTargets, fast: bool
 ):
@@ -1168,23 +1215,16 @@ def _step_recorder(
     pr = [int(i) for i in plant.idx_r]
     fk, place = pin.forwardKinematics, pin.updateFramePlacement
 
-    # U = rnea(q, v, a) is affine in a, and a differs from the stage's W[j] only on the
-    # non-redundant rows (W is 0 there), by qddot_nr: U_r = h_r + M_rn qddot_nr, from the
-    # stage's own crba (upper triangle) and rnea
-    cross = [[(min(p, c), max(p, c)) for c in pv] for p in pr]
     err_of = _distance(rows)
+    base_of = _base_forces(grid.w_rows, pv, pr, model, data)
 
     def record(k, ctx, acc):
-        qp, Mp, hp = ctx
-        fk(model, data, qp)
+        fk(model, data, ctx[0])
         M = place(model, data, fid)
         ee = M.translation.tolist()
         err = err_of(ee, target[k])
         ang = angle(k, M.rotation) if angle is not None else 0.0
-        return ee, err, ang, [
-            hp.item(p) + sum([Mp.item(ix) * a for ix, a in zip(row, acc, strict=True)])
-            for p, row in zip(pr, cross, strict=True)
-        ]
+        return ee, err, ang, base_of(ctx, acc)
 
     return record
 
