@@ -164,8 +164,8 @@ class DiskCache:
         path = self.path(kind, key)
         if not path.is_file():
             return None
-        try:
-            with np.load(path, allow_pickle=False) as data:
+        try:  # our own handle: np.load leaks the file it opened when it is not a zip
+            with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as data:
                 arrays = {n: data[n] for n in names} if str(data["key"]) == key else None
         except Exception:  # corrupt, truncated, an array missing: never trusted
             arrays = None

@@ -35,7 +35,10 @@ geometry with one warning (:class:`MissingMeshWarning`); collision meshes are ne
 
 from __future__ import annotations
 
+import dataclasses
+import importlib.metadata
 import io
+import json
 import math
 import re
 import warnings
@@ -46,7 +49,15 @@ from pathlib import Path
 import numpy as np
 from lxml import etree
 
-from .errors import MeshOutsideError, MissingMeshWarning, UrdfError, UrdfWarning
+from . import cache, errors
+from .errors import (
+    DlccError,
+    DlccWarning,
+    MeshOutsideError,
+    MissingMeshWarning,
+    UrdfError,
+    UrdfWarning,
+)
 from .text import first_few, quote
 
 #: the largest URDF read [bytes]; real robots are well below 1 MB
@@ -468,10 +479,12 @@ def check_bodies(model, path: str | Path) -> None:
 
 def _visual_text(
     path: Path, root: etree._Element, resolver: MeshResolver
-) -> tuple[str, tuple[tuple[str, str], ...]]:
-    """The URDF with visual mesh references resolved (absolute paths) and missing ones removed."""
+) -> tuple[str, tuple[tuple[str, str], ...], tuple[str, ...]]:
+    """The URDF with visual mesh references resolved (absolute paths) and missing ones removed,
+    the missing ones (link, reference), and every file looked for (existing or not)."""
     vroot = _copy(root)
     missing: list[tuple[str, str]] = []
+    looked: list[str] = []
     for link in vroot.iter("link"):
         for visual in list(link.findall("visual")):
             mesh = visual.find("geometry/mesh")
@@ -480,12 +493,186 @@ def _visual_text(
             ref = mesh.get("filename", "")
             where = f"link {quote(link.get('name'))}"
             target = resolver.resolve(ref, where)
+            looked.append(str(target))
             if target.is_file():
                 mesh.set("filename", str(target))
             else:
                 missing.append((str(link.get("name")), ref))
                 link.remove(visual)
-    return etree.tostring(vroot, encoding="unicode"), tuple(missing)
+    return etree.tostring(vroot, encoding="unicode"), tuple(missing), tuple(looked)
+
+
+# --- the check's outcome, cached on disk ----------------------------------------------------------
+
+#: the kind of cache entry (``<cache folder>/urdf_check/<key>.npz``, :mod:`dlcc_pin.cache`)
+CACHE_KIND = "urdf_check"
+#: bump when the rules of the check or the layout of its cache entry change (old entries miss)
+CHECK_FORMAT = 1
+
+
+@dataclass(frozen=True)
+class _Outcome:
+    """What a passed check found, as stored in the cache: :class:`UrdfCheck` without the path
+    and text (the caller's), and the warnings it emits as (class name in
+    :mod:`dlcc_pin.errors`, message)."""
+
+    name: str
+    links: tuple[str, ...]
+    joints: tuple[UrdfJoint, ...]
+    visual_text: str
+    missing_visuals: tuple[tuple[str, str], ...]
+    warnings: tuple[tuple[str, str], ...]
+
+    def to_json(self) -> str:
+        return json.dumps(
+            {
+                "name": self.name,
+                "links": self.links,
+                "joints": [dataclasses.astuple(j) for j in self.joints],
+                "visual_text": self.visual_text,
+                "missing_visuals": self.missing_visuals,
+                "warnings": self.warnings,
+            }
+        )
+
+    @classmethod
+    def from_json(cls, text: str) -> _Outcome:
+        """Raises on anything but what :meth:`to_json` writes (a wrong type, an unknown
+        warning class): the entry is then not trusted."""
+        d = json.loads(text)
+        joints = []
+        for name, kind, parent, child, axis, *limits in d["joints"]:
+            if not all(isinstance(x, str) for x in (name, kind, parent, child)):
+                raise TypeError(f"joint {name!r}: a name is not a string")
+            x, y, z = (_number(a) for a in axis)
+            joints.append(UrdfJoint(name, kind, parent, child, (x, y, z), *map(_number, limits)))
+        for category, _ in d["warnings"]:
+            _warning_class(category)
+        return cls(
+            name=str(d["name"]),
+            links=tuple(str(n) for n in d["links"]),
+            joints=tuple(joints),
+            visual_text=str(d["visual_text"]),
+            missing_visuals=tuple((str(a), str(b)) for a, b in d["missing_visuals"]),
+            warnings=tuple((str(c), str(m)) for c, m in d["warnings"]),
+        )
+
+
+def _number(value) -> float | None:
+    """A joint's axis entry or limit as a Python float (None stays None)."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise TypeError(f"{value!r} is not a number")
+    return float(value)
+
+
+def _warning_class(name: str) -> type[DlccWarning]:
+    cls = getattr(errors, name, None)
+    if not (isinstance(cls, type) and issubclass(cls, DlccWarning)):
+        raise TypeError(f"{name!r} is not a warning class of dlcc_pin.errors")
+    return cls
+
+
+def _outcome_key(
+    path: Path,
+    data: bytes,
+    root: etree._Element,
+    resolver: MeshResolver,
+    options: tuple,
+) -> str | None:
+    """The cache key of a check: the URDF text (after xacro expansion), the path it is read
+    from, the bytes of every mesh file it looks for, the options, and the versions of dlcc_pin,
+    the check, yourdfpy, lxml and numpy. None when the meshes cannot be resolved (the check
+    itself then reports it, in its order)."""
+    try:
+        _, _, looked = _visual_text(path, root, resolver)
+    except DlccError:
+        return None
+    from . import __version__
+
+    return cache.cache_key(
+        CACHE_KIND,
+        f"dlcc_pin {__version__}; check {CHECK_FORMAT}; yourdfpy "
+        f"{importlib.metadata.version('yourdfpy')}; lxml {etree.__version__}; "
+        f"numpy {np.__version__}",
+        str(path),
+        str(path.resolve()),
+        data,
+        repr((resolver.package_dirs, resolver.roots, resolver.allow_outside, options)),
+        cache.files_digest(looked),
+    )
+
+
+def _cached_outcome(store: cache.DiskCache, key: str) -> _Outcome | None:
+    """The outcome stored under ``key``, or None (absent; or unusable: deleted, never
+    trusted)."""
+    hit = store.load(CACHE_KIND, key, ("outcome",))
+    if hit is None:
+        return None
+    try:
+        return _Outcome.from_json(str(hit["outcome"]))
+    except Exception:  # readable npz, unusable record: rewritten by the caller
+        store.path(CACHE_KIND, key).unlink(missing_ok=True)
+        return None
+
+
+def _judge(
+    path: Path,
+    data: bytes,
+    root: etree._Element,
+    resolver: MeshResolver,
+    locked_joints: Sequence[str],
+    free_joints: Sequence[str] | None,
+) -> _Outcome:
+    """The check itself (yourdfpy and the rules of the module docstring); raises
+    :class:`UrdfError` naming the element at fault."""
+    try:
+        urdf = _yourdfpy_load(data, resolver)
+    except Exception as exc:  # any parser failure is located below
+        _locate_failure(path, root, resolver, exc)
+    _validation(path, urdf, root)
+    links = _structure(path, urdf.robot)
+    still = {
+        j.name for j in urdf.robot.joints if free_joints is not None and j.name not in free_joints
+    }
+    unphysical = _physics(path, urdf.robot, frozenset(locked_joints) | still)
+    visual_text, missing, _ = _visual_text(path, root, resolver)
+    warned: list[tuple[str, str]] = []
+    if missing:
+        shown = first_few([f"link {quote(link)}: {quote(ref)}" for link, ref in missing])
+        warned.append(
+            (
+                MissingMeshWarning.__name__,
+                f"{path}: {len(missing)} visual mesh file(s) not found ({shown}); the robot "
+                "loads without them",
+            )
+        )
+    if unphysical:
+        warned.append(
+            (
+                UrdfWarning.__name__,
+                f"{path}: the inertia of {len(unphysical)} link(s) breaks the triangle "
+                f"inequality I1 + I2 >= I3 ({', '.join(quote(n) for n in unphysical[:3])}"
+                + (f" and {len(unphysical) - 3} more" if len(unphysical) > 3 else "")
+                + "): no rigid body has such moments; check the URDF's <inertia>",
+            )
+        )
+    joints = tuple(
+        UrdfJoint(
+            name=j.name,
+            type=j.type,
+            parent=j.parent,
+            child=j.child,
+            axis=tuple(float(a) for a in (j.axis if j.axis is not None else (1.0, 0.0, 0.0))),
+            lower=None if j.limit is None else _number(j.limit.lower),
+            upper=None if j.limit is None else _number(j.limit.upper),
+            effort=None if j.limit is None else _number(j.limit.effort),
+            velocity=None if j.limit is None else _number(j.limit.velocity),
+        )
+        for j in urdf.robot.joints
+    )
+    return _Outcome(urdf.robot.name, tuple(links), joints, visual_text, missing, tuple(warned))
 
 
 def check_urdf(
@@ -503,6 +690,11 @@ def check_urdf(
     ``locked_joints``, or not in ``free_joints`` when given, need not move any mass (they will
     not move).
 
+    A passed check is stored in the disk cache (:mod:`dlcc_pin.cache`, kind ``urdf_check``)
+    under a hash of everything it depends on (:func:`_outcome_key`); a hit gives the same
+    result and the same warnings without importing yourdfpy. A failing check is never stored:
+    its error is found again each time.
+
     Raises :class:`UrdfError` naming the element at fault; warns once
     (:class:`MissingMeshWarning`) when visual meshes are missing.
     """
@@ -514,56 +706,28 @@ def check_urdf(
     if not root.get("name"):  # urdfdom accepts it (example-robot-data's ur3 has none)
         root.set("name", path.name.split(".")[0] or "robot")
         named = etree.tostring(root)
-    try:
-        urdf = _yourdfpy_load(named, resolver)
-    except Exception as exc:  # any parser failure is located below
-        _locate_failure(path, root, resolver, exc)
-    _validation(path, urdf, root)
-    links = _structure(path, urdf.robot)
-    still = {
-        j.name for j in urdf.robot.joints if free_joints is not None and j.name not in free_joints
-    }
-    unphysical = _physics(path, urdf.robot, frozenset(locked_joints) | still)
-    visual_text, missing = _visual_text(path, root, resolver)
-    if missing and warn:
-        shown = first_few([f"link {quote(link)}: {quote(ref)}" for link, ref in missing])
-        warnings.warn(
-            f"{path}: {len(missing)} visual mesh file(s) not found ({shown}); the robot "
-            "loads without them",
-            MissingMeshWarning,
-            stacklevel=3,
-        )
-    if unphysical and warn:
-        warnings.warn(
-            f"{path}: the inertia of {len(unphysical)} link(s) breaks the triangle inequality "
-            f"I1 + I2 >= I3 ({', '.join(quote(n) for n in unphysical[:3])}"
-            + (f" and {len(unphysical) - 3} more" if len(unphysical) > 3 else "")
-            + "): no rigid body has such moments; check the URDF's <inertia>",
-            UrdfWarning,
-            stacklevel=3,
-        )
-    joints = tuple(
-        UrdfJoint(
-            name=j.name,
-            type=j.type,
-            parent=j.parent,
-            child=j.child,
-            axis=tuple(float(a) for a in (j.axis if j.axis is not None else (1.0, 0.0, 0.0))),
-            lower=None if j.limit is None else j.limit.lower,
-            upper=None if j.limit is None else j.limit.upper,
-            effort=None if j.limit is None else j.limit.effort,
-            velocity=None if j.limit is None else j.limit.velocity,
-        )
-        for j in urdf.robot.joints
+    options = (
+        tuple(sorted(locked_joints)),
+        None if free_joints is None else tuple(sorted(free_joints)),
     )
+    store = cache.active()
+    key = None if store is None else _outcome_key(path, named, root, resolver, options)
+    outcome = None if key is None else _cached_outcome(store, key)
+    if outcome is None:
+        outcome = _judge(path, named, root, resolver, *options)
+        if key is not None:
+            store.save(CACHE_KIND, key, {"outcome": np.array(outcome.to_json())})
+    if warn:
+        for category, message in outcome.warnings:
+            warnings.warn(message, _warning_class(category), stacklevel=3)
     return UrdfCheck(
         path=path,
-        name=urdf.robot.name,
-        links=tuple(links),
-        joints=joints,
+        name=outcome.name,
+        links=outcome.links,
+        joints=outcome.joints,
         text=data.decode("utf-8", errors="replace") if isinstance(data, bytes) else data,
-        visual_text=visual_text,
-        missing_visuals=missing,
+        visual_text=outcome.visual_text,
+        missing_visuals=outcome.missing_visuals,
     )
 
 
