@@ -510,6 +510,11 @@ CACHE_KIND = "urdf_check"
 CHECK_FORMAT = 1
 
 
+class _BadEntry(ValueError):
+    """A cache entry that does not hold what :meth:`_Outcome.to_json` writes (never trusted;
+    always caught here)."""
+
+
 @dataclass(frozen=True)
 class _Outcome:
     """What a passed check found, as stored in the cache: :class:`UrdfCheck` without the path
@@ -543,7 +548,7 @@ class _Outcome:
         joints = []
         for name, kind, parent, child, axis, *limits in d["joints"]:
             if not all(isinstance(x, str) for x in (name, kind, parent, child)):
-                raise TypeError(f"joint {name!r}: a name is not a string")
+                raise _BadEntry(f"joint {name!r}: a name is not a string")
             x, y, z = (_number(a) for a in axis)
             joints.append(UrdfJoint(name, kind, parent, child, (x, y, z), *map(_number, limits)))
         for category, _ in d["warnings"]:
@@ -563,14 +568,14 @@ def _number(value) -> float | None:
     if value is None:
         return None
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise TypeError(f"{value!r} is not a number")
+        raise _BadEntry(f"{value!r} is not a number")
     return float(value)
 
 
 def _warning_class(name: str) -> type[DlccWarning]:
     cls = getattr(errors, name, None)
     if not (isinstance(cls, type) and issubclass(cls, DlccWarning)):
-        raise TypeError(f"{name!r} is not a warning class of dlcc_pin.errors")
+        raise _BadEntry(f"{name!r} is not a warning class of dlcc_pin.errors")
     return cls
 
 
