@@ -706,6 +706,10 @@ def check_scenario(sc: Scenario) -> CheckReport:
         lines.append(f"ok  open-loop bound {ol.mass_kg:.3f} kg{where}")
         ctrl = study.controller_factory(study.empty)
         lines.append(f"ok  controller {ctrl.name} designed on the empty robot")
+        from .simulate import step_choice
+
+        step = step_choice(study.empty, ctrl, study.problem.options)
+        lines.append(f"ok  closed loop of the empty robot: {step.describe()}")
         return CheckReport(lines, True)
     except DlccError as exc:
         return CheckReport(lines, False, str(exc))

@@ -1274,25 +1274,91 @@ def stable_step(
     the GHJB law's is, has a fast pole that grows as the arm folds; a fixed step that is stable
     at one configuration can make RK4 diverge (or, with torque clipping, chatter) at another.
     """
+    fastest = _fastest_pole(plant, controller, duration, probes)
+    return _auto_step(plant, duration, fastest, dt_max, safety)[0]
+
+
+def _fastest_pole(plant, controller, duration: float, probes: int = 49) -> float:
+    """max |lambda| [1/s] of the closed loop at ``probes`` times along [0, duration]."""
     lam = closed_loop_eigenvalues(plant, controller, np.linspace(0.0, duration, probes))
-    fastest = float(np.max(np.abs(lam)))
-    dt = dt_max if fastest * dt_max <= safety else safety / fastest
+    return float(np.max(np.abs(lam)))
+
+
+def _auto_step(plant, duration: float, fastest: float, dt_max: float, safety: float):
+    """(the :func:`stable_step` for a fastest pole [1/s], "pole" or "dt_max": which bound set
+    it)."""
+    by_pole = fastest * dt_max > safety
+    dt = safety / fastest if by_pole else dt_max
     h = plant.motion.dt
     if abs(duration / h - round(duration / h)) < 1e-9:
         # a whole number of steps per desired-motion interval: the grid times (where a desired
         # acceleration may jump, e.g. at a corner) are step boundaries, never inside a step
-        return h / math.ceil(h / dt - 1e-9)
-    n = max(1, math.ceil(duration / dt - 1e-9))
-    return duration / n
+        dt = h / math.ceil(h / dt - 1e-9)
+    else:
+        dt = duration / max(1, math.ceil(duration / dt - 1e-9))
+    return dt, ("pole" if by_pole else "dt_max")
+
+
+@dataclass(frozen=True)
+class StepChoice:
+    """The RK4 step a closed-loop run takes and what set it (:func:`step_choice`).
+
+    Attributes:
+        dt: the step [s].
+        steps: RK4 steps per run (duration / dt, rounded up).
+        duration: the simulated time [s].
+        fastest_pole: max |lambda| [1/s] of the closed loop's linearisation at 49 times
+            along the motion (:func:`closed_loop_eigenvalues`).
+        set_by: ``"pole"`` (dt = safety / fastest_pole, rounded down to divide the motion's
+            grid step), ``"dt_max"`` (the pole allows more) or ``"dt"`` (a fixed step).
+        safety: the bound on |lambda| dt [-]; dt_max: the largest automatic step [s].
+    """
+
+    dt: float
+    steps: int
+    duration: float
+    fastest_pole: float
+    set_by: str
+    safety: float
+    dt_max: float
+
+    def describe(self) -> str:
+        """One line for ``dlcc check``."""
+        head = f"RK4 step dt = {self.dt:.4g} s, {self.steps} steps per {self.duration:g} s run"
+        product = f"|lambda| dt = {self.fastest_pole * self.dt:.3g}"
+        if self.set_by == "pole":
+            return (f"{head}, set by the fastest closed-loop pole {self.fastest_pole:.4g} 1/s "
+                    f"({product} <= safety {self.safety:g})")
+        why = (f"set by dt_max = {self.dt_max:g} s" if self.set_by == "dt_max"
+               else "fixed by [dlcc] dt")
+        return f"{head}, {why} (fastest closed-loop pole {self.fastest_pole:.4g} 1/s, {product})"
+
+
+def step_choice(
+    plant: ReducedModel, controller: Controller, options: SimulationOptions
+) -> StepChoice:
+    """The step :func:`simulate` takes for ``plant`` and ``controller`` under ``options``
+    (``dt = "auto"``: :func:`stable_step`), with the fastest closed-loop pole and the bound
+    that set it. Prepares the controller on the probe times (as :func:`stable_step` does)."""
+    duration = plant.motion.duration if options.duration is None else options.duration
+    fastest = _fastest_pole(plant, controller, duration)
+    if options.dt == "auto":
+        dt, by = _auto_step(plant, duration, fastest, options.dt_max, options.safety)
+    else:
+        dt, by = float(options.dt), "dt"
+    steps = max(1, math.ceil(duration / dt - 1e-9))
+    return StepChoice(dt, steps, duration, fastest, by, options.safety, options.dt_max)
 
 
 __all__ = [
     "SimulationResult",
     "StageGrid",
     "StageSamples",
+    "StepChoice",
     "Violation",
     "closed_loop_eigenvalues",
     "simulate",
     "stable_step",
     "stage_grid",
+    "step_choice",
 ]

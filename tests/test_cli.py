@@ -150,6 +150,31 @@ def test_check_weak_motor_says_by_how_much(tmp_path, capsys):
                                 "furthest outside", "no payload is feasible"])
 
 
+def test_check_says_how_fine_the_closed_loop_is(planar_study, capsys):
+    """``dlcc check`` gives the RK4 step, the steps per run and the pole that set the step;
+    a simulation of the empty robot with the same controller takes exactly that step and that
+    many steps, and the step is the largest that divides the 5 ms motion grid with
+    |lambda| dt <= 2 for the printed pole (stable_step's rule, by hand)."""
+    import math
+    import re
+
+    from dlcc_pin.simulate import simulate
+
+    assert main(["check", str(SCENARIOS / "planar_square.toml")]) == 0
+    out = capsys.readouterr().out
+    line = next(x for x in out.splitlines() if x.startswith("ok  closed loop of the empty robot"))
+    dt = float(re.search(r"RK4 step dt = (\S+) s", line)[1])
+    steps = int(re.search(r", (\d+) steps per 12 s run", line)[1])
+    pole = float(re.search(r"set by the fastest closed-loop pole (\S+) 1/s", line)[1])
+    study = planar_study
+    run = simulate(study.empty, study.controller_factory(study.empty), study.motors, study.task,
+                   study.problem.options)
+    assert run.feasible and len(run.t) == steps + 1
+    assert np.allclose(np.diff(run.t), dt, rtol=1e-3, atol=0)
+    assert dt == pytest.approx(0.005 / math.ceil(0.005 * pole / 2.0), rel=1e-3)
+    assert f"|lambda| dt = {pole * dt:.3g} <= safety 2" in line
+
+
 def test_run_missing_scenario(tmp_path, capsys):
     rc = main(["run", str(tmp_path / "nope.toml"), "--no-progress"])
     _, err = capsys.readouterr()

@@ -266,3 +266,20 @@ def test_simulation_options_and_keywords_are_the_same_run(planar_study):
     np.testing.assert_array_equal(a.x, c.x)
     with pytest.raises(ParameterError, match="SimulationOptions"):
         simulate(*args, {"tolerance": 0.01})
+
+
+def test_step_choice_names_the_bound_that_set_the_step(planar_study):
+    """A dt_max below the pole's step sets the step (5e-4 s divides the 5 ms grid: taken as
+    is); a fixed dt is taken as given; the fastest pole is the same either way."""
+    from dlcc_pin.simulate import step_choice
+
+    empty, opts = planar_study.empty, planar_study.problem.options
+    ctrl = planar_study.controller_factory(empty)
+    small = step_choice(empty, ctrl, options_with(SimulationOptions, opts, {"dt_max": 5e-4}))
+    assert (small.set_by, small.dt, small.steps) == ("dt_max", pytest.approx(5e-4), 24000)
+    assert small.fastest_pole * 5e-4 <= 2.0
+    assert "set by dt_max = 0.0005 s (fastest closed-loop pole" in small.describe()
+    fixed = step_choice(empty, ctrl, options_with(SimulationOptions, opts, {"dt": 0.002}))
+    assert (fixed.set_by, fixed.dt, fixed.steps) == ("dt", 0.002, 6000)
+    assert fixed.fastest_pole == pytest.approx(small.fastest_pole, rel=1e-12)
+    assert "6000 steps per 12 s run, fixed by [dlcc] dt" in fixed.describe()
