@@ -95,6 +95,36 @@ class Constraint(ABC):
         """Why this constraint may make J_a singular, when it knows (for the error message)."""
         return None
 
+    # The same quantities at many samples at once (the desired motion's samples): each kind
+    # may override these with vectorised versions that give, row by row, the numbers of the
+    # one-sample methods above bit for bit; these defaults call those methods row by row.
+
+    def targets_at(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`target` at every one of ``times`` [s]: three arrays (N, dim)."""
+        rows = [self.target(float(t)) for t in times]
+        return tuple(
+            np.array([r[k] for r in rows], dtype=float).reshape(len(times), self.dim)
+            for k in range(3)
+        )
+
+    def residuals_and_jacobians(
+        self, robot: RobotModel, Q: np.ndarray, times: np.ndarray, position_targets: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """At every row of ``Q`` (N, n_s) and time of ``times`` [s]: :meth:`residual` (zeros
+        for a nonholonomic constraint), shape (N, dim), and :meth:`jacobian`, (N, dim, n_s).
+        ``position_targets`` (N, dim) are :meth:`targets_at`'s positions at ``times``."""
+        if self.holonomic:
+            R = np.array([self.residual(robot, q, float(t)) for q, t in zip(Q, times, strict=True)])
+        else:
+            R = np.zeros((len(Q), self.dim))
+        J = np.array([self.jacobian(robot, q) for q in Q])
+        return R.reshape(len(Q), self.dim), J.reshape(len(Q), self.dim, robot.n)
+
+    def drifts(self, robot: RobotModel, Q: np.ndarray, Qdot: np.ndarray) -> np.ndarray:
+        """:meth:`drift` at every row of ``(Q, Qdot)``, shape (N, dim)."""
+        out = np.array([self.drift(robot, q, qd) for q, qd in zip(Q, Qdot, strict=True)])
+        return out.reshape(len(Q), self.dim)
+
 
 def _memo_target(owner, trajectory: TrajectoryLike, t: float):
     """``trajectory.evaluate(t)`` as three 1-D arrays, remembered for the last few times: the
@@ -111,7 +141,8 @@ def _memo_target(owner, trajectory: TrajectoryLike, t: float):
     hit = memo.get(t)
     if hit is None:
         p, v, a = trajectory.evaluate(t)
-        hit = tuple(np.array(np.atleast_1d(x), dtype=float) for x in (p, v, a))
+        hit = (np.array(p, dtype=float, ndmin=1), np.array(v, dtype=float, ndmin=1),
+               np.array(a, dtype=float, ndmin=1))
         for x in hit:
             x.flags.writeable = False
         if len(memo) >= 8:
@@ -134,6 +165,21 @@ def _preload_targets(owner, trajectory: TrajectoryLike | None, times: np.ndarray
     owner.__dict__["_preloaded"] = {
         t: (p[k], v[k], a[k]) for k, t in enumerate(times.tolist())
     }
+
+
+def _targets_at(trajectory: TrajectoryLike, times: np.ndarray, dim: int):
+    """``trajectory.evaluate`` at ``times`` [s] in one batched call: three arrays (N, dim)
+    (the rows :func:`_preload_targets` stores)."""
+    times = np.asarray(times, dtype=float)
+    return tuple(
+        np.array(x, dtype=float).reshape(len(times), dim) for x in trajectory.evaluate(times)
+    )
+
+
+def _constant_targets(values: np.ndarray, n: int):
+    """A constant target (a locked coordinate) at n times: three arrays (n, len(values))."""
+    zero = np.zeros((n, len(values)))
+    return np.tile(values, (n, 1)), zero, zero.copy()
 
 
 def _check_trajectory(traj: TrajectoryLike, dim: int, owner: str) -> None:
@@ -282,6 +328,22 @@ class FrameTask(Constraint):
         """R_d(t) (3 x 3), the rotation the orientation rows' error is measured from."""
         return np.array(self._orientation_target(t)[0])
 
+    def targets_at(self, times):
+        if self._position_only:
+            return _targets_at(self.trajectory, times, self.dim)
+        return super().targets_at(times)
+
+    def residuals_and_jacobians(self, robot, Q, times, position_targets):
+        if not self._position_only:
+            return super().residuals_and_jacobians(robot, Q, times, position_targets)
+        P, J = robot.frame_positions_and_jacobians(Q, self.frame)
+        return P[:, self.rows] - position_targets, J[:, self.rows]
+
+    def drifts(self, robot, Q, Qdot):
+        if not self._position_only:
+            return super().drifts(robot, Q, Qdot)
+        return robot.frame_acceleration_biases(Q, Qdot, self.frame)[:, self.rows]
+
     def target_batch(self, times: np.ndarray):
         """Position-row targets at many times: three arrays of shape (len(times), len(rows))."""
         shape = (len(times), len(self.rows))
@@ -333,6 +395,7 @@ class CoordinatePath(Constraint):
         self.values = values
         self.name = name
         self._index_cache: dict[int, list[int]] = {}
+        self._rows: dict[int, tuple] = {}  # id(robot) -> (robot, its J rows: independent of q)
 
     @property
     def dim(self) -> int:
@@ -348,9 +411,12 @@ class CoordinatePath(Constraint):
         return tuple(self._idx(robot))
 
     def jacobian(self, robot, q):
-        J = np.zeros((self.dim, robot.n))
-        J[np.arange(self.dim), self._idx(robot)] = 1.0
-        return J
+        hit = self._rows.get(id(robot))
+        if hit is None or hit[0] is not robot:
+            rows = np.zeros((self.dim, robot.n))
+            rows[np.arange(self.dim), self._idx(robot)] = 1.0
+            hit = self._rows[id(robot)] = (robot, rows)
+        return hit[1].copy()
 
     def drift(self, robot, q, qdot):
         return np.zeros(self.dim)
@@ -363,6 +429,19 @@ class CoordinatePath(Constraint):
             z = np.zeros(self.dim)
             return self.values.copy(), z, z
         return _memo_target(self, self.trajectory, t)
+
+    def targets_at(self, times):
+        if self.values is not None:
+            return _constant_targets(self.values, len(times))
+        return _targets_at(self.trajectory, times, self.dim)
+
+    def residuals_and_jacobians(self, robot, Q, times, position_targets):
+        J = np.zeros((len(Q), self.dim, robot.n))
+        J[:, np.arange(self.dim), self._idx(robot)] = 1.0
+        return Q[:, self._idx(robot)] - position_targets, J
+
+    def drifts(self, robot, Q, Qdot):
+        return np.zeros((len(Q), self.dim))
 
 
 class JointCombination(Constraint):
@@ -447,6 +526,19 @@ class JointCombination(Constraint):
             return np.array([self.value_]), z, z
         return _memo_target(self, self.trajectory, t)
 
+    def targets_at(self, times):
+        if self.value_ is not None:
+            return _constant_targets(np.array([self.value_]), len(times))
+        return _targets_at(self.trajectory, times, 1)
+
+    def residuals_and_jacobians(self, robot, Q, times, position_targets):
+        row = self._row(robot)
+        values = np.array([row @ q for q in Q]).reshape(len(Q), 1)  # row @ q as value() has it
+        return values - position_targets, np.broadcast_to(row, (len(Q), 1, robot.n)).copy()
+
+    def drifts(self, robot, Q, Qdot):
+        return np.zeros((len(Q), 1))
+
 
 class NoSlip(Constraint):
     """Differential-drive no-lateral-slip constraint (paper Eq. 36), one row.
@@ -484,7 +576,11 @@ class NoSlip(Constraint):
         return 1
 
     def coordinates(self, robot):
-        return tuple(robot.index(n) for n in self.names)
+        cache = self.__dict__.setdefault("_coordinates", {})  # id(robot) -> (robot, indices)
+        hit = cache.get(id(robot))
+        if hit is None or hit[0] is not robot:
+            hit = cache[id(robot)] = (robot, tuple(robot.index(n) for n in self.names))
+        return hit[1]
 
     def jacobian(self, robot, q):
         ix, iy, ith = self.coordinates(robot)
@@ -510,6 +606,21 @@ class NoSlip(Constraint):
     def residual(self, robot: RobotModel, q: np.ndarray, qdot: np.ndarray) -> float:
         """J_c(q) qdot [m/s]: zero when the constraint holds."""
         return float(self.jacobian(robot, q)[0] @ qdot)
+
+    def targets_at(self, times):
+        return _constant_targets(np.zeros(1), len(times))
+
+    def residuals_and_jacobians(self, robot, Q, times, position_targets):
+        ix, iy, ith = self.coordinates(robot)
+        J = np.zeros((len(Q), 1, robot.n))
+        th = Q[:, ith]
+        J[:, 0, ix], J[:, 0, iy], J[:, 0, ith] = np.sin(th), -np.cos(th), self.L0
+        return np.zeros((len(Q), 1)), J
+
+    def drifts(self, robot, Q, Qdot):
+        ix, iy, ith = self.coordinates(robot)
+        th, w = Q[:, ith], Qdot[:, ith]
+        return (w * (Qdot[:, ix] * np.cos(th) + Qdot[:, iy] * np.sin(th)))[:, None]
 
 
 class ConstraintSet:
@@ -540,7 +651,9 @@ class ConstraintSet:
         if len(set(names)) != len(names):
             raise ConstraintError(f"constraint names must be distinct, got {names}")
         self.row_owner: list[str] = []
+        self._slices: list[slice] = []  # the rows of each constraint in J_a
         for c in self.constraints:
+            self._slices.append(slice(len(self.row_owner), len(self.row_owner) + c.dim))
             self.row_owner += [c.name] * c.dim
 
     def free_coordinates(self) -> tuple[int, ...]:
@@ -562,7 +675,11 @@ class ConstraintSet:
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """The augmented Jacobian J_a(q), shape (n_s, n_s) (paper Eq. 6)."""
-        return np.vstack([c.jacobian(self.robot, q) for c in self.constraints])
+        n = self.robot.n
+        J = np.empty((n, n))
+        for c, rows in zip(self.constraints, self._slices, strict=True):
+            J[rows] = c.jacobian(self.robot, q)
+        return J
 
     def drift(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         """``Jdot_a qdot``, shape (n_s,)."""
@@ -579,8 +696,11 @@ class ConstraintSet:
     def targets(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Stacked right-hand sides at time t: positions (holonomic rows; 0 elsewhere),
         velocities ``[Xdot_d, Zdot_d, 0]`` and accelerations ``[Xddot_d, Zddot_d, 0]``."""
-        parts = [c.target(t) for c in self.constraints]
-        return tuple(np.concatenate([p[k] for p in parts]) for k in range(3))
+        out = np.empty((3, self.robot.n))
+        for c, rows in zip(self.constraints, self._slices, strict=True):
+            p, v, a = c.target(t)
+            out[0, rows], out[1, rows], out[2, rows] = p, v, a
+        return out[0], out[1], out[2]
 
     def position_residual(self, q: np.ndarray, t: float) -> np.ndarray:
         """h(q) - h_d(t) on the holonomic rows, 0 on the nonholonomic rows, shape (n_s,)."""
@@ -620,6 +740,42 @@ class ConstraintSet:
                 condition=cond,
             )
         return cond
+
+    # -- the same at many samples (the desired motion's), row by row the numbers above --------
+
+    def targets_at(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`targets` at every one of ``times`` [s]: three arrays (N, n_s), one batched
+        trajectory evaluation per constraint."""
+        parts = [c.targets_at(times) for c in self.constraints]
+        return tuple(np.concatenate([p[k] for p in parts], axis=1) for k in range(3))
+
+    def residuals_and_jacobians(
+        self, Q: np.ndarray, times: np.ndarray, position_targets: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`position_residual` (N, n_s) and :meth:`jacobian` (N, n_s, n_s) at every row
+        of ``Q`` (N, n_s) and time of ``times`` [s], from one kinematics pass per row and
+        constraint; ``position_targets`` (N, n_s) are :meth:`targets_at`'s positions."""
+        R = np.empty(Q.shape)
+        J = np.empty((len(Q), self.robot.n, self.robot.n))
+        i = 0
+        for c in self.constraints:
+            sl = slice(i, i + c.dim)
+            R[:, sl], J[:, sl] = c.residuals_and_jacobians(
+                self.robot, Q, times, position_targets[:, sl]
+            )
+            i += c.dim
+        return R, J
+
+    def drifts(self, Q: np.ndarray, Qdot: np.ndarray) -> np.ndarray:
+        """:meth:`drift` at every row of ``(Q, Qdot)`` (N, n_s): shape (N, n_s)."""
+        return np.concatenate([c.drifts(self.robot, Q, Qdot) for c in self.constraints], axis=1)
+
+    def conditions(self, J: np.ndarray) -> np.ndarray:
+        """The condition number :meth:`check_condition` computes, of every matrix of ``J``
+        (N, n_s, n_s), without raising: shape (N,) (inf for a singular one)."""
+        s = np.linalg.svd(J, compute_uv=False)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(s[:, -1] <= 0.0, math.inf, s[:, 0] / s[:, -1])
 
     def velocities(self, q: np.ndarray, t: float) -> np.ndarray:
         """qdot = J_a^-1 [Xdot_d, Zdot_d, 0] (paper Eq. 7)."""

@@ -556,7 +556,103 @@ def _integrate(cset: ConstraintSet, q_start, times, duration: float, opts: Motio
 
 def _samples(cset: ConstraintSet, y: np.ndarray, times: np.ndarray, tol: float) -> dict:
     """Every sample projected (Newton), its rates and accelerations from Eq. 7-8 and its
-    residuals: the arrays of a :class:`DesiredMotion` by field name."""
+    residuals: the arrays of a :class:`DesiredMotion` by field name.
+
+    The samples are independent of each other: :func:`_samples_at_once` treats them all at
+    once (the same numbers); where a sample fails there (a target out of reach, a singular
+    J_a, a non-finite value), :func:`_samples_one_by_one` runs instead and raises the error
+    of the first failing sample, as the sample-by-sample loop always did.
+    """
+    # every target below is at a sample time or just before it: batched once, then looked up
+    cset.preload_targets(np.concatenate([times, times[1:] - 1e-9]))
+    try:
+        out = _samples_at_once(cset, y, times, tol)
+        return out if out is not None else _samples_one_by_one(cset, y, times, tol)
+    finally:
+        cset.preload_targets(None)
+
+
+def _nonholonomic_rows(cset: ConstraintSet) -> list[int]:
+    """Rows of J_a that belong to nonholonomic constraints."""
+    names = {c.name for c in cset.nonholonomic}
+    return [i for i, name in enumerate(cset.row_owner) if name in names]
+
+
+def _samples_at_once(
+    cset: ConstraintSet, y: np.ndarray, times: np.ndarray, tol: float, max_iter: int = 25
+) -> dict | None:
+    """:func:`_samples_one_by_one` for all samples at once, the same numbers bit for bit: the
+    Newton steps of :func:`project` on the samples not yet converged, with one kinematics pass
+    per sample and step and stacked solves and SVDs (the same LAPACK calls, matrix by matrix).
+    None when some sample fails (the caller then runs the one-by-one loop for its error)."""
+    robot = cset.robot
+    Q = np.array(y.T, dtype=float)
+    if not np.all(np.isfinite(Q)):
+        return None
+    target_p, vel, acc = cset.targets_at(times)
+    R, J = cset.residuals_and_jacobians(Q, times, target_p)
+    active = np.flatnonzero(~(np.max(np.abs(R), axis=1) <= tol))
+    try:
+        for _ in range(max_iter):
+            if not active.size:
+                break
+            Ja = J[active]
+            if not np.all(np.isfinite(Ja)) or not np.all(cset.conditions(Ja) <= cset.max_condition):
+                return None
+            step = np.linalg.solve(Ja, R[active][..., None])[..., 0]
+            # project() damps steps longer than 0.5 with np.linalg.norm: the same on those rows
+            for i in np.flatnonzero(np.einsum("ij,ij->i", step, step) > 0.16):
+                norm = float(np.linalg.norm(step[i]))
+                if norm > 0.5:
+                    step[i] *= 0.5 / norm
+            Q[active] -= step
+            R[active], J[active] = cset.residuals_and_jacobians(
+                Q[active], times[active], target_p[active]
+            )
+            if not (np.all(np.isfinite(R[active])) and np.all(np.isfinite(Q[active]))):
+                return None
+            active = active[~(np.max(np.abs(R[active]), axis=1) <= tol)]
+        if active.size and not np.all(np.max(np.abs(R[active]), axis=1) <= max(tol, 1e-10)):
+            return None
+        if not np.all(np.isfinite(J)):
+            return None
+        cond = cset.conditions(J)
+        if not np.all(cond <= cset.max_condition):
+            return None
+        qdot = np.linalg.solve(J, vel[..., None])[..., 0]
+        drift = cset.drifts(Q, qdot)
+        qddot = np.linalg.solve(J, (acc - drift)[..., None])[..., 0]
+        # left-hand limits: the target accelerations just before each time (junctions)
+        acc_left = acc.copy()
+        acc_left[1:] = cset.targets_at(times[1:] - 1e-9)[2]
+        jump = np.flatnonzero(np.max(np.abs(acc_left - acc), axis=1, initial=0.0) > 1e-7)
+        qddot_left = qddot.copy()
+        if jump.size:
+            qddot_left[jump] = np.linalg.solve(
+                J[jump], (acc_left[jump] - drift[jump])[..., None]
+            )[..., 0]
+    except np.linalg.LinAlgError:
+        return None
+    r = (J @ qdot[..., None])[..., 0] - vel
+    nonhol_rows = _nonholonomic_rows(cset)
+    return {
+        "q": Q,
+        "qdot": qdot,
+        "qddot": qddot,
+        "ee": robot.frame_positions(Q),
+        "condition": cond,
+        "holonomic_residual": np.max(np.abs(R), axis=1),
+        "nonholonomic_residual": (
+            np.max(np.abs(r[:, nonhol_rows]), axis=1) if nonhol_rows else np.zeros(len(Q))
+        ),
+        "velocity_residual": np.max(np.abs(r), axis=1),
+        "qddot_left": qddot_left,
+    }
+
+
+def _samples_one_by_one(cset: ConstraintSet, y: np.ndarray, times: np.ndarray, tol: float) -> dict:
+    """:func:`_samples` sample by sample (:func:`project`, then Eq. 7-8 and the residuals),
+    raising the error of the first sample that fails."""
     robot = cset.robot
     N, n = len(times), robot.n
     q = np.empty((N, n))
@@ -568,33 +664,26 @@ def _samples(cset: ConstraintSet, y: np.ndarray, times: np.ndarray, tol: float) 
     hres = np.empty(N)
     nres = np.zeros(N)
     vres = np.empty(N)
-    nonhol_rows = [
-        i for i, name in enumerate(cset.row_owner) if name in {c.name for c in cset.nonholonomic}
-    ]
-    # every target below is at a sample time or just before it: batched once, then looked up
-    cset.preload_targets(np.concatenate([times, times[1:] - 1e-9]))
-    try:
-        for k, t in enumerate(times):
-            qk = project(cset, y[:, k], float(t), tol=tol)
-            J = cset.jacobian(qk)
-            cond[k] = cset.check_condition(J, qk, float(t))
-            _, vel, acc = cset.targets(float(t))
-            qd = np.linalg.solve(J, vel)
-            drift = cset.drift(qk, qd)
-            qdd = np.linalg.solve(J, acc - drift)
-            q[k], qdot[k], qddot[k] = qk, qd, qdd
-            # left-hand limit: the target acceleration just before t (junctions of pieces)
-            acc_left = cset.targets(float(t) - 1e-9)[2] if k > 0 else acc
-            jump = np.max(np.abs(acc_left - acc), initial=0.0)
-            qddot_left[k] = np.linalg.solve(J, acc_left - drift) if jump > 1e-7 else qdd
-            ee[k] = robot.frame_position(qk)
-            hres[k] = np.max(np.abs(cset.position_residual(qk, float(t))))
-            r = J @ qd - vel
-            vres[k] = np.max(np.abs(r))
-            if nonhol_rows:
-                nres[k] = np.max(np.abs(r[nonhol_rows]))
-    finally:
-        cset.preload_targets(None)
+    nonhol_rows = _nonholonomic_rows(cset)
+    for k, t in enumerate(times):
+        qk = project(cset, y[:, k], float(t), tol=tol)
+        J = cset.jacobian(qk)
+        cond[k] = cset.check_condition(J, qk, float(t))
+        _, vel, acc = cset.targets(float(t))
+        qd = np.linalg.solve(J, vel)
+        drift = cset.drift(qk, qd)
+        qdd = np.linalg.solve(J, acc - drift)
+        q[k], qdot[k], qddot[k] = qk, qd, qdd
+        # left-hand limit: the target acceleration just before t (junctions of pieces)
+        acc_left = cset.targets(float(t) - 1e-9)[2] if k > 0 else acc
+        jump = np.max(np.abs(acc_left - acc), initial=0.0)
+        qddot_left[k] = np.linalg.solve(J, acc_left - drift) if jump > 1e-7 else qdd
+        ee[k] = robot.frame_position(qk)
+        hres[k] = np.max(np.abs(cset.position_residual(qk, float(t))))
+        r = J @ qd - vel
+        vres[k] = np.max(np.abs(r))
+        if nonhol_rows:
+            nres[k] = np.max(np.abs(r[nonhol_rows]))
     if not np.all(np.isfinite(q)):
         bad = int(np.argmax(~np.isfinite(q).all(axis=1)))
         raise SingularJacobianError(

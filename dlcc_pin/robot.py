@@ -314,6 +314,11 @@ class RobotModel:
             raise ShapeError("q", (self.n,), q.shape)
         if self._identity_q:
             q_pin = q.copy()
+        elif self._root_planar:  # the planar root first, one coordinate per other joint
+            q_pin = np.empty(self.model.nq)
+            th = q[2]
+            q_pin[0], q_pin[1], q_pin[2], q_pin[3] = q[0], q[1], math.cos(th), math.sin(th)
+            q_pin[4:] = q[3:]
         else:
             q_pin = np.empty(self.model.nq)
             for kind, iq, iv, nv in self._segments:
@@ -374,7 +379,7 @@ class RobotModel:
         T = np.eye(self.n)
         for _, _, iv, _ in self._planar:
             c, s = math.cos(q[iv + 2]), math.sin(q[iv + 2])
-            T[iv : iv + 2, iv : iv + 2] = ((c, s), (-s, c))
+            T[iv, iv], T[iv, iv + 1], T[iv + 1, iv], T[iv + 1, iv + 1] = c, s, -s, c
         return T
 
     def _acc_bias(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
@@ -581,6 +586,97 @@ class RobotModel:
             self.model, self.data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         )
         return acc.vector.copy()
+
+    # -- the same kinematics at many configurations (the desired motion's samples) ----------------
+    # Each gives, row by row, the numbers of the single-configuration method named (bit for
+    # bit): the same Pinocchio call per row, the chart's cos/sin and rotations as numpy
+    # element-wise operations in the same order, the same matrix products stacked.
+
+    def _rows(self, Q: np.ndarray, name: str = "q") -> np.ndarray:
+        Q = np.asarray(Q, dtype=float)
+        if Q.ndim != 2 or Q.shape[1] != self.n:
+            raise ShapeError(name, ("N", self.n), Q.shape)
+        return Q
+
+    def to_pinocchio_rows(self, Q: np.ndarray) -> np.ndarray:
+        """:meth:`to_pinocchio` of every row of ``Q`` (N, n): Pinocchio configurations (N, nq)."""
+        Q = self._rows(Q)
+        if self._identity_q:
+            return Q.copy()
+        q_pin = np.empty((len(Q), self.model.nq))
+        for kind, iq, iv, nv in self._segments:
+            if kind == "planar":
+                th = Q[:, iv + 2]
+                q_pin[:, iq], q_pin[:, iq + 1] = Q[:, iv], Q[:, iv + 1]
+                q_pin[:, iq + 2], q_pin[:, iq + 3] = np.cos(th), np.sin(th)
+            elif kind == "angle":
+                q_pin[:, iq], q_pin[:, iq + 1] = np.cos(Q[:, iv]), np.sin(Q[:, iv])
+            else:
+                q_pin[:, iq : iq + nv] = Q[:, iv : iv + nv]
+        return q_pin
+
+    def velocity_maps(self, Q: np.ndarray) -> np.ndarray:
+        """:meth:`velocity_map` of every row of ``Q`` (N, n): shape (N, n, n)."""
+        Q = self._rows(Q)
+        T = np.zeros((len(Q), self.n, self.n))
+        T[:, np.arange(self.n), np.arange(self.n)] = 1.0
+        for _, _, iv, _ in self._planar:
+            c, s = np.cos(Q[:, iv + 2]), np.sin(Q[:, iv + 2])
+            T[:, iv, iv], T[:, iv, iv + 1], T[:, iv + 1, iv], T[:, iv + 1, iv + 1] = c, s, -s, c
+        return T
+
+    def frame_positions_and_jacobians(
+        self, Q: np.ndarray, frame: str | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`frame_position` [m] (N, 3) and :meth:`frame_jacobian` (N, 3, n) of a frame at
+        every row of ``Q`` (N, n), from one ``pin.computeFrameJacobian`` per row (it also
+        places the frame)."""
+        fid = self.frame_id(frame)
+        q_pin = self.to_pinocchio_rows(Q)
+        model, data, lwa = self.model, self.data, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        P = np.empty((len(q_pin), 3))
+        J = np.empty((len(q_pin), 3, self.n))
+        jacobian, placement = pin.computeFrameJacobian, data.oMf
+        for k, qp in enumerate(q_pin):
+            J[k] = jacobian(model, data, qp, fid, lwa)[:3]
+            P[k] = placement[fid].translation
+        if self._planar:
+            J = J @ self.velocity_maps(Q)
+        return P, J
+
+    def frame_positions(self, Q: np.ndarray, frame: str | None = None) -> np.ndarray:
+        """:meth:`frame_position` [m] at every row of ``Q`` (N, n): shape (N, 3)."""
+        fid = self.frame_id(frame)
+        model, data = self.model, self.data
+        P = np.empty((len(Q), 3))
+        for k, qp in enumerate(self.to_pinocchio_rows(Q)):
+            pin.framesForwardKinematics(model, data, qp)
+            P[k] = data.oMf[fid].translation
+        return P
+
+    def frame_acceleration_biases(
+        self, Q: np.ndarray, Qdot: np.ndarray, frame: str | None = None
+    ) -> np.ndarray:
+        """:meth:`frame_acceleration_bias` [m/s^2] at every row of ``(Q, Qdot)`` (N, n) each:
+        shape (N, 3)."""
+        fid = self.frame_id(frame)
+        Qdot = self._rows(Qdot, "qdot")
+        q_pin = self.to_pinocchio_rows(Q)
+        v_pin = Qdot.copy()
+        a_pin = np.zeros(Qdot.shape)
+        for _, _, iv, _ in self._planar:  # T qdot and Tdot qdot, as velocity_to_pinocchio and
+            th, w = Q[:, iv + 2], Qdot[:, iv + 2]  # _acc_bias compute them
+            c, s = np.cos(th), np.sin(th)
+            vx, vy = Qdot[:, iv], Qdot[:, iv + 1]
+            v_pin[:, iv], v_pin[:, iv + 1] = c * vx + s * vy, -s * vx + c * vy
+            a_pin[:, iv] = w * (-s * vx + c * vy)
+            a_pin[:, iv + 1] = w * (-c * vx - s * vy)
+        model, data, lwa = self.model, self.data, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        out = np.empty((len(q_pin), 3))
+        for k in range(len(q_pin)):
+            pin.forwardKinematics(model, data, q_pin[k], v_pin[k], a_pin[k])
+            out[k] = pin.getFrameClassicalAcceleration(model, data, fid, lwa).linear
+        return out
 
     # -- limits ------------------------------------------------------------
 

@@ -56,6 +56,13 @@ FloatArray = NDArray[np.float64]
 JUNCTION_ATOL = 1e-9
 
 
+def _cube(x: float) -> float:
+    """``x**3`` as numpy's ``power`` computes it for an array (its SIMD loop may round
+    differently from the C library's ``pow`` behind Python's ``**``): the one-time paths below
+    must give the numbers of the array paths bit for bit."""
+    return float(np.power(x, 3.0))
+
+
 # =============================================================================================
 # Time laws
 # =============================================================================================
@@ -78,6 +85,22 @@ class TimeLaw(ABC):
     @abstractmethod
     def _law(self, tau: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """``(s, ds/dtau, d2s/dtau2)`` for ``tau`` in [0, 1] (1-D float array)."""
+
+    def _law1(self, tau: float) -> tuple[float, float, float]:
+        """:meth:`_law` at ONE ``tau`` in [0, 1], in float arithmetic: the same operations in
+        the same order, so the same numbers as that row of the array call (the laws here
+        override it; this default takes the row of a one-element array)."""
+        s, ds, dds = self._law(np.array([tau]))
+        return float(s[0]), float(ds[0]), float(dds[0])
+
+    def evaluate1(self, tau: float) -> tuple[float, float, float]:
+        """:meth:`evaluate` at one float ``tau`` [-] (held at rest outside [0, 1]), as floats."""
+        if not math.isfinite(tau):
+            return tuple(float(x) for x in self.evaluate(tau))  # raises the array path's error
+        s, ds, dds = self._law1(min(max(tau, 0.0), 1.0))
+        if 0.0 <= tau <= 1.0:
+            return s, ds, dds
+        return s, 0.0, 0.0
 
     def evaluate(self, tau: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Return ``(s, ds/dtau, d2s/dtau2)`` [-], same shape as ``tau`` [-].
@@ -128,6 +151,9 @@ class LinearLaw(TimeLaw):
     def _law(self, tau: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         return tau.copy(), np.ones_like(tau), np.zeros_like(tau)
 
+    def _law1(self, tau: float) -> tuple[float, float, float]:
+        return tau, 1.0, 0.0
+
 
 @dataclass(frozen=True)
 class CubicLaw(TimeLaw):
@@ -138,6 +164,9 @@ class CubicLaw(TimeLaw):
 
     def _law(self, tau: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         return 3 * tau**2 - 2 * tau**3, 6 * tau * (1 - tau), 6 - 12 * tau
+
+    def _law1(self, tau: float) -> tuple[float, float, float]:
+        return 3 * (tau * tau) - 2 * _cube(tau), 6 * tau * (1 - tau), 6 - 12 * tau
 
 
 @dataclass(frozen=True)
@@ -155,6 +184,11 @@ class QuinticLaw(TimeLaw):
         dds = 60 * tau * (1 - tau) * (1 - 2 * tau)
         return s, ds, dds
 
+    def _law1(self, tau: float) -> tuple[float, float, float]:
+        t2 = tau * tau
+        u = 1 - tau
+        return t2 * tau * (10 - 15 * tau + 6 * t2), 30 * t2 * (u * u), 60 * tau * u * (1 - 2 * tau)
+
 
 @dataclass(frozen=True)
 class SepticLaw(TimeLaw):
@@ -170,6 +204,12 @@ class SepticLaw(TimeLaw):
         ds = 140 * t3 * (1 - tau) ** 3
         dds = 420 * tau**2 * (1 - tau) ** 2 * (1 - 2 * tau)
         return s, ds, dds
+
+    def _law1(self, tau: float) -> tuple[float, float, float]:
+        t3 = _cube(tau)
+        u = 1 - tau
+        s = t3 * tau * (35 - 84 * tau + 70 * (tau * tau) - 20 * t3)
+        return s, 140 * t3 * _cube(u), 420 * (tau * tau) * (u * u) * (1 - 2 * tau)
 
 
 @dataclass(frozen=True)
@@ -203,6 +243,17 @@ class TrapezoidalLaw(TimeLaw):
         dds = np.where(rise, acc, np.where(fall, -acc, 0.0))
         return s, ds, dds
 
+    def _law1(self, tau: float) -> tuple[float, float, float]:
+        a = float(self.accel_fraction)
+        v = 1.0 / (1.0 - a)
+        acc = v / a
+        if tau < a:
+            return 0.5 * acc * (tau * tau), acc * tau, acc
+        if tau > 1.0 - a:
+            r = 1.0 - tau
+            return 1.0 - 0.5 * acc * (r * r), acc * r, -acc
+        return v * (tau - 0.5 * a), v, 0.0
+
 
 @dataclass(frozen=True)
 class CycloidalLaw(TimeLaw):
@@ -215,6 +266,11 @@ class CycloidalLaw(TimeLaw):
     def _law(self, tau: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         w = 2 * math.pi
         return tau - np.sin(w * tau) / w, 1 - np.cos(w * tau), w * np.sin(w * tau)
+
+    def _law1(self, tau: float) -> tuple[float, float, float]:
+        w = 2 * math.pi
+        sn = float(np.sin(w * tau))
+        return tau - sn / w, 1 - float(np.cos(w * tau)), w * sn
 
 
 @dataclass(frozen=True)
@@ -229,6 +285,11 @@ class HarmonicLaw(TimeLaw):
         w = math.pi
         return (0.5 * (1 - np.cos(w * tau)), 0.5 * w * np.sin(w * tau),
                 0.5 * w * w * np.cos(w * tau))
+
+    def _law1(self, tau: float) -> tuple[float, float, float]:
+        w = math.pi
+        c = float(np.cos(w * tau))
+        return 0.5 * (1 - c), 0.5 * w * float(np.sin(w * tau)), 0.5 * w * w * c
 
 
 #: What a ``law`` argument accepts: a :class:`TimeLaw`, a name, or a table with a ``name``.
@@ -378,6 +439,15 @@ class Trajectory(ABC):
     def _evaluate(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Positions, velocities, accelerations, each ``(len(t), dim)``, for ``t`` in range."""
 
+    def _evaluate_one(self, t: float) -> tuple[Sequence[float], Sequence[float], Sequence[float]]:
+        """Position, velocity, acceleration (``dim`` floats each) at ONE time ``t`` [s] in
+        ``[0, duration]``: the numbers of that row of :meth:`_evaluate`, bit for bit (the
+        desired-motion integrator asks for one time per call). The kinds here write it in
+        float arithmetic, the same operations in the same order; this default takes the row of
+        a one-element array (a subclass need not override it)."""
+        p, v, a = self._evaluate(np.array([t]))
+        return p[0], v[0], a[0]
+
     @property
     def breakpoints(self) -> tuple[float, ...]:
         """Interior times [s] where pieces join (the acceleration may jump there)."""
@@ -420,20 +490,30 @@ class Trajectory(ABC):
         Before 0 the start is held at rest, after :attr:`duration` the end is held at rest.
         (Units are [m] for Cartesian paths; a path in joint space would be [rad].)
         """
-        return evaluate_held(self._evaluate, self.duration, t)
+        return evaluate_held(self._evaluate, self.duration, t, self._evaluate_one)
 
 
-def evaluate_held(evaluate, duration: float, t: ArrayLike):
+def evaluate_held(evaluate, duration: float, t: ArrayLike, evaluate_one=None):
     """``evaluate`` (times in ``[0, duration]`` -> value, rate, acceleration, first axis the
     times) at scalar or 1-D ``t`` [s], holding the end values at rest outside the interval
-    (rates 0 there); a scalar ``t`` drops the first axis."""
-    t_arr = np.asarray(t, dtype=float)
-    if t_arr.ndim == 0 and math.isfinite(t_arr):  # one time: the same numbers, less overhead
-        tf = float(t_arr)
-        pos, vel, acc = evaluate(np.array([min(max(tf, 0.0), duration)]))
+    (rates 0 there); a scalar ``t`` drops the first axis. ``evaluate_one`` (one float time in
+    range -> the three rows, e.g. :meth:`Trajectory._evaluate_one`) serves a scalar ``t``."""
+    if isinstance(t, (float, int)):
+        tf = float(t)
+    else:
+        t_arr = np.asarray(t, dtype=float)
+        tf = float(t_arr) if t_arr.ndim == 0 else math.nan
+    if math.isfinite(tf):  # one time: the same numbers, less overhead
+        tc = min(max(tf, 0.0), duration)
+        if evaluate_one is None:
+            pos, vel, acc = (x[0] for x in evaluate(np.array([tc])))
+        else:
+            pos, vel, acc = evaluate_one(tc)
+        pos = np.array(pos, dtype=float)
         if 0.0 <= tf <= duration:
-            return pos[0], vel[0], acc[0]
-        return pos[0], np.zeros_like(vel[0]), np.zeros_like(acc[0])
+            return pos, np.array(vel, dtype=float), np.array(acc, dtype=float)
+        return pos, np.zeros(pos.shape), np.zeros(pos.shape)
+    t_arr = np.asarray(t, dtype=float)
     if t_arr.ndim > 1:
         raise ShapeError("t", "scalar or (n,)", t_arr.shape)
     tt = np.atleast_1d(t_arr)
@@ -492,6 +572,14 @@ class StraightLine(Trajectory):
         d = np.asarray(self.p1) - p0
         return (p0 + s[:, None] * d, (ds / T)[:, None] * d, (dds / T**2)[:, None] * d)
 
+    def _evaluate_one(self, t: float):
+        T = float(self.T)
+        s, ds, dds = self.law.evaluate1(t / T)  # type: ignore[union-attr]
+        d = [b - a for a, b in zip(self.p0, self.p1, strict=True)]
+        v, a = ds / T, dds / T**2
+        return [p + s * x for p, x in zip(self.p0, d, strict=True)], [v * x for x in d], [
+            a * x for x in d]
+
 
 @dataclass(frozen=True)
 class Hold(Trajectory):
@@ -518,6 +606,10 @@ class Hold(Trajectory):
         zero = np.zeros((n, self.dim))
         return pos, zero, zero.copy()
 
+    def _evaluate_one(self, t: float):
+        zero = [0.0] * len(self.point)
+        return self.point, zero, zero
+
 
 def _evaluate_pieces(pieces: Sequence[Trajectory], starts: FloatArray, t: FloatArray,
                      dim: int) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -537,6 +629,13 @@ def _evaluate_pieces(pieces: Sequence[Trajectory], starts: FloatArray, t: FloatA
         p, v, a = pieces[k]._evaluate(np.clip(t[mask] - starts[k], 0.0, pieces[k].duration))
         pos[mask], vel[mask], acc[mask] = p, v, a
     return pos, vel, acc
+
+
+def _evaluate_piece_one(pieces: Sequence[Trajectory], starts: Sequence[float], t: float):
+    """:func:`_evaluate_pieces` at one float time ``t`` (``starts`` as floats)."""
+    k = min(max(bisect_right(starts, t) - 1, 0), len(pieces) - 1)
+    piece = pieces[k]
+    return piece._evaluate_one(min(max(t - starts[k], 0.0), piece.duration))
 
 
 @dataclass(frozen=True)
@@ -572,6 +671,7 @@ class Concatenate(Trajectory):
         starts = np.concatenate([[0.0], np.cumsum([p.duration for p in parts])[:-1]])
         starts.setflags(write=False)
         object.__setattr__(self, "_starts", starts)
+        object.__setattr__(self, "_starts_list", starts.tolist())
 
     @property
     def duration(self) -> float:
@@ -592,6 +692,9 @@ class Concatenate(Trajectory):
 
     def _evaluate(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         return _evaluate_pieces(self.parts, self._starts, t, self.dim)
+
+    def _evaluate_one(self, t: float):
+        return _evaluate_piece_one(self.parts, self._starts_list, t)
 
 
 @dataclass(frozen=True)
@@ -640,6 +743,7 @@ class Polyline(Trajectory):
         starts = np.concatenate([[0.0], np.cumsum(durations)[:-1]])
         starts.setflags(write=False)
         object.__setattr__(self, "_starts", starts)
+        object.__setattr__(self, "_starts_list", starts.tolist())
 
     @property
     def duration(self) -> float:
@@ -660,6 +764,9 @@ class Polyline(Trajectory):
 
     def _evaluate(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         return _evaluate_pieces(self._pieces, self._starts, t, self.dim)
+
+    def _evaluate_one(self, t: float):
+        return _evaluate_piece_one(self._pieces, self._starts_list, t)
 
 
 @dataclass(frozen=True)
@@ -764,6 +871,10 @@ class ArcLengthPath(Trajectory):
         object.__setattr__(self, "_element_starts", starts)
         object.__setattr__(self, "_length", float(np.sum(lens)))
         object.__setattr__(self, "_corner_sigmas", tuple(corner_sigmas))
+        object.__setattr__(self, "_elements_list", [
+            (radius, length, tuple(x.tolist() for x in data)) for radius, length, data in elements
+        ])
+        object.__setattr__(self, "_element_starts_list", starts.tolist())
 
     @property
     def duration(self) -> float:
@@ -824,6 +935,33 @@ class ArcLengthPath(Trajectory):
                 curv[mask] = (n_vec * c - u1 * sn) / radius
         vel = tan * dsig[:, None]
         acc = curv * (dsig**2)[:, None] + tan * ddsig[:, None]
+        return pos, vel, acc
+
+    def _evaluate_one(self, t: float):
+        T = float(self.T)
+        L = self._length
+        s, ds, dds = self.law.evaluate1(t / T)  # type: ignore[union-attr]
+        sig, dsig, ddsig = L * s, L * ds / T, L * dds / T**2
+        starts = self._element_starts_list
+        k = min(max(bisect_right(starts, sig) - 1, 0), len(starts) - 1)
+        radius, length, data = self._elements_list[k]
+        local = min(max(sig - starts[k], 0.0), length)
+        dsig2 = dsig * dsig
+        if radius == 0.0:
+            p_start, unit = data
+            pos = [p + local * u for p, u in zip(p_start, unit, strict=True)]
+            tan = unit
+            curv = [0.0] * len(unit)
+        else:
+            centre, n_vec, u1 = data
+            ang = local / radius
+            c, sn = float(np.cos(ang)), float(np.sin(ang))
+            pos = [o + radius * (-n * c + u * sn) for o, n, u in zip(centre, n_vec, u1,
+                                                                     strict=True)]
+            tan = [n * sn + u * c for n, u in zip(n_vec, u1, strict=True)]
+            curv = [(n * c - u * sn) / radius for n, u in zip(n_vec, u1, strict=True)]
+        vel = [x * dsig for x in tan]
+        acc = [k2 * dsig2 + x * ddsig for k2, x in zip(curv, tan, strict=True)]
         return pos, vel, acc
 
 
@@ -914,6 +1052,20 @@ class Arc(Trajectory):
         vel = (r * dphi)[:, None] * tangent
         acc = (r * ddphi)[:, None] * tangent - (r * dphi**2)[:, None] * radial
         return pos, vel, acc
+
+    def _evaluate_one(self, t: float):
+        T, r = float(self.T), float(self.radius)
+        s, ds, dds = self.law.evaluate1(t / T)  # type: ignore[union-attr]
+        phi = self.start_angle + self.sweep * s
+        dphi, ddphi = self.sweep * ds / T, self.sweep * dds / T**2
+        cos, sin = float(np.cos(phi)), float(np.sin(phi))
+        u, w = self._u.tolist(), self._w.tolist()
+        radial = [cos * a + sin * b for a, b in zip(u, w, strict=True)]
+        tangent = [-sin * a + cos * b for a, b in zip(u, w, strict=True)]
+        rv, ra, rc = r * dphi, r * ddphi, r * (dphi * dphi)
+        pos = [c + r * x for c, x in zip(self.centre, radial, strict=True)]
+        acc = [ra * x - rc * y for x, y in zip(tangent, radial, strict=True)]
+        return pos, [rv * x for x in tangent], acc
 
 
 @dataclass(frozen=True)
@@ -1006,6 +1158,11 @@ class TimeScaled(Trajectory):
         pos, vel, acc = self.trajectory.evaluate(np.minimum(t / s, self.trajectory.duration))
         return pos, vel / s, acc / (s * s)
 
+    def _evaluate_one(self, t: float):
+        s = self.scale
+        pos, vel, acc = self.trajectory.evaluate(min(t / s, self.trajectory.duration))
+        return pos, vel / s, acc / (s * s)
+
 
 @dataclass(frozen=True)
 class Shifted(Trajectory):
@@ -1037,6 +1194,10 @@ class Shifted(Trajectory):
     def _evaluate(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         pos, vel, acc = self.trajectory.evaluate(t)
         return pos + np.asarray(self.offset), vel, acc
+
+    def _evaluate_one(self, t: float):
+        pos, vel, acc = self.trajectory.evaluate(t)
+        return [p + o for p, o in zip(pos.tolist(), self.offset, strict=True)], vel, acc
 
 
 #: ``type`` of a trajectory table -> class with ``from_spec(params, part)`` (the paper's two

@@ -435,3 +435,74 @@ def test_puma_reachable_variant() -> None:
     rep.raise_if_unreachable()
     assert rep.max_distance <= 0.9 + 1e-3  # 10 % margin on the 1.0 m reach
     assert rep.min_distance >= 0.3 and rep.min_axis_distance >= 0.3  # far from singularities
+
+
+def _one_time_cases() -> dict[str, Trajectory]:
+    """One trajectory of every registered kind (the paper cases with each of their timings),
+    the transforms, a concatenation, and a straight line per time law."""
+    from dlcc_pin.trajectory import TRAJECTORY_KINDS, Arc, Circle, Shifted, TimeScaled
+
+    cases: dict[str, Trajectory] = {
+        "polyline": _examples()["polyline"],
+        "polyline_rest": _examples()["polyline_rest"],
+        "straight_line": StraightLine((0.5, 0.0, -0.1), (0.1, 0.6, 0.5), 2.4, "septic"),
+        "arc_length": _examples()["arc_sharp"],
+        "arc_length_rounded3d": _examples()["arc_rounded3d"],
+        "arc": Arc((0.2, -0.1), 0.4, 3.0, sweep=-2.0, start_angle=0.3, law="cubic"),
+        "arc3d": Arc((0.1, 0.2, 0.3), 0.25, 2.0, sweep=1.5, normal=(0.2, -0.3, 1.0),
+                     law="trapezoidal"),
+        "circle": Circle((0.0, 0.0, 0.5), 0.3, 4.0, axes=((1, 0, 0), (0.2, 1, 0.4)),
+                         law="harmonic", turns=1.5),
+        "concat": _examples()["concat"],
+        "time_scaled": TimeScaled(_examples()["polyline"], 1.7),
+        "shifted": Shifted(_examples()["arc_rounded"], (0.3, -0.2)),
+    }
+    for name in TIME_LAW_NAMES:
+        cases[f"law_{name}"] = StraightLine((0.0, 1.0), (0.7, -0.4), 1.3, name)
+    for timing in ("two_legs", "four_legs", "global"):
+        for part in ("ee", "base"):
+            params = {"base_timing": timing, "ee_timing": "global" if timing == "global"
+                      else "per_side", "ee_time_law": "quintic"}
+            cases[f"planar_square_{timing}_{part}"] = TRAJECTORY_KINDS.get(
+                "planar_square").from_spec(params, part)
+    for part in ("ee", "base"):
+        cases[f"puma_line_{part}"] = TRAJECTORY_KINDS.get("puma_line").from_spec({}, part)
+    kinds = {type(traj).kind for traj in cases.values()} | {"planar_square", "puma_line"}
+    assert kinds >= set(TRAJECTORY_KINDS.names()), "add the new kind here"
+    return cases
+
+
+@pytest.mark.parametrize("name", list(_one_time_cases()))
+def test_one_time_path_of_every_kind_equals_the_batch(name: str) -> None:
+    """Trajectory._evaluate_one (float arithmetic, what the desired-motion integrator's one-time
+    calls use) gives bit for bit the rows of the batched evaluation: every registered kind and
+    transform, every time law, at the ends, just around every junction, outside [0, T] and at
+    400 times spread over the motion."""
+    traj = _one_time_cases()[name]
+    T = traj.duration
+    breaks = np.array(traj.breakpoints)
+    times = np.concatenate([
+        [-0.5, 0.0, 1e-12, T - 1e-12, T, T + 1.0],
+        breaks - 1e-9, breaks, breaks + 1e-9,
+        np.random.default_rng(3).uniform(0.0, T, 400),
+    ])
+    batch = traj.evaluate(times)
+    for k, t in enumerate(times):
+        one = traj.evaluate(float(t))
+        for x, rows in zip(one, batch, strict=True):
+            assert x.shape == (traj.dim,) and x.dtype == np.float64
+            np.testing.assert_array_equal(x, rows[k])
+
+
+@pytest.mark.parametrize("name", TIME_LAW_NAMES)
+def test_time_law_one_value_equals_the_array(name: str) -> None:
+    """TimeLaw.evaluate1 (floats) gives the numbers of evaluate (arrays) bit for bit, inside
+    [0, 1], at its ends and held outside it; a non-finite tau is the array path's error."""
+    law = time_law(name)
+    tau = np.concatenate([[-1.0, 0.0, 1e-15, 0.25, 0.5, 0.75, 1.0, 1.5],
+                          np.random.default_rng(4).uniform(0.0, 1.0, 500)])
+    arrays = law.evaluate(tau)
+    for k, x in enumerate(tau):
+        assert law.evaluate1(float(x)) == tuple(float(a[k]) for a in arrays)
+    with pytest.raises(ScenarioError, match="finite"):
+        law.evaluate1(math.nan)
