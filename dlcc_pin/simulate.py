@@ -1094,7 +1094,8 @@ def _stage_three(env: dict):
 
 def _solver(m: int):
     """``solve(A, b)`` for an m x m system, A a flat row-major list: closed forms up to 3 x 3
-    (the 2 x 2 one is :func:`~dlcc_pin.reduced.small_solve`'s), numpy above."""
+    (the 2 x 2 one is :func:`~dlcc_pin.reduced.small_solve`'s), LAPACK's Cholesky solve above
+    (numpy's general solve where the matrix is not positive definite: its error then)."""
     if m == 1:
         return lambda A, b: [b[0] / A[0]]
     if m == 2:
@@ -1119,7 +1120,14 @@ def _solver(m: int):
             ]
 
         return solve3
-    return lambda A, b: np.linalg.solve(np.reshape(A, (m, m)), b).tolist()
+    from scipy.linalg.lapack import dposv  # here: the two- and three-joint cases never need it
+
+    def solve_spd(A, b):  # M_nn is a principal block of the mass matrix: symmetric positive
+        # definite, so LAPACK's Cholesky solve (a third of numpy's general solve's time at m = 6)
+        _, x, info = dposv(np.array(A).reshape(m, m), b)
+        return x.tolist() if info == 0 else np.linalg.solve(np.reshape(A, (m, m)), b).tolist()
+
+    return solve_spd
 
 
 def _distance(rows: list[int]):
