@@ -637,7 +637,7 @@ class StageSamples:
 
     Attributes:
         stage_times: the times [s]; q_d, qd_d, qdd_d: desired motion there, (S, n_s).
-        x_d: the desired non-redundant state there, rows as lists.
+        x_d: the desired non-redundant state there, rows as lists (``x_d_array``: the array).
         fast: the non-redundant coordinates are plain Pinocchio coordinates (not part of a
             planar joint), so a stage only writes them into the precomputed Pinocchio vectors:
         qp_rows, vp_rows: Pinocchio q and v at each stage time, the redundant entries from the
@@ -652,7 +652,8 @@ class StageSamples:
         self.q_d, self.qd_d, self.qdd_d = plant.motion.sample(stage_times)
         robot = plant.robot
         idx_nr = plant.idx_nr
-        self.x_d = np.concatenate([self.q_d[:, idx_nr], self.qd_d[:, idx_nr]], axis=1).tolist()
+        self.x_d_array = np.concatenate([self.q_d[:, idx_nr], self.qd_d[:, idx_nr]], axis=1)
+        self.x_d = self.x_d_array.tolist()
         self.qdd_nr = self.qdd_d[:, idx_nr].tolist()
         self.slots = [robot.pinocchio_slots(int(i)) for i in idx_nr]
         self.fast = all(kind != "planar" for kind, _ in self.slots)
@@ -846,6 +847,8 @@ def _stage_function(
         return _stage_two(locals())
     if m == 3 and not angle:
         return _stage_three(locals())
+    if m >= 4:
+        return _stage_many(locals())
 
     def stage(j, x, h=0.0, d=None):
         if d is not None:
@@ -1088,6 +1091,71 @@ def _stage_three(env: dict):
         t0, t1, t2 = clip(u0, ts0, sl0 * x3), clip(u1, ts1, sl1 * x4), clip(u2, ts2, sl2 * x5)
         acc = list(solve(*M, t0 - h0, t1 - h1, t2 - h2))
         return [x3, x4, x5, *acc], [u0, u1, u2], [t0, t1, t2], acc, (qp, vp, j, Mp, hp)
+
+    return stage
+
+
+def _stage_many(env: dict):
+    """The stage of :func:`_stage_function` for four or more non-redundant joints (whole arms):
+    the state stays a list (the loop's), the products run in numpy on the controller's prepared
+    arrays and the two solves (M_nn of the design model and of the plant) by LAPACK's Cholesky
+    (:func:`_solver`); above three joints that beats the scalar loops."""
+    from scipy.linalg.lapack import dposv
+
+    m, law, grid = env["m"], env["law"], env["grid"]
+    QP, VP, W = env["QP"], env["VP"], env["W"]
+    model, data, dmodel, ddata = env["model"], env["data"], env["dmodel"], env["ddata"]
+    crba, rnea, cos, sin = env["crba"], env["rnea"], env["cos"], env["sin"]
+    same, angle, vel, flat, pv = env["same"], env["angle"], env["vel"], env["flat"], env["pv"]
+    kind, needs = env["kind"], env["needs"]
+    XD = grid.x_d_array  # the same desired states as the lists of the other stages
+    ts, slope = np.array(env["ts"]), np.array(env["slope"])
+    if kind in ("gain", "inertia_gain"):
+        UFF, gain = law.u_ff, law.gain
+        G0 = gain[0] if env["G"] is None else None  # law_lists: constant gain, one matrix
+        Rinv = np.asarray(law.Rinv) if kind == "inertia_gain" else None
+    else:
+        QDD, kp, kd = np.asarray(grid.qdd_nr), np.asarray(law.kp), np.asarray(law.kd)
+
+    def stage(j, x, h=0.0, d=None):
+        if d is not None:
+            x = [a + h * b for a, b in zip(x, d, strict=True)]
+        qp = QP[j]  # scratch row: every non-redundant entry is written
+        for i, iq in same:
+            qp[iq] = x[i]
+        for i, iq in angle:
+            qp[iq], qp[iq + 1] = cos(x[i]), sin(x[i])
+        vp = VP[j]
+        for i, p in vel:
+            vp[p] = x[i]
+        Mp = crba(model, data, qp)
+        hp = rnea(model, data, qp, vp, W[j])
+        M = Mp.take(flat).reshape(m, m)
+        hn = hp.take(pv)
+        xa = np.array(x)
+        e = xa - XD[j]
+        if kind == "computed_torque":
+            if needs:
+                Md = crba(dmodel, ddata, qp).take(flat).reshape(m, m)
+                hd = rnea(dmodel, ddata, qp, vp, W[j]).take(pv)
+            else:
+                Md, hd = M, hn
+            u = Md @ (QDD[j] - kp * e[:m] - kd * e[m:]) + hd
+        else:
+            c = (gain[j] if G0 is None else G0) @ e
+            if kind == "gain":
+                u = UFF[j] - c
+            else:
+                Md = crba(dmodel, ddata, qp).take(flat).reshape(m, m) if needs else M
+                u = UFF[j] - Rinv @ spd_solve(Md, c)
+        shift = slope * xa[m:]
+        tau = np.minimum(np.maximum(u, -ts - shift), ts - shift)  # Eq. 33 (lo < hi)
+        acc = spd_solve(M, tau - hn).tolist()
+        return x[m:] + acc, u.tolist(), tau.tolist(), acc, (qp, vp, j, Mp, hp)
+
+    def spd_solve(A, b):  # as _solver's, on arrays
+        _, y, info = dposv(A, b)
+        return y if info == 0 else np.linalg.solve(A, b)
 
     return stage
 

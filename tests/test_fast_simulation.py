@@ -131,6 +131,27 @@ def test_every_controller_kind(planar_study, overrides, aware):
     assert_same_run(fast, ref)
 
 
+@pytest.mark.parametrize("aware", [True, False], ids=["payload_aware", "designed_once"])
+@pytest.mark.parametrize(
+    "overrides",
+    [{"controller": "lqr"}, {"controller": "computed_torque"}, {"design_times": [0.0, 3.0, 6.0]}],
+    ids=["lqr", "computed_torque", "ghjb_schedule"],
+)
+def test_every_controller_kind_on_six_joints(studies, overrides, aware):
+    """The whole arm (six non-redundant joints: the numpy-and-LAPACK stage), 0.1 s, 2 kg on
+    weak motors (8 N m: they saturate), every law form: constant and scheduled gains,
+    the inertia-weighted GHJB law and computed torque, each with the plant's and a frozen
+    design model's dynamics."""
+    study = studies["panda_whole_arm"]
+    weak = dict(stall_torque=[8.0] * 6, no_load_speed=[2.0] * 6)  # [N m], [rad/s]
+    sc = study.scenario.with_overrides(payload_aware=aware, **weak, **overrides)
+    problem = build_study(sc, motion=study.motion).problem
+    assert problem.empty.m >= 4
+    fast, ref = both(problem, 2.0, horizon=0.1)
+    assert fast.saturated > 0.0
+    assert_same_run(fast, ref)
+
+
 def test_a_law_without_explicit_form_goes_through_command(planar_study):
     """A controller whose feedback_law() is "generic" is evaluated through its command() (the
     numpy path), still equal to the plain loop; so is a designed-once one."""
