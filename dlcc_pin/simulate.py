@@ -36,7 +36,7 @@ import gc
 import math
 from contextlib import contextmanager
 from dataclasses import dataclass, field, fields, replace
-from operator import add, mul, sub
+from operator import mul
 
 import numpy as np
 import pinocchio as pin
@@ -804,7 +804,8 @@ def _stage_function(
 
     On the fast path (``grid.fast``) a stage makes one ``crba`` and one ``rnea`` on the plant
     (plus the design model's, when the controller's differs and its law needs them) and
-    otherwise works on Python floats: with m <= 7 that is cheaper than numpy's per-call cost.
+    otherwise works on Python floats for two and three joints (written out: cheaper than
+    numpy's per-call cost), on numpy arrays and LAPACK solves above (:func:`_stage_many`).
     """
     m = plant.m
     n = 2 * m
@@ -812,7 +813,6 @@ def _stage_function(
         ts, slope = [math.inf] * m, [0.0] * m
     else:
         ts, slope = motors.stall_torque.tolist(), motors.slope.tolist()
-    rng_m = range(m)
     shared = controller.design.robot is plant.robot
     needs = "" if shared else law.needs
 
@@ -832,7 +832,6 @@ def _stage_function(
     flat = np.array([min(a, b) * nv + max(a, b) for a in pv for b in pv], dtype=int)
     crba, rnea = pin.crba, pin.rnea
     cos, sin = math.cos, math.sin
-    solve = _solver(m)
 
     XD = grid.x_d  # the controller's desired state: the same motion at the same times
     kind = law.kind
@@ -847,58 +846,7 @@ def _stage_function(
         return _stage_two(locals())
     if m == 3 and not angle:
         return _stage_three(locals())
-    if m >= 4:
-        return _stage_many(locals())
-
-    def stage(j, x, h=0.0, d=None):
-        if d is not None:
-            x = [a + h * b for a, b in zip(x, d, strict=True)]
-        qp = QP[j]  # scratch row: every non-redundant entry is written
-        for i, iq in same:
-            qp[iq] = x[i]
-        for i, iq in angle:
-            qp[iq], qp[iq + 1] = cos(x[i]), sin(x[i])
-        vp = VP[j]
-        for i, p in vel:
-            vp[p] = x[i]
-        Mp = crba(model, data, qp)
-        hp = rnea(model, data, qp, vp, W[j])
-        M = Mp.take(flat).tolist()
-        h = hp.take(pv).tolist()
-        e = list(map(sub, x, XD[j]))
-        if kind == "gain":
-            u = list(map(sub, UFF[j], _matvec(G0 if G is None else G[j], e)))
-        elif kind == "inertia_gain":
-            Md = crba(dmodel, ddata, qp).take(flat).tolist() if needs else M
-            s = solve(Md, _matvec(G0 if G is None else G[j], e))
-            u = list(map(sub, UFF[j], _matvec(Rinv, s)))
-        else:
-            if needs:
-                Md = crba(dmodel, ddata, qp).take(flat).tolist()
-                hd = rnea(dmodel, ddata, qp, vp, W[j]).take(pv).tolist()
-            else:
-                Md, hd = M, h
-            qdd = QDD[j]
-            a = [qdd[i] - kp[i] * e[i] - kd[i] * e[m + i] for i in rng_m]
-            u = list(map(add, _matvec(Md, a, m), hd))
-        tau = []
-        for i in rng_m:
-            shift = slope[i] * x[m + i]
-            lo, hi = -ts[i] - shift, ts[i] - shift
-            ui = u[i]
-            tau.append(hi if ui > hi else (lo if ui < lo else ui))
-        acc = solve(M, list(map(sub, tau, h)))
-        return x[m:] + acc, u, tau, acc, (qp, vp, j, Mp, hp)
-
-    return stage
-
-
-def _matvec(A, v, m: int | None = None) -> list[float]:
-    """A v for A as rows (nested lists) or, with m, as a flat row-major m x len(v) list."""
-    if m is None:
-        return [sum(map(mul, row, v)) for row in A]
-    n = len(v)
-    return [sum(map(mul, A[i * n : (i + 1) * n], v)) for i in range(m)]
+    return _stage_many(locals())
 
 
 def _stage_two(env: dict):
@@ -1006,7 +954,7 @@ def _generic_stage(plant, controller, motors, grid):
 def _stage_three(env: dict):
     """The stage of :func:`_stage_function` written out for three non-redundant joints (an arm
     on a track or a base, the Puma and UR5 scenarios), on scalars; 3 x 3 solves by the
-    cofactors of the symmetric M (Cramer's rule, as :func:`_solver`)."""
+    cofactors of the symmetric M (Cramer's rule)."""
     QP, VP, W, XD = env["QP"], env["VP"], env["W"], env["XD"]
     model, data, dmodel, ddata = env["model"], env["data"], env["dmodel"], env["ddata"]
     crba, rnea = env["crba"], env["rnea"]
@@ -1096,10 +1044,12 @@ def _stage_three(env: dict):
 
 
 def _stage_many(env: dict):
-    """The stage of :func:`_stage_function` for four or more non-redundant joints (whole arms):
+    """The stage of :func:`_stage_function` for four or more non-redundant joints (whole arms)
     the state stays a list (the loop's), the products run in numpy on the controller's prepared
     arrays and the two solves (M_nn of the design model and of the plant) by LAPACK's Cholesky
-    (:func:`_solver`); above three joints that beats the scalar loops."""
+    (M_nn is a principal block of the mass matrix: symmetric positive definite); above three
+    joints that beats scalar loops, and it serves the cases not written out (one joint, or a
+    continuous joint among the non-redundant ones) as well."""
     from scipy.linalg.lapack import dposv
 
     m, law, grid = env["m"], env["law"], env["grid"]
@@ -1153,49 +1103,11 @@ def _stage_many(env: dict):
         acc = spd_solve(M, tau - hn).tolist()
         return x[m:] + acc, u.tolist(), tau.tolist(), acc, (qp, vp, j, Mp, hp)
 
-    def spd_solve(A, b):  # as _solver's, on arrays
+    def spd_solve(A, b):  # numpy's general solve (and its error) if not positive definite
         _, y, info = dposv(A, b)
         return y if info == 0 else np.linalg.solve(A, b)
 
     return stage
-
-
-def _solver(m: int):
-    """``solve(A, b)`` for an m x m system, A a flat row-major list: closed forms up to 3 x 3
-    (the 2 x 2 one is :func:`~dlcc_pin.reduced.small_solve`'s), LAPACK's Cholesky solve above
-    (numpy's general solve where the matrix is not positive definite: its error then)."""
-    if m == 1:
-        return lambda A, b: [b[0] / A[0]]
-    if m == 2:
-
-        def solve2(A, b):
-            a, c, d, e = A
-            det = a * e - c * d
-            return [(e * b[0] - c * b[1]) / det, (a * b[1] - d * b[0]) / det]
-
-        return solve2
-    if m == 3:
-
-        def solve3(A, b):  # Cramer's rule with the cofactors of the first row
-            a, bb, c, d, e, f, g, h, i = A
-            A0, A1, A2 = e * i - f * h, f * g - d * i, d * h - e * g
-            det = a * A0 + bb * A1 + c * A2
-            r0, r1, r2 = b
-            return [
-                (r0 * A0 + r1 * (c * h - bb * i) + r2 * (bb * f - c * e)) / det,
-                (r0 * A1 + r1 * (a * i - c * g) + r2 * (c * d - a * f)) / det,
-                (r0 * A2 + r1 * (bb * g - a * h) + r2 * (a * e - bb * d)) / det,
-            ]
-
-        return solve3
-    from scipy.linalg.lapack import dposv  # here: the two- and three-joint cases never need it
-
-    def solve_spd(A, b):  # M_nn is a principal block of the mass matrix: symmetric positive
-        # definite, so LAPACK's Cholesky solve (a third of numpy's general solve's time at m = 6)
-        _, x, info = dposv(np.array(A).reshape(m, m), b)
-        return x.tolist() if info == 0 else np.linalg.solve(np.reshape(A, (m, m)), b).tolist()
-
-    return solve_spd
 
 
 def _distance(rows: list[int]):
