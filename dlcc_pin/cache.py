@@ -119,16 +119,13 @@ def files_digest(paths: Iterable[str | Path]) -> str:
 def robot_digest(robot) -> str:
     """What of a :class:`~dlcc_pin.robot.RobotModel` shapes its dynamics and kinematics: the
     empty Pinocchio model's serialisation, its base and frame, and the bytes of its URDF and
-    of the meshes it loaded."""
-    meshes = []
-    if robot.visual_model is not None:
-        meshes = [g.meshPath for g in robot.visual_model.geometryObjects]
+    of its visual meshes (``robot.visual_meshes``: the geometry itself is not built)."""
     source = [robot.source] if robot.source is not None else []
     return cache_key(
         robot._empty_model.saveToString(),
         repr((robot.base, robot.ee_frame, robot.coordinate_names)),
         files_digest(source),
-        files_digest(meshes),
+        files_digest(robot.visual_meshes),
     )
 
 

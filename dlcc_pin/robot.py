@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import importlib.metadata
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -198,7 +198,10 @@ class RobotModel:
 
     Attributes:
         model: the Pinocchio model (its inertias include the payload, if any).
-        visual_model: visual geometry (``None`` when loaded without visuals).
+        visual_model: visual geometry (``None`` when loaded without visuals), built on first
+            use when given as a function (:func:`load_robot` does: Pinocchio reading the meshes
+            takes 0.4-0.9 s for example-robot-data's arms, and only a replay draws them).
+        visual_meshes: the mesh files of the visual geometry, known without building it.
         ee_frame: name of the end-effector frame (tool point of the payload).
         base: the floating base specification.
         payload_mass: point payload attached at ``ee_frame`` [kg].
@@ -214,13 +217,14 @@ class RobotModel:
         ee_frame: str,
         base: BaseSpec,
         *,
-        visual_model: pin.GeometryModel | None = None,
+        visual_model: pin.GeometryModel | Callable[[], pin.GeometryModel] | None = None,
         source: Path | None = None,
         payload_mass: float = 0.0,
         empty_model: pin.Model | None = None,
         full_model: pin.Model | None = None,
         locked: dict[str, float] | None = None,
         missing_visuals: Sequence[tuple[str, str]] = (),
+        visual_meshes: Sequence[str] | None = None,
     ):
         self.model = model
         #: visual meshes not found when loading, ``(link, reference)`` pairs (left out of
@@ -230,7 +234,11 @@ class RobotModel:
         self.full_model = full_model
         #: joints locked by the reduction, name -> value [rad or m]
         self.locked: dict[str, float] = dict(locked or {})
-        self.visual_model = visual_model
+        self._visuals = _LazyGeometry(visual_model)
+        if visual_meshes is None:  # from the geometry given (a function: none known)
+            built = visual_model if isinstance(visual_model, pin.GeometryModel) else None
+            visual_meshes = [] if built is None else [g.meshPath for g in built.geometryObjects]
+        self.visual_meshes: tuple[str, ...] = tuple(visual_meshes)
         self.base = base
         self.source = source
         self.payload_mass = float(payload_mass)
@@ -241,6 +249,17 @@ class RobotModel:
         self.ee_frame = ee_frame
         self.ee_frame_id = model.getFrameId(ee_frame)
         self._layout()
+
+    @property
+    def visual_model(self) -> pin.GeometryModel | None:
+        """The visual geometry (None without visuals), built on first use (shared with the
+        robot's :meth:`with_payload` copies). Raises :class:`~dlcc_pin.errors.ModelError` if
+        Pinocchio cannot read a mesh."""
+        return self._visuals.get()
+
+    @visual_model.setter
+    def visual_model(self, value: pin.GeometryModel | None) -> None:
+        self._visuals = _LazyGeometry(value)
 
     # -- layout of the paper coordinates ----------------------------------------------
 
@@ -729,18 +748,20 @@ class RobotModel:
             model.inertias[frame.parentJoint] = model.inertias[
                 frame.parentJoint
             ] + frame.placement.act(point)
-        return RobotModel(
+        robot = RobotModel(
             model,
             self.ee_frame,
             self.base,
-            visual_model=self.visual_model,
             source=self.source,
             payload_mass=mass,
             empty_model=self._empty_model,
             full_model=self.full_model,
             locked=self.locked,
             missing_visuals=self.missing_visuals,
+            visual_meshes=self.visual_meshes,
         )
+        robot._visuals = self._visuals  # one geometry, built at most once, for all copies
+        return robot
 
     # -- joints locked by the reduced model ------------------------------------------------
 
@@ -892,7 +913,9 @@ def load_robot(
         axis: direction of a prismatic base (a 3-vector or ``"x"``, ``"y"``, ``"z"``).
         ee_frame: name of the end-effector frame where the payload sits.
         package_dirs: folders to resolve ``package://`` mesh URIs (defaults found automatically).
-        visuals: also build the visual geometry (for replays).
+        visuals: give the robot its visual geometry (for replays): built from the checked
+            URDF when ``visual_model`` is first used, so that a robot only simulated never
+            reads its meshes (a mesh Pinocchio cannot read is a :class:`ModelError` then).
         locked_joints: joints to lock at a value [rad or m] (Pinocchio's reduced model).
         mounting: how the URDF sits on the base and which joints stay free
             (:class:`Mounting`: mount pose, base body, free joints); default: the root link at
@@ -926,26 +949,50 @@ def load_robot(
     root = spec.root_joint()
     if m.base_inertia is not None and root is None:
         raise ModelError("a base mass/inertia needs a planar or prismatic base, not 'fixed'")
-    model, visual_model = _build_models(check, path, dirs, root if not m.mounted else None, visuals)
-    if m.mounted:
-        model, visual_model = _mount(model, visual_model, root, m.mount, m.base_inertia)
-    if m.free_joints is not None:
-        locked_joints = _locks_for_free_joints(model, m.free_joints, locked_joints, m.initial)
-    full_model = model
-    if locked_joints:
-        model, visual_model = _lock_joints(model, visual_model, locked_joints)
+
+    def assemble(with_visuals: bool):
+        """(model, visual model or None, model before the locks, the locks)."""
+        model, geometry = _build_models(
+            check, path, dirs, root if not m.mounted else None, with_visuals
+        )
+        if m.mounted:
+            model, geometry = _mount(model, geometry, root, m.mount, m.base_inertia)
+        locks = locked_joints
+        if m.free_joints is not None:
+            locks = _locks_for_free_joints(model, m.free_joints, locked_joints, m.initial)
+        full_model = model
+        if locks:
+            model, geometry = _lock_joints(model, geometry, locks)
+        return model, geometry, full_model, locks
+
+    model, _, full_model, locks = assemble(False)
     check_bodies(model, path)
     _check_mass_matrix(model, path)
     return RobotModel(
         model,
         ee_frame,
         spec,
-        visual_model=visual_model,
+        # the same assembly again, meshes read, when first used (a replay)
+        visual_model=(lambda: assemble(True)[1]) if visuals else None,
+        visual_meshes=check.visual_meshes() if visuals else (),
         source=path,
-        full_model=full_model if locked_joints else None,
-        locked={k: float(v) for k, v in (locked_joints or {}).items()},
+        full_model=full_model if locks else None,
+        locked={k: float(v) for k, v in (locks or {}).items()},
         missing_visuals=check.missing_visuals,
     )
+
+
+class _LazyGeometry:
+    """A visual geometry given built, or as a function building it on the first :meth:`get`."""
+
+    def __init__(self, value: pin.GeometryModel | Callable[[], pin.GeometryModel] | None):
+        self._build = value if callable(value) else None
+        self._value = None if callable(value) else value
+
+    def get(self) -> pin.GeometryModel | None:
+        if self._build is not None:
+            self._value, self._build = self._build(), None
+        return self._value
 
 
 def _build_models(check: UrdfCheck, path: Path, dirs: list[str], root, visuals: bool):

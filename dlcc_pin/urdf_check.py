@@ -184,6 +184,15 @@ class UrdfCheck:
     visual_text: str
     missing_visuals: tuple[tuple[str, str], ...] = ()
 
+    def visual_meshes(self) -> tuple[str, ...]:
+        """The mesh files of the visual geometry (absolute paths, as in ``visual_text``)."""
+        root = etree.fromstring(self.visual_text.encode())
+        return tuple(
+            str(mesh.get("filename"))
+            for visual in root.iter("visual")
+            for mesh in visual.iter("mesh")
+        )
+
     def listing(self) -> list[str]:
         """Lines for ``dlcc info``: the joints (type, parent -> child, axis, limits) and the
         links."""
