@@ -52,7 +52,8 @@ def bench(path: Path, repeat: int) -> str:
         study = build_study(sc)
     except DlccError as exc:
         first = str(exc).split(";")[0]
-        return f"{sc.name}: refused in {time.perf_counter() - t0:.3f} s ({type(exc).__name__}: {first})"
+        took = time.perf_counter() - t0
+        return f"{sc.name}: refused in {took:.3f} s ({type(exc).__name__}: {first})"
     cset, motion = study.constraints, study.motion
     q0, duration, dt = motion.q_guess, study.task.duration, sc.spec.dlcc.motion_dt
     solve_min, solve_max, _ = best(

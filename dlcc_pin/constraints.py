@@ -30,6 +30,7 @@ from .errors import ConstraintError, SingularJacobianError
 from .orientation import TASK_AXES, axes_rows, expand_axes, orientation_error
 from .registry import Registry
 from .robot import RobotModel
+from .trajectory import Trajectory
 
 
 class TrajectoryLike(Protocol):
@@ -141,8 +142,9 @@ def _memo_target(owner, trajectory: TrajectoryLike, t: float):
     hit = memo.get(t)
     if hit is None:
         p, v, a = trajectory.evaluate(t)
-        hit = (np.array(p, dtype=float, ndmin=1), np.array(v, dtype=float, ndmin=1),
-               np.array(a, dtype=float, ndmin=1))
+        if type(trajectory).evaluate is not Trajectory.evaluate:  # (those are fresh float rows)
+            p, v, a = (np.array(x, dtype=float, ndmin=1) for x in (p, v, a))
+        hit = (p, v, a)
         for x in hit:
             x.flags.writeable = False
         if len(memo) >= 8:
@@ -331,18 +333,39 @@ class FrameTask(Constraint):
     def targets_at(self, times):
         if self._position_only:
             return _targets_at(self.trajectory, times, self.dim)
-        return super().targets_at(times)
+        p, v, a = (np.zeros((len(times), self.dim)) for _ in range(3))
+        if self.rows:
+            pp, pv, pa = _targets_at(self.trajectory, times, len(self.rows))
+            p[:, self._pos_slots], v[:, self._pos_slots], a[:, self._pos_slots] = pp, pv, pa
+        _, w, wd = self._orientation_targets_at(times)
+        v[:, self._rot_slots], a[:, self._rot_slots] = w[:, self.rot_rows], wd[:, self.rot_rows]
+        return p, v, a
+
+    def _orientation_targets_at(self, times):
+        """``orientation.evaluate`` at ``times`` [s] in one call, (R_d, omega_d, omegadot_d)
+        with shapes (N, 3, 3), (N, 3), (N, 3): the rows of the one-time calls."""
+        R, w, wd = self.orientation.evaluate(np.asarray(times, dtype=float))
+        N = len(times)
+        return np.reshape(R, (N, 3, 3)), np.reshape(w, (N, 3)), np.reshape(wd, (N, 3))
 
     def residuals_and_jacobians(self, robot, Q, times, position_targets):
-        if not self._position_only:
-            return super().residuals_and_jacobians(robot, Q, times, position_targets)
-        P, J = robot.frame_positions_and_jacobians(Q, self.frame)
-        return P[:, self.rows] - position_targets, J[:, self.rows]
+        if self._position_only:
+            P, J = robot.frame_positions_and_jacobians(Q, self.frame)
+            return P[:, self.rows] - position_targets, J[:, self.rows]
+        P, Rot, J = robot.frame_poses_and_jacobians6(Q, self.frame)
+        R = np.empty((len(Q), self.dim))
+        if self.rows:
+            R[:, self._pos_slots] = P[:, self.rows] - position_targets[:, self._pos_slots]
+        R_d = self._orientation_targets_at(times)[0]
+        errors = np.array([orientation_error(a, b) for a, b in zip(Rot, R_d, strict=True)])
+        R[:, self._rot_slots] = errors[:, self.rot_rows]
+        return R, J[:, self.spatial_rows]
 
     def drifts(self, robot, Q, Qdot):
-        if not self._position_only:
-            return super().drifts(robot, Q, Qdot)
-        return robot.frame_acceleration_biases(Q, Qdot, self.frame)[:, self.rows]
+        if self._position_only:
+            return robot.frame_acceleration_biases(Q, Qdot, self.frame)[:, self.rows]
+        return robot.frame_acceleration_biases(Q, Qdot, self.frame, spatial=True)[
+            :, self.spatial_rows]
 
     def target_batch(self, times: np.ndarray):
         """Position-row targets at many times: three arrays of shape (len(times), len(rows))."""

@@ -650,18 +650,34 @@ class RobotModel:
         """:meth:`frame_position` [m] (N, 3) and :meth:`frame_jacobian` (N, 3, n) of a frame at
         every row of ``Q`` (N, n), from one ``pin.computeFrameJacobian`` per row (it also
         places the frame)."""
+        P, _, J = self._frame_rows(Q, frame, spatial=False)
+        return P, J
+
+    def frame_poses_and_jacobians6(
+        self, Q: np.ndarray, frame: str | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The translations [m] (N, 3) and rotations (N, 3, 3) of :meth:`frame_placement` and
+        :meth:`frame_jacobian6` (N, 6, n) of a frame at every row of ``Q`` (N, n)."""
+        return self._frame_rows(Q, frame, spatial=True)
+
+    def _frame_rows(self, Q, frame, spatial: bool):
         fid = self.frame_id(frame)
         q_pin = self.to_pinocchio_rows(Q)
         model, data, lwa = self.model, self.data, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        P = np.empty((len(q_pin), 3))
-        J = np.empty((len(q_pin), 3, self.n))
+        N, rows = len(q_pin), 6 if spatial else 3
+        P = np.empty((N, 3))
+        R = np.empty((N, 3, 3)) if spatial else None
+        J = np.empty((N, rows, self.n))
         jacobian, placement = pin.computeFrameJacobian, data.oMf
         for k, qp in enumerate(q_pin):
-            J[k] = jacobian(model, data, qp, fid, lwa)[:3]
-            P[k] = placement[fid].translation
+            J[k] = jacobian(model, data, qp, fid, lwa)[:rows]
+            M = placement[fid]
+            P[k] = M.translation
+            if spatial:
+                R[k] = M.rotation
         if self._planar:
             J = J @ self.velocity_maps(Q)
-        return P, J
+        return P, R, J
 
     def frame_positions(self, Q: np.ndarray, frame: str | None = None) -> np.ndarray:
         """:meth:`frame_position` [m] at every row of ``Q`` (N, n): shape (N, 3)."""
@@ -674,10 +690,10 @@ class RobotModel:
         return P
 
     def frame_acceleration_biases(
-        self, Q: np.ndarray, Qdot: np.ndarray, frame: str | None = None
+        self, Q: np.ndarray, Qdot: np.ndarray, frame: str | None = None, *, spatial: bool = False
     ) -> np.ndarray:
         """:meth:`frame_acceleration_bias` [m/s^2] at every row of ``(Q, Qdot)`` (N, n) each:
-        shape (N, 3)."""
+        shape (N, 3); ``spatial``: :meth:`frame_acceleration_bias6`, shape (N, 6)."""
         fid = self.frame_id(frame)
         Qdot = self._rows(Qdot, "qdot")
         q_pin = self.to_pinocchio_rows(Q)
@@ -691,10 +707,11 @@ class RobotModel:
             a_pin[:, iv] = w * (-s * vx + c * vy)
             a_pin[:, iv + 1] = w * (-c * vx - s * vy)
         model, data, lwa = self.model, self.data, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        out = np.empty((len(q_pin), 3))
+        out = np.empty((len(q_pin), 6 if spatial else 3))
         for k in range(len(q_pin)):
             pin.forwardKinematics(model, data, q_pin[k], v_pin[k], a_pin[k])
-            out[k] = pin.getFrameClassicalAcceleration(model, data, fid, lwa).linear
+            acc = pin.getFrameClassicalAcceleration(model, data, fid, lwa)
+            out[k] = acc.vector if spatial else acc.linear
         return out
 
     # -- limits ------------------------------------------------------------

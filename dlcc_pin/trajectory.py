@@ -512,7 +512,7 @@ def evaluate_held(evaluate, duration: float, t: ArrayLike, evaluate_one=None):
         pos = np.array(pos, dtype=float)
         if 0.0 <= tf <= duration:
             return pos, np.array(vel, dtype=float), np.array(acc, dtype=float)
-        return pos, np.zeros(pos.shape), np.zeros(pos.shape)
+        return pos, np.zeros(np.shape(vel)), np.zeros(np.shape(acc))
     t_arr = np.asarray(t, dtype=float)
     if t_arr.ndim > 1:
         raise ShapeError("t", "scalar or (n,)", t_arr.shape)
@@ -550,6 +550,8 @@ class StraightLine(Trajectory):
         object.__setattr__(self, "p1", _as_point(self.p1, "p1", len(p0)))
         object.__setattr__(self, "T", _as_duration(self.T, "T"))
         object.__setattr__(self, "law", time_law(self.law))
+        # p1 - p0 as _evaluate computes it, for _evaluate_one
+        object.__setattr__(self, "_d", (np.asarray(self.p1) - np.asarray(p0)).tolist())
 
     @property
     def duration(self) -> float:
@@ -575,7 +577,7 @@ class StraightLine(Trajectory):
     def _evaluate_one(self, t: float):
         T = float(self.T)
         s, ds, dds = self.law.evaluate1(t / T)  # type: ignore[union-attr]
-        d = [b - a for a, b in zip(self.p0, self.p1, strict=True)]
+        d = self._d
         v, a = ds / T, dds / T**2
         return [p + s * x for p, x in zip(self.p0, d, strict=True)], [v * x for x in d], [
             a * x for x in d]

@@ -8,8 +8,8 @@ methods :meth:`ConstraintSet.jacobian`, :meth:`~ConstraintSet.position_residual`
 :meth:`~ConstraintSet.drift`, :meth:`~ConstraintSet.targets` and
 :func:`~dlcc_pin.motion.project`). Tolerance: none — every array must be equal (the same
 operations on the same numbers), for every base kind (planar, prismatic rail, fixed), a
-continuous joint, orientation rows and joint combinations (which use the row-by-row defaults),
-and a sample that fails must raise the one-by-one error of the earliest failing time.
+continuous joint, pose and partial orientation rows and joint combinations, and a sample that
+fails must raise the one-by-one error of the earliest failing time.
 """
 
 from __future__ import annotations
@@ -98,12 +98,27 @@ def _ur5_rail_pose():
     return cset, q0, 1.0
 
 
+def _ur5_drive_partial_pose():
+    """Position and two of the three orientation rows on a differential drive (the planar
+    chart's velocity map on the spatial Jacobian), the last wrist joint on a time law."""
+    robot = load_robot("ur5", base="planar", ee_frame="tool0", visuals=False)
+    q0 = np.array([0.0, 0.0, 0.0, 0.3, -1.2, 1.5, -1.0, -1.4, 0.4])
+    pos, rot = _pose_path(robot, q0, (0.05, -0.03, 0.04), (0.1, -0.1, 0.1))
+    base = StraightLine((0.0, 0.0), (0.3, 0.1), 1.0, "quintic")
+    wrist = JointCombination({"wrist_3_joint": 1.0}, StraightLine((0.4,), (0.6,), 1.0),
+                             name="wrist")
+    task = FrameTask(pos, ("x", "y", "z", "ry", "rz"), orientation=rot)
+    cset = ConstraintSet(robot, [task, CoordinatePath(["x_f", "y_f"], base), NoSlip(0.2), wrist])
+    return cset, q0, 1.0
+
+
 CASES = {
     "planar": lambda tmp: _planar(),
     "puma_fixed": lambda tmp: _puma(),
     "continuous_on_drive": _continuous_on_a_drive,
     "panda_pose_combination": lambda tmp: _panda_pose_and_combination(),
     "ur5_rail_pose": lambda tmp: _ur5_rail_pose(),
+    "ur5_drive_partial_pose": lambda tmp: _ur5_drive_partial_pose(),
 }
 
 
@@ -138,9 +153,16 @@ def test_batched_kinematics_equal_the_one_configuration_methods(case):
     np.testing.assert_array_equal(P, [robot.frame_position(q) for q in Q])
     np.testing.assert_array_equal(J, [robot.frame_jacobian(q) for q in Q])
     np.testing.assert_array_equal(robot.frame_positions(Q), P)
-    np.testing.assert_array_equal(
-        robot.frame_acceleration_biases(Q, Qdot),
-        [robot.frame_acceleration_bias(q, qd) for q, qd in zip(Q, Qdot, strict=True)])
+    P6, R6, J6 = robot.frame_poses_and_jacobians6(Q)
+    placements = [robot.frame_placement(q) for q in Q]
+    np.testing.assert_array_equal(P6, [M.translation for M in placements])
+    np.testing.assert_array_equal(R6, [M.rotation for M in placements])
+    np.testing.assert_array_equal(J6, [robot.frame_jacobian6(q) for q in Q])
+    pairs = list(zip(Q, Qdot, strict=True))
+    np.testing.assert_array_equal(robot.frame_acceleration_biases(Q, Qdot),
+                                  [robot.frame_acceleration_bias(q, qd) for q, qd in pairs])
+    np.testing.assert_array_equal(robot.frame_acceleration_biases(Q, Qdot, spatial=True),
+                                  [robot.frame_acceleration_bias6(q, qd) for q, qd in pairs])
 
 
 def test_batched_constraint_rows_equal_the_one_sample_methods(case):

@@ -506,3 +506,22 @@ def test_time_law_one_value_equals_the_array(name: str) -> None:
         assert law.evaluate1(float(x)) == tuple(float(a[k]) for a in arrays)
     with pytest.raises(ScenarioError, match="finite"):
         law.evaluate1(math.nan)
+
+
+@pytest.mark.parametrize("kind", ["constant", "interpolation"])
+def test_orientation_one_time_equals_its_row_of_a_batch(kind: str) -> None:
+    """An orientation trajectory at one time (evaluate_held's one-time path) gives the shapes
+    (3, 3), (3,), (3,) and the numbers of that time's row in a batch, inside [0, T], at its
+    ends and held at rest outside it (zero rates there)."""
+    from dlcc_pin.orientation import ConstantOrientation, OrientationInterpolation
+
+    traj = (ConstantOrientation([0.1, -0.2, 0.3], 2.0) if kind == "constant" else
+            OrientationInterpolation([0.0, 0.1, 0.2], [0.4, -0.3, 0.5], 2.0, "cubic"))
+    times = np.concatenate([[-1.0, 0.0, 2.0, 3.5], np.linspace(0.0, 2.0, 23) + 0.011])
+    batch = traj.evaluate(times)
+    for k, t in enumerate(times):
+        one = traj.evaluate(float(t))
+        assert [x.shape for x in one] == [(3, 3), (3,), (3,)]
+        for x, rows in zip(one, batch, strict=True):
+            np.testing.assert_array_equal(x, rows[k])
+    np.testing.assert_array_equal(traj.evaluate(3.5)[1:], np.zeros((2, 3)))
