@@ -80,6 +80,11 @@ class Constraint(ABC):
         z = np.zeros(self.dim)
         return z, z, z
 
+    def velocity_target(self, t: float) -> np.ndarray:
+        """The velocity part of :meth:`target` at t [s], shape (dim,) (all the integration of
+        paper Eq. 7 asks for; kinds with a trajectory evaluate it without the memo)."""
+        return self.target(t)[1]
+
     def residual(self, robot: RobotModel, q: np.ndarray, t: float) -> np.ndarray:
         """Position-level error h_i(q) - h_i,d(t) of a holonomic constraint, shape (dim,)."""
         return self.value(robot, q) - self.target(t)[0]
@@ -330,6 +335,11 @@ class FrameTask(Constraint):
         """R_d(t) (3 x 3), the rotation the orientation rows' error is measured from."""
         return np.array(self._orientation_target(t)[0])
 
+    def velocity_target(self, t):
+        if self._position_only:
+            return self.trajectory.evaluate(float(t))[1]
+        return self.target(t)[1]
+
     def targets_at(self, times):
         if self._position_only:
             return _targets_at(self.trajectory, times, self.dim)
@@ -453,6 +463,11 @@ class CoordinatePath(Constraint):
             return self.values.copy(), z, z
         return _memo_target(self, self.trajectory, t)
 
+    def velocity_target(self, t):
+        if self.values is not None:
+            return np.zeros(self.dim)
+        return self.trajectory.evaluate(float(t))[1]
+
     def targets_at(self, times):
         if self.values is not None:
             return _constant_targets(self.values, len(times))
@@ -548,6 +563,11 @@ class JointCombination(Constraint):
             z = np.zeros(1)
             return np.array([self.value_]), z, z
         return _memo_target(self, self.trajectory, t)
+
+    def velocity_target(self, t):
+        if self.value_ is not None:
+            return np.zeros(1)
+        return self.trajectory.evaluate(float(t))[1]
 
     def targets_at(self, times):
         if self.value_ is not None:
@@ -725,6 +745,13 @@ class ConstraintSet:
             out[0, rows], out[1, rows], out[2, rows] = p, v, a
         return out[0], out[1], out[2]
 
+    def velocity_targets(self, t: float) -> np.ndarray:
+        """``[Xdot_d, Zdot_d, 0]`` at time t [s] (:meth:`targets`' velocities), shape (n_s,)."""
+        out = np.empty(self.robot.n)
+        for c, rows in zip(self.constraints, self._slices, strict=True):
+            out[rows] = c.velocity_target(t)
+        return out
+
     def position_residual(self, q: np.ndarray, t: float) -> np.ndarray:
         """h(q) - h_d(t) on the holonomic rows, 0 on the nonholonomic rows, shape (n_s,)."""
         out = []
@@ -802,7 +829,7 @@ class ConstraintSet:
 
     def velocities(self, q: np.ndarray, t: float) -> np.ndarray:
         """qdot = J_a^-1 [Xdot_d, Zdot_d, 0] (paper Eq. 7)."""
-        return np.linalg.solve(self.jacobian(q), self.targets(t)[1])
+        return np.linalg.solve(self.jacobian(q), self.velocity_targets(t))
 
     def accelerations(self, q: np.ndarray, qdot: np.ndarray, t: float) -> np.ndarray:
         """qddot = J_a^-1 ([Xddot_d, Zddot_d, 0] - Jdot_a qdot) (paper Eq. 8)."""

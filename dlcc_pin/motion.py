@@ -507,7 +507,7 @@ def _integrate(cset: ConstraintSet, q_start, times, duration: float, opts: Motio
         # DOP853 shrinking its steps without end (a motion too fast): refuse, do not hang
         if evaluations > RHS_EVALUATIONS_PER_SAMPLE * (t / dt + 1.0) + 2000:
             raise _OverBudget(t, q, evaluations)
-        return np.linalg.solve(cset.jacobian(q), cset.targets(t)[1])
+        return np.linalg.solve(cset.jacobian(q), cset.velocity_targets(t))
 
     def singular(t, q):  # crosses zero where cond(J_a) reaches max_condition
         sv = np.linalg.svd(cset.jacobian(q), compute_uv=False)

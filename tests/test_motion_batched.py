@@ -225,3 +225,13 @@ def test_a_failing_sample_raises_the_error_of_the_earliest_one():
     y = motion.q.T.copy()
     y[0, 20] = math.nan
     assert _samples_at_once(cset, y, motion.t, 1e-12) is None
+
+
+def test_velocity_targets_are_the_targets_velocities(case):
+    """ConstraintSet.velocity_targets (the integrator's right-hand side, no memo) gives exactly
+    the velocities of ConstraintSet.targets, at the grid times, between them and outside the
+    motion."""
+    cset, motion = case
+    times = np.concatenate([motion.t, motion.t[:-1] + 0.37 * motion.dt, [-0.1, motion.t[-1] + 1]])
+    for t in times:
+        np.testing.assert_array_equal(cset.velocity_targets(float(t)), cset.targets(float(t))[1])
