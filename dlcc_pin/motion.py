@@ -31,6 +31,10 @@ from .errors import (
 )
 from .limits import check_motion_size
 
+#: samples :func:`_samples_at_once` treats together (its stacked Jacobians take
+#: 8 n_s^2 bytes each)
+SAMPLES_AT_ONCE = 4096
+
 #: integration budget of the desired motion: right-hand-side evaluations per stored sample up
 #: to the time reached, plus 2000 (DOP853 needs about 1.2 per sample on the shipped
 #: scenarios); past it the motion is refused instead of hanging
@@ -558,16 +562,25 @@ def _samples(cset: ConstraintSet, y: np.ndarray, times: np.ndarray, tol: float) 
     """Every sample projected (Newton), its rates and accelerations from Eq. 7-8 and its
     residuals: the arrays of a :class:`DesiredMotion` by field name.
 
-    The samples are independent of each other: :func:`_samples_at_once` treats them all at
-    once (the same numbers); where a sample fails there (a target out of reach, a singular
-    J_a, a non-finite value), :func:`_samples_one_by_one` runs instead and raises the error
-    of the first failing sample, as the sample-by-sample loop always did.
+    The samples are independent of each other: :func:`_samples_at_once` treats them
+    :data:`SAMPLES_AT_ONCE` at a time (the same numbers, in memory proportional to the
+    samples); where a sample fails there (a target out of reach, a singular J_a, a
+    non-finite value), :func:`_samples_one_by_one` runs instead and raises the error of the
+    first failing sample, as the sample-by-sample loop always did.
     """
+    parts = []
+    for start in range(0, len(times), SAMPLES_AT_ONCE):
+        rows = slice(start, start + SAMPLES_AT_ONCE)
+        part = _samples_at_once(cset, y[:, rows], times[rows], tol, first=start == 0)
+        if part is None:
+            break
+        parts.append(part)
+    else:
+        return {name: np.concatenate([p[name] for p in parts]) for name in parts[0]}
     # every target below is at a sample time or just before it: batched once, then looked up
     cset.preload_targets(np.concatenate([times, times[1:] - 1e-9]))
     try:
-        out = _samples_at_once(cset, y, times, tol)
-        return out if out is not None else _samples_one_by_one(cset, y, times, tol)
+        return _samples_one_by_one(cset, y, times, tol)
     finally:
         cset.preload_targets(None)
 
@@ -579,12 +592,19 @@ def _nonholonomic_rows(cset: ConstraintSet) -> list[int]:
 
 
 def _samples_at_once(
-    cset: ConstraintSet, y: np.ndarray, times: np.ndarray, tol: float, max_iter: int = 25
+    cset: ConstraintSet,
+    y: np.ndarray,
+    times: np.ndarray,
+    tol: float,
+    max_iter: int = 25,
+    *,
+    first: bool = True,
 ) -> dict | None:
     """:func:`_samples_one_by_one` for all samples at once, the same numbers bit for bit: the
     Newton steps of :func:`project` on the samples not yet converged, with one kinematics pass
     per sample and step and stacked solves and SVDs (the same LAPACK calls, matrix by matrix).
-    None when some sample fails (the caller then runs the one-by-one loop for its error)."""
+    ``first``: ``times[0]`` is the motion's start (no left-hand limit there). None when some
+    sample fails (the caller then runs the one-by-one loop for its error)."""
     robot = cset.robot
     Q = np.array(y.T, dtype=float)
     if not np.all(np.isfinite(Q)):
@@ -624,7 +644,8 @@ def _samples_at_once(
         qddot = np.linalg.solve(J, (acc - drift)[..., None])[..., 0]
         # left-hand limits: the target accelerations just before each time (junctions)
         acc_left = acc.copy()
-        acc_left[1:] = cset.targets_at(times[1:] - 1e-9)[2]
+        left = slice(1 if first else 0, None)
+        acc_left[left] = cset.targets_at(times[left] - 1e-9)[2]
         jump = np.flatnonzero(np.max(np.abs(acc_left - acc), axis=1, initial=0.0) > 1e-7)
         qddot_left = qddot.copy()
         if jump.size:

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from dlcc_pin import motion as motion_module
 from dlcc_pin.constraints import ConstraintSet, CoordinatePath, FrameTask, JointCombination, NoSlip
 from dlcc_pin.errors import SingularJacobianError
 from dlcc_pin.motion import _samples, _samples_at_once, _samples_one_by_one, solve_desired_motion
@@ -235,3 +236,27 @@ def test_velocity_targets_are_the_targets_velocities(case):
     times = np.concatenate([motion.t, motion.t[:-1] + 0.37 * motion.dt, [-0.1, motion.t[-1] + 1]])
     for t in times:
         np.testing.assert_array_equal(cset.velocity_targets(float(t)), cset.targets(float(t))[1])
+
+
+def test_samples_in_pieces_equal_sample_by_sample(case, monkeypatch):
+    """_samples treats the samples SAMPLES_AT_ONCE at a time (memory proportional to the
+    samples): pieces of 7, the left-hand accelerations at the pieces' first samples included,
+    give the one-by-one arrays exactly."""
+    cset, motion = case
+    y = _states(motion, 8)
+    monkeypatch.setattr(motion_module, "SAMPLES_AT_ONCE", 7)
+    pieces = _samples(cset, y, motion.t, 1e-12)
+    one = _samples_one_by_one(cset, y, motion.t, 1e-12)
+    for name in FIELDS:
+        np.testing.assert_array_equal(pieces[name], one[name], err_msg=name)
+
+
+def test_a_failure_in_a_later_piece_is_the_one_by_one_error(monkeypatch):
+    cset, q0, duration = _planar()
+    motion = solve_desired_motion(cset, q0, duration, 0.02)
+    y = motion.q.T.copy()
+    y[4, [90, 61]] = 0.0  # in the fourth and the third of five pieces of 25 samples
+    monkeypatch.setattr(motion_module, "SAMPLES_AT_ONCE", 25)
+    with pytest.raises(SingularJacobianError) as err:
+        _samples(cset, y, motion.t, 1e-12)
+    assert err.value.t == pytest.approx(motion.t[61])
