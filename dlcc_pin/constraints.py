@@ -189,6 +189,14 @@ def _constant_targets(values: np.ndarray, n: int):
     return np.tile(values, (n, 1)), zero, zero.copy()
 
 
+def _as_slice(rows: Sequence[int]) -> slice | list[int]:
+    """``rows`` as a slice when they are consecutive and increasing, else the list."""
+    rows = list(rows)
+    if rows and rows == list(range(rows[0], rows[0] + len(rows))):
+        return slice(rows[0], rows[0] + len(rows))
+    return rows
+
+
 def _check_trajectory(traj: TrajectoryLike, dim: int, owner: str) -> None:
     tdim = getattr(traj, "dim", None)
     if tdim != dim:
@@ -265,6 +273,9 @@ class FrameTask(Constraint):
                 "orientation trajectory (a constant orientation or two to interpolate)"
             )
         self._position_only = not self.rot_rows
+        # the rows taken from the frame's Jacobian: a slice when they follow each other (a
+        # view, not numpy's fancy-index copy)
+        self._jacobian_rows = _as_slice(self.rows if self._position_only else self.spatial_rows)
 
     @property
     def dim(self) -> int:
@@ -278,8 +289,8 @@ class FrameTask(Constraint):
 
     def jacobian(self, robot, q):
         if self._position_only:
-            return robot.frame_jacobian(q, self.frame)[self.rows]
-        return robot.frame_jacobian6(q, self.frame)[self.spatial_rows]
+            return robot.frame_jacobian(q, self.frame)[self._jacobian_rows]
+        return robot.frame_jacobian6(q, self.frame)[self._jacobian_rows]
 
     def drift(self, robot, q, qdot):
         if self._position_only:

@@ -299,6 +299,7 @@ class RobotModel:
             len(self._planar) == 1 and segments[0][0] == "planar" and not self._angles
         )
         self._zero_v = np.zeros(model.nv)
+        self._eye = np.eye(model.nv)
 
     @property
     def n(self) -> int:
@@ -395,7 +396,7 @@ class RobotModel:
 
     def velocity_map(self, q: np.ndarray) -> np.ndarray:
         """The matrix T(q) with ``v_pin = T(q) qdot``, shape (n, n)."""
-        T = np.eye(self.n)
+        T = self._eye.copy()
         for _, _, iv, _ in self._planar:
             c, s = math.cos(q[iv + 2]), math.sin(q[iv + 2])
             T[iv, iv], T[iv, iv + 1], T[iv + 1, iv], T[iv + 1, iv + 1] = c, s, -s, c
