@@ -18,6 +18,7 @@ bias forces ``pin.rnea`` with zero acceleration, frame Jacobians ``pin.computeFr
 
 from __future__ import annotations
 
+import functools
 import importlib.metadata
 import math
 from collections.abc import Callable, Sequence
@@ -63,11 +64,12 @@ _LOWER: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # strict lower-triangle i
 # --- locating robot files -----------------------------------------------------------------------
 
 
+@functools.cache  # the installed distribution's files do not change while we run
 def example_robot_data_share() -> Path:
     """Folder that holds ``example-robot-data/`` (the ``package://`` root of its URDFs).
 
-    Found through the installed distribution's file list (``importlib.metadata``), never a
-    hard-coded path.
+    Found through the installed distribution's file list (``importlib.metadata``, about 30 ms:
+    looked up once per process), never a hard-coded path.
     """
     try:
         dist = importlib.metadata.distribution("example-robot-data")
@@ -86,6 +88,11 @@ def example_robot_data_share() -> Path:
 
 def example_robot_names() -> dict[str, Path]:
     """Map robot names to URDF paths in example-robot-data (``ur5`` -> ``ur5_robot.urdf``)."""
+    return dict(_example_robot_names())
+
+
+@functools.cache  # a glob over the shipped robots, once per process
+def _example_robot_names() -> dict[str, Path]:
     share = example_robot_data_share()
     names: dict[str, Path] = {}
     for path in sorted((share / "example-robot-data" / "robots").glob("*/*/*.urdf")):
