@@ -51,7 +51,6 @@ from lxml import etree
 
 from . import cache, errors
 from .errors import (
-    DlccError,
     DlccWarning,
     MeshOutsideError,
     MissingMeshWarning,
@@ -601,15 +600,18 @@ def _outcome_key(
     itself then reports it, in its order)."""
     try:
         _, _, looked = _visual_text(path, root, resolver)
-    except DlccError:
+    except Exception:  # a refused mesh (MeshOutsideError) or a path the OS rejects
         return None
     from . import __version__
 
+    try:  # the installed version, without importing it
+        checker = importlib.metadata.version("yourdfpy")
+    except importlib.metadata.PackageNotFoundError:
+        return None  # not installed: no caching, the check fails as it would without it
     return cache.cache_key(
         CACHE_KIND,
-        f"dlcc_pin {__version__}; check {CHECK_FORMAT}; yourdfpy "
-        f"{importlib.metadata.version('yourdfpy')}; lxml {etree.__version__}; "
-        f"numpy {np.__version__}",
+        f"dlcc_pin {__version__}; check {CHECK_FORMAT}; yourdfpy {checker}; "
+        f"lxml {etree.__version__}; numpy {np.__version__}",
         str(path),
         str(path.resolve()),
         data,
