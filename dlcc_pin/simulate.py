@@ -348,8 +348,9 @@ def simulate(
         x0: initial state [q_nr, qdot_nr] (default: the desired state at t = 0).
     """
     opts = options_with(SimulationOptions, options, changes)
-    run = _prepare(plant, controller, motors, task, opts, x0)
-    return _result(run, _integrate(run, opts))
+    with _gc_paused():  # the step grid, the loop and the result make many lists, no cycles
+        run = _prepare(plant, controller, motors, task, opts, x0)
+        return _result(run, _integrate(run, opts))
 
 
 @dataclass
