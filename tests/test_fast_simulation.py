@@ -20,14 +20,14 @@ import numpy as np
 import pytest
 
 from dlcc_pin.controllers import FeedbackLaw, LqrController
-from dlcc_pin.dlcc import DlccProblem
+from dlcc_pin.dlcc import DlccProblem, find_dlcc
 from dlcc_pin.scenario import build_study, load_scenario
 from dlcc_pin.simulate import simulate, stable_step
 
 try:  # `python -m pytest` from the repository root, or tests/ as a package
-    from tests.reference.closed_loop import reference_simulate
+    from tests.reference.closed_loop import reference_ends, reference_simulate
 except ImportError:  # plain `pytest`: tests/ itself is on sys.path
-    from reference.closed_loop import reference_simulate
+    from reference.closed_loop import reference_ends, reference_simulate
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 SHIPPED = sorted(p.stem for p in SCENARIOS.glob("*.toml") if p.stem != "puma_track_paper")
@@ -228,3 +228,27 @@ def test_scratch_rows_do_not_leak_into_the_desired_motion(planar_study):
     plain = StepTargets(plant.robot, only_x, grid.half[steps], grid.q_d[steps])
     np.testing.assert_allclose(later.desired_ee, plain.desired_ee, rtol=0, atol=1e-12)
     np.testing.assert_allclose(later.desired_ee[:, 1], run.ee_des[:, 1], rtol=0, atol=1e-9)
+
+
+# (scenario, payload-aware); the whole arm (its search takes ~40 s) is bench/reference_dlcc.py's
+CONFIRMED = [
+    (name, aware) for name in SHIPPED if name != "panda_whole_arm" for aware in (False, True)
+]
+
+
+@pytest.mark.parametrize(("name", "aware"), CONFIRMED,
+                         ids=[f"{n}-{'aware' if a else 'once'}" for n, a in CONFIRMED])
+def test_the_reference_loop_confirms_the_dlcc(studies, name, aware):
+    """The fast search's answer holds in the plain loop: at the DLCC the reference run is
+    feasible, at the next grid payload infeasible with the same violation (constraint, time,
+    joint), both at the search's own step; so a search on the reference loop's verdicts
+    (monotone, as the bisection assumes) ends on the same grid point."""
+    sc = studies[name].scenario.with_overrides(payload_aware=aware)
+    problem = build_study(sc, motion=studies[name].motion).problem
+    res = find_dlcc(problem, precision=sc.precision, m_max=sc.m_max, progress=False)
+    assert res.next_infeasible_kg is not None  # bracketed: both ends are grid payloads
+    for mass, fast, ref in reference_ends(problem, res):
+        assert ref.feasible == fast.feasible == (mass == res.dlcc_kg), (name, mass)
+        if not ref.feasible:
+            v, w = fast.violation, ref.violation
+            assert (v.constraint, v.time, v.joint) == (w.constraint, w.time, w.joint)

@@ -180,6 +180,32 @@ def reference_simulate(
     )
 
 
+def reference_ends(problem, result) -> list:
+    """The plain loop's runs at both ends of a DLCC search's answer: ``[(mass [kg], fast run,
+    reference run)]`` at ``result.dlcc_kg`` and at ``result.next_infeasible_kg`` (when the
+    search was not capped), each at the step the search's own run took (the auto step of that
+    payload's closed loop), with the redundant and locked joints' motors checked as the
+    search checks them."""
+    from dlcc_pin.actuators import check_run
+
+    ends = [(result.dlcc_kg, result.full_load)]
+    if result.next_infeasible_kg is not None:
+        ends.append((result.next_infeasible_kg, result.limiting_run))
+    out = []
+    for mass, fast in ends:
+        plant = problem.empty.with_robot(problem.empty.robot.with_payload(mass))
+        ctrl = problem.controller_for(plant)
+        dt = stable_step(plant, ctrl, plant.motion.duration, dt_max=problem.dt_max)
+        ref = reference_simulate(plant, ctrl, problem.motors, problem.task,
+                                 tolerance=problem.tolerance, dt=dt,
+                                 strict_torque=problem.strict_torque,
+                                 orientation_tolerance=problem.orientation_tolerance)
+        if problem.joint_motors is not None:
+            ref = check_run(problem.joint_motors, plant, ref)
+        out.append((mass, fast, ref))
+    return out
+
+
 def _desired_ee(robot, task: FrameTask, q_des: np.ndarray, target: np.ndarray) -> np.ndarray:
     """World positions of the desired end-effector: forward kinematics of q_des, with the task
     rows set to the task's target (they agree to the desired motion's residual, < 1e-9 m)."""
