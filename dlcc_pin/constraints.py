@@ -27,6 +27,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from .errors import ConstraintError, SingularJacobianError
+from .fast_paths import fast_path_holds
 from .orientation import TASK_AXES, axes_rows, expand_axes, orientation_error
 from .registry import Registry
 from .robot import RobotModel
@@ -677,6 +678,24 @@ class NoSlip(Constraint):
         return (w * (Qdot[:, ix] * np.cos(th) + Qdot[:, iy] * np.sin(th)))[:, None]
 
 
+#: the stacked or leaner methods of a constraint and the one-sample methods they mirror
+_MIRRORS = {
+    "targets_at": ("target",),
+    "velocity_target": ("target",),
+    "residuals_and_jacobians": ("residual", "value", "jacobian"),
+    "drifts": ("drift",),
+}
+
+
+def _fast(c: Constraint, name: str):
+    """``c``'s method ``name`` (see :data:`_MIRRORS`), or :class:`Constraint`'s generic one
+    when a subclass overrides a mirrored method below it
+    (:func:`~dlcc_pin.fast_paths.fast_path_holds`)."""
+    if fast_path_holds(type(c), name, _MIRRORS[name], Constraint):
+        return getattr(c, name)
+    return getattr(Constraint, name).__get__(c)
+
+
 class ConstraintSet:
     """The augmented system ``J_a qdot = [Xdot_d, Zdot_d, 0]`` (paper Eq. 6-8).
 
@@ -760,7 +779,7 @@ class ConstraintSet:
         """``[Xdot_d, Zdot_d, 0]`` at time t [s] (:meth:`targets`' velocities), shape (n_s,)."""
         out = np.empty(self.robot.n)
         for c, rows in zip(self.constraints, self._slices, strict=True):
-            out[rows] = c.velocity_target(t)
+            out[rows] = _fast(c, "velocity_target")(t)
         return out
 
     def position_residual(self, q: np.ndarray, t: float) -> np.ndarray:
@@ -807,7 +826,7 @@ class ConstraintSet:
     def targets_at(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`targets` at every one of ``times`` [s]: three arrays (N, n_s), one batched
         trajectory evaluation per constraint."""
-        parts = [c.targets_at(times) for c in self.constraints]
+        parts = [_fast(c, "targets_at")(times) for c in self.constraints]
         return tuple(np.concatenate([p[k] for p in parts], axis=1) for k in range(3))
 
     def residuals_and_jacobians(
@@ -821,7 +840,7 @@ class ConstraintSet:
         i = 0
         for c in self.constraints:
             sl = slice(i, i + c.dim)
-            R[:, sl], J[:, sl] = c.residuals_and_jacobians(
+            R[:, sl], J[:, sl] = _fast(c, "residuals_and_jacobians")(
                 self.robot, Q, times, position_targets[:, sl]
             )
             i += c.dim
@@ -829,7 +848,9 @@ class ConstraintSet:
 
     def drifts(self, Q: np.ndarray, Qdot: np.ndarray) -> np.ndarray:
         """:meth:`drift` at every row of ``(Q, Qdot)`` (N, n_s): shape (N, n_s)."""
-        return np.concatenate([c.drifts(self.robot, Q, Qdot) for c in self.constraints], axis=1)
+        return np.concatenate(
+            [_fast(c, "drifts")(self.robot, Q, Qdot) for c in self.constraints], axis=1
+        )
 
     def conditions(self, J: np.ndarray) -> np.ndarray:
         """The condition number :meth:`check_condition` computes, of every matrix of ``J``

@@ -48,6 +48,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dlcc_pin.errors import ScenarioError, ShapeError
+from dlcc_pin.fast_paths import fast_path_holds
 from dlcc_pin.registry import Registry
 
 FloatArray = NDArray[np.float64]
@@ -97,7 +98,9 @@ class TimeLaw(ABC):
         """:meth:`evaluate` at one float ``tau`` [-] (held at rest outside [0, 1]), as floats."""
         if not math.isfinite(tau):
             return tuple(float(x) for x in self.evaluate(tau))  # raises the array path's error
-        s, ds, dds = self._law1(min(max(tau, 0.0), 1.0))
+        law1 = (self._law1 if fast_path_holds(type(self), "_law1", ("_law",), TimeLaw)
+                else TimeLaw._law1.__get__(self))  # a subclass with its own _law only
+        s, ds, dds = law1(min(max(tau, 0.0), 1.0))
         if 0.0 <= tau <= 1.0:
             return s, ds, dds
         return s, 0.0, 0.0
@@ -490,7 +493,16 @@ class Trajectory(ABC):
         Before 0 the start is held at rest, after :attr:`duration` the end is held at rest.
         (Units are [m] for Cartesian paths; a path in joint space would be [rad].)
         """
-        return evaluate_held(self._evaluate, self.duration, t, self._evaluate_one)
+        return evaluate_held(self._evaluate, self.duration, t, lambda tc: _evaluate_one(self, tc))
+
+
+def _evaluate_one(traj: Trajectory, t: float):
+    """``traj._evaluate_one(t)``, or the generic row of ``_evaluate`` for a subclass that
+    overrides ``_evaluate`` below the class giving ``_evaluate_one``
+    (:func:`~dlcc_pin.fast_paths.fast_path_holds`)."""
+    if fast_path_holds(type(traj), "_evaluate_one", ("_evaluate",), Trajectory):
+        return traj._evaluate_one(t)
+    return Trajectory._evaluate_one(traj, t)
 
 
 def evaluate_held(evaluate, duration: float, t: ArrayLike, evaluate_one=None):
@@ -637,7 +649,7 @@ def _evaluate_piece_one(pieces: Sequence[Trajectory], starts: Sequence[float], t
     """:func:`_evaluate_pieces` at one float time ``t`` (``starts`` as floats)."""
     k = min(max(bisect_right(starts, t) - 1, 0), len(pieces) - 1)
     piece = pieces[k]
-    return piece._evaluate_one(min(max(t - starts[k], 0.0), piece.duration))
+    return _evaluate_one(piece, min(max(t - starts[k], 0.0), piece.duration))
 
 
 @dataclass(frozen=True)

@@ -166,6 +166,23 @@ def test_batched_kinematics_equal_the_one_configuration_methods(case):
                                   [robot.frame_acceleration_bias6(q, qd) for q, qd in pairs])
 
 
+def _check_stacked_rows(cset, Q, Qdot, times):
+    """ConstraintSet.targets_at, velocity_targets, residuals_and_jacobians and drifts at
+    (Q, Qdot, times) against the one-sample methods, exactly; returns the stacked J_a."""
+    targets = cset.targets_at(times)
+    for k, t in enumerate(times):
+        for a, b in zip(targets, cset.targets(float(t)), strict=True):
+            np.testing.assert_array_equal(a[k], b)
+        np.testing.assert_array_equal(cset.velocity_targets(float(t)), cset.targets(float(t))[1])
+    R, J = cset.residuals_and_jacobians(Q, times, targets[0])
+    np.testing.assert_array_equal(
+        R, [cset.position_residual(q, float(t)) for q, t in zip(Q, times, strict=True)])
+    np.testing.assert_array_equal(J, [cset.jacobian(q) for q in Q])
+    np.testing.assert_array_equal(
+        cset.drifts(Q, Qdot), [cset.drift(q, qd) for q, qd in zip(Q, Qdot, strict=True)])
+    return J
+
+
 def test_batched_constraint_rows_equal_the_one_sample_methods(case):
     cset, motion = case
     rng = np.random.default_rng(5)
@@ -173,16 +190,7 @@ def test_batched_constraint_rows_equal_the_one_sample_methods(case):
     Qdot = motion.qdot + 0.1 * rng.standard_normal(motion.qdot.shape)
     times = motion.t.copy()
     times[1::3] -= 1e-9  # just before the grid times too
-    targets = cset.targets_at(times)
-    for k, t in enumerate(times):
-        for a, b in zip(targets, cset.targets(float(t)), strict=True):
-            np.testing.assert_array_equal(a[k], b)
-    R, J = cset.residuals_and_jacobians(Q, times, targets[0])
-    np.testing.assert_array_equal(
-        R, [cset.position_residual(q, float(t)) for q, t in zip(Q, times, strict=True)])
-    np.testing.assert_array_equal(J, [cset.jacobian(q) for q in Q])
-    np.testing.assert_array_equal(
-        cset.drifts(Q, Qdot), [cset.drift(q, qd) for q, qd in zip(Q, Qdot, strict=True)])
+    J = _check_stacked_rows(cset, Q, Qdot, times)
     s = [np.linalg.svd(j, compute_uv=False) for j in J]
     np.testing.assert_array_equal(cset.conditions(J), [x[0] / x[-1] for x in s])
 
@@ -260,3 +268,30 @@ def test_a_failure_in_a_later_piece_is_the_one_by_one_error(monkeypatch):
     with pytest.raises(SingularJacobianError) as err:
         _samples(cset, y, motion.t, 1e-12)
     assert err.value.t == pytest.approx(motion.t[61])
+
+
+def test_a_subclass_overriding_a_one_sample_method_keeps_its_numbers():
+    """A user's constraint subclass overriding target, jacobian or drift but not the stacked
+    methods: the stacked pass uses the row-by-row defaults built on its own methods
+    (dlcc_pin.fast_paths), so it still equals the one-sample methods."""
+
+    class ShiftedBase(CoordinatePath):
+        def target(self, t):
+            p, v, a = super().target(t)
+            return p + 0.01, v, a
+
+    class ScaledTask(FrameTask):
+        def jacobian(self, robot, q):
+            return 1.5 * super().jacobian(robot, q)
+
+        def drift(self, robot, q, qdot):
+            return 1.5 * super().drift(robot, q, qdot)
+
+    cset0, q0, _ = _planar()
+    task, base, slip = cset0.constraints
+    cset = ConstraintSet(cset0.robot, [ScaledTask(task.trajectory, task.axes),
+                                       ShiftedBase(["x_f", "y_f"], base.trajectory), slip])
+    rng = np.random.default_rng(9)
+    Q = q0 + 0.1 * rng.standard_normal((20, 5))
+    Qdot = rng.standard_normal((20, 5))
+    _check_stacked_rows(cset, Q, Qdot, np.linspace(0.0, 2.0, 20))

@@ -525,3 +525,31 @@ def test_orientation_one_time_equals_its_row_of_a_batch(kind: str) -> None:
         for x, rows in zip(one, batch, strict=True):
             np.testing.assert_array_equal(x, rows[k])
     np.testing.assert_array_equal(traj.evaluate(3.5)[1:], np.zeros((2, 3)))
+
+
+def test_a_subclass_with_its_own_evaluate_is_not_given_the_parent_fast_path() -> None:
+    """A user's subclass that overrides _evaluate (or a law's _law) but not the one-time path
+    gets its own numbers at one time too: the parent's float path would give the parent's."""
+    from dlcc_pin.trajectory import CubicLaw
+
+    class Doubled(StraightLine):
+        def _evaluate(self, t):
+            p, v, a = super()._evaluate(t)
+            return 2.0 * p, 2.0 * v, 2.0 * a
+
+    class Slower(CubicLaw):
+        def _law(self, tau):
+            s, ds, dds = super()._law(tau)
+            return 0.5 * s, 0.5 * ds, 0.5 * dds
+
+    line = Doubled((0.0, 1.0), (1.0, 2.0), 2.0, "cubic")
+    slow = StraightLine((0.0, 1.0), (1.0, 2.0), 2.0, Slower())
+    inner = Concatenate((line, Hold((2.0, 4.0), 1.0)))
+    for traj in (line, slow, inner):
+        times = np.linspace(-0.2, traj.duration + 0.2, 31)
+        batch = traj.evaluate(times)
+        for k, t in enumerate(times):
+            for x, rows in zip(traj.evaluate(float(t)), batch, strict=True):
+                np.testing.assert_array_equal(x, rows[k])
+    np.testing.assert_allclose(line.evaluate(2.0)[0], [2.0, 4.0])  # its own end, doubled
+    assert slow.law.evaluate1(1.0)[0] == 0.5
