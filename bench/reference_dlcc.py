@@ -7,9 +7,9 @@ of the answer.
 For each case it prints the DLCC [kg], the simulations the search took and how it found the
 answer, the search's wall time, the plain loop's verdict at the DLCC (must be feasible) and at
 the next grid payload (must be infeasible, with the same violation), and the time of one plain
-run against the fast one at the DLCC. The suite runs the same check on every shipped scenario but
-the whole arm (tests/test_fast_simulation.py::test_the_reference_loop_confirms_the_dlcc); this
-script covers the whole arm too (about a minute for it).
+run against the fast one at the DLCC. The suite makes the same check
+(tests/test_fast_simulation.py::test_the_reference_loop_confirms_the_dlcc); this script prints
+the figures.
 """
 
 from __future__ import annotations

@@ -230,10 +230,7 @@ def test_scratch_rows_do_not_leak_into_the_desired_motion(planar_study):
     np.testing.assert_allclose(later.desired_ee[:, 1], run.ee_des[:, 1], rtol=0, atol=1e-9)
 
 
-# (scenario, payload-aware); the whole arm (its search takes ~40 s) is bench/reference_dlcc.py's
-CONFIRMED = [
-    (name, aware) for name in SHIPPED if name != "panda_whole_arm" for aware in (False, True)
-]
+CONFIRMED = [(name, aware) for name in SHIPPED for aware in (False, True)]  # (scenario, aware)
 
 
 @pytest.mark.parametrize(("name", "aware"), CONFIRMED,
