@@ -309,11 +309,32 @@ class ReducedModel:
             return fg(np.asarray(e, dtype=float))[1]
 
         def batch(E):
-            E = np.asarray(E, dtype=float)
-            F = np.empty_like(E)
-            G = np.empty((E.shape[0], 2 * m, m))
-            for i, e in enumerate(E):
-                F[i], G[i] = fg(e)
+            """fg row by row with the same arithmetic (bit for bit), Python only around the
+            Pinocchio calls: the GHJB design evaluates ~15 600 nodes for six states."""
+            X = x0 + np.asarray(E, dtype=float)
+            n_nodes = X.shape[0]
+            Q = np.repeat(q_d[None], n_nodes, axis=0)
+            QD = np.repeat(qd_d[None], n_nodes, axis=0)
+            Q[:, self.idx_nr] = X[:, :m]
+            QD[:, self.idx_nr] = X[:, m:]
+            M_nn = np.empty((n_nodes, m, m))
+            h_n = np.empty((n_nodes, m))
+            qdd_r = qdd_d[self.idx_r]
+            dynamics = self.robot.mass_matrix_and_bias
+            ix_nn, ix_nr, idx_nr = self._ix_nn, self._ix_nr, self.idx_nr
+            for i in range(n_nodes):
+                M, b = dynamics(Q[i], QD[i])
+                M_nn[i] = M[ix_nn]
+                h_n[i] = M[ix_nr] @ qdd_r + b[idx_nr]
+            Minv = np.linalg.inv(M_nn)
+            rhs = u0 - h_n
+            F = np.empty_like(X)
+            F[:, :m] = X[:, m:]
+            for i in range(n_nodes):
+                F[i, m:] = Minv[i] @ rhs[i]
+            F -= xdot0
+            G = np.zeros((n_nodes, 2 * m, m))
+            G[:, m:] = Minv
             return F, G
 
         last: dict[str, np.ndarray] = {}
