@@ -558,6 +558,8 @@ class _Outcome:
             if not all(isinstance(x, str) for x in (name, kind, parent, child)):
                 raise _BadEntry(f"joint {name!r}: a name is not a string")
             x, y, z = (_number(a) for a in axis)
+            if None in (x, y, z):
+                raise _BadEntry(f"joint {name!r}: axis {axis!r}")
             joints.append(UrdfJoint(name, kind, parent, child, (x, y, z), *map(_number, limits)))
         for category, _ in d["warnings"]:
             _warning_class(category)
