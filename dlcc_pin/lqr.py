@@ -24,7 +24,7 @@ import numpy as np
 
 from .errors import NotStabilizingError, ShapeError
 
-__all__ = ["FD_RELATIVE_STEP", "central_jacobian", "check_stabilizable", "lqr_gain"]
+__all__ = ["FD_RELATIVE_STEP", "central_jacobian", "check_stabilizable", "lqr_gain", "riccati"]
 
 FD_RELATIVE_STEP = 6.0e-6
 """Central-difference step relative to the scale of each state (eps^(1/3), module docstring)."""
@@ -72,6 +72,36 @@ def check_stabilizable(A: np.ndarray, B: np.ndarray) -> None:
             )
 
 
+def riccati(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """The stabilising solution P of ``A'P + P A - P B R^-1 B' P + Q = 0``
+    (``scipy.linalg.solve_continuous_are``), read back from the disk cache
+    (:mod:`dlcc_pin.cache`, kind ``"riccati"``) when these very arrays were solved before: the
+    key is their bytes, shapes and the versions (scipy's included), so a hit is the solve's own
+    result, bit for bit. A warm ``dlcc check`` then never imports scipy.linalg (~0.2 s). A
+    failing solve raises as scipy does and is never stored."""
+    arrays = [np.ascontiguousarray(np.atleast_2d(a), dtype=float) for a in (A, B, Q, R)]
+
+    def solve() -> dict[str, np.ndarray]:
+        import scipy.linalg  # here, not at import: `import dlcc_pin` stays light
+
+        return {"P": scipy.linalg.solve_continuous_are(*arrays)}
+
+    from . import cache
+
+    store = cache.active()
+    if store is None:
+        return solve()["P"]
+    from importlib.metadata import version
+
+    key = cache.cache_key(
+        "riccati",
+        cache.versions(),
+        f"scipy {version('scipy')}",
+        *(repr(a.shape).encode() + a.tobytes() for a in arrays),
+    )
+    return store.fetch("riccati", key, ("P",), solve)[0]["P"]
+
+
 def lqr_gain(
     A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -79,7 +109,8 @@ def lqr_gain(
 
     Returns ``(K, P)``: the gain ``K = R^-1 B' P`` (m, n) of ``u = -K x`` and the symmetric
     stabilising solution P of the algebraic Riccati equation
-    ``A'P + P A - P B R^-1 B' P + Q = 0`` (``scipy.linalg.solve_continuous_are``).
+    ``A'P + P A - P B R^-1 B' P + Q = 0`` (:func:`riccati`: ``scipy.linalg.solve_continuous_are``,
+    disk-cached).
 
     Raises :class:`~dlcc_pin.errors.NotStabilizingError` if (A, B) is not stabilisable, the
     Riccati equation has no stabilising solution (e.g. (Q, A) not detectable), or ``A - B K`` is
@@ -89,9 +120,7 @@ def lqr_gain(
     B = np.asarray(B, dtype=float)
     check_stabilizable(A, B)
     try:
-        import scipy.linalg  # here, not at import: `import dlcc_pin` stays light
-
-        P = scipy.linalg.solve_continuous_are(A, B, Q, R)
+        P = riccati(A, B, Q, R)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise NotStabilizingError(
             f"no stabilising LQR solution for this linearisation ({exc}); is (Q, A) detectable?",

@@ -67,3 +67,88 @@ def test_central_jacobian_matches_analytic() -> None:
     assert FD_RELATIVE_STEP == pytest.approx(np.finfo(float).eps ** (1 / 3), rel=0.02)
     with pytest.raises(ShapeError, match="central_jacobian"):
         central_jacobian(lambda X: X[0], x)
+
+
+# --- the Riccati solution's disk cache ---------------------------------------------------------
+
+
+@pytest.fixture
+def riccati_folder(tmp_path, monkeypatch):
+    from dlcc_pin import cache
+
+    monkeypatch.setenv(cache.ENV_DIR, str(tmp_path))
+    monkeypatch.delenv(cache.ENV_OFF, raising=False)
+    return tmp_path / "riccati"
+
+
+def _plant(seed: int = 3):
+    rng = np.random.default_rng(seed)
+    A = rng.standard_normal((4, 4))
+    B = rng.standard_normal((4, 2))
+    return A, B, np.eye(4), 0.1 * np.eye(2)
+
+
+def test_a_cached_riccati_solution_is_scipys_bit_for_bit(riccati_folder) -> None:
+    """First call: scipy's solve, stored; second: read back, the same bits; any input changed
+    by one ulp misses (a new entry)."""
+    import scipy.linalg
+
+    from dlcc_pin.lqr import riccati
+
+    A, B, Q, R = _plant()
+    P = riccati(A, B, Q, R)
+    np.testing.assert_array_equal(P, scipy.linalg.solve_continuous_are(A, B, Q, R))
+    assert len(list(riccati_folder.glob("*.npz"))) == 1
+    np.testing.assert_array_equal(riccati(A, B, Q, R), P)
+    assert len(list(riccati_folder.glob("*.npz"))) == 1
+    R2 = R.copy()
+    R2[0, 0] = np.nextafter(R2[0, 0], 1.0)
+    riccati(A, B, Q, R2)
+    assert len(list(riccati_folder.glob("*.npz"))) == 2
+
+
+def test_a_corrupt_riccati_entry_is_ignored_and_rewritten(riccati_folder) -> None:
+    from dlcc_pin.lqr import riccati
+
+    A, B, Q, R = _plant()
+    P = riccati(A, B, Q, R)
+    (entry,) = riccati_folder.glob("*.npz")
+    entry.write_bytes(b"not an npz")
+    np.testing.assert_array_equal(riccati(A, B, Q, R), P)
+    assert np.load(entry)["P"].tobytes() == P.tobytes()
+
+
+def test_a_failing_riccati_solve_is_never_stored(riccati_folder) -> None:
+    """An unstabilisable pair raises (NotStabilizingError from lqr_gain) every time, and no
+    entry is written."""
+    A = np.eye(2)  # unstable and uncontrollable from B = 0
+    B = np.zeros((2, 1))
+    for _ in range(2):
+        with pytest.raises(NotStabilizingError):
+            lqr_gain(A, B, np.eye(2), np.eye(1))
+    assert not list(riccati_folder.glob("*.npz"))
+
+
+def test_a_process_answering_from_the_riccati_cache_never_imports_scipy_linalg(
+    riccati_folder,
+) -> None:
+    """A fresh process whose LQR is in the cache gives the same gain without importing
+    scipy.linalg (what a warm `dlcc check` saves, ~0.2 s)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    A, B, Q, R = _plant()
+    K, _ = lqr_gain(A, B, Q, R)
+    code = (
+        "import sys, numpy as np\n"
+        "from dlcc_pin.lqr import lqr_gain\n"
+        f"A, B = np.array({A.tolist()!r}), np.array({B.tolist()!r})\n"
+        "K, _ = lqr_gain(A, B, np.eye(4), 0.1 * np.eye(2))\n"
+        "print(K.tobytes().hex())\n"
+        "print('scipy.linalg' in sys.modules)\n"
+    )
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True,
+                         check=True).stdout.splitlines()
+    assert out == [K.tobytes().hex(), "False"]
