@@ -487,8 +487,9 @@ def _orientation_tolerance(problem) -> float | None:
 #: Infeasible root-finding trials run on until their margin reaches this [-]. A higher cap
 #: measures more margins exactly (and a censored end divides the bracket by about the cap), a
 #: lower one stops infeasible runs sooner. 3 took the fewest simulations over the shipped
-#: scenarios in both controller modes (2: 70 in all, 3: 62, 4 and 8: more on the steep margins
-#: of the payload-aware designs; bench/dlcc_search.py prints the counts).
+#: scenarios in both controller modes (planar, UR5, Puma, Panda on its drive: 69 with 2, 62
+#: with 3; on the planar payload-aware search 4 and 8 took 11 and 9 against 3's 8;
+#: docs/results.md, "Speed and scaling").
 MARGIN_CAP = 3.0
 
 
