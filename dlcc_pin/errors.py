@@ -149,6 +149,11 @@ class UrdfWarning(DlccWarning):
     """Something in a URDF looks wrong but the robot still loads (printed as ``warning: ...``)."""
 
 
+class StiffLoopWarning(DlccWarning):
+    """The closed loop's fastest pole forces an RK4 step far below ``dt_max``: every run takes
+    that many steps (``dlcc check`` says how many and why)."""
+
+
 class MissingMeshWarning(UrdfWarning):
     """Visual meshes of a URDF were not found: the robot loads without them (a warning, not an
     error: nothing but the replay needs them)."""
@@ -403,6 +408,7 @@ __all__ = [
     "SingularGalerkinError",
     "SingularJacobianError",
     "SizeLimitError",
+    "StiffLoopWarning",
     "SweepError",
     "UnknownNameError",
     "UnreachableTargetError",

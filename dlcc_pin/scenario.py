@@ -710,6 +710,13 @@ def check_scenario(sc: Scenario) -> CheckReport:
 
         step = step_choice(study.empty, ctrl, study.problem.options)
         lines.append(f"ok  closed loop of the empty robot: {step.describe()}")
+        if step.stiff:
+            import warnings
+
+            from .errors import StiffLoopWarning
+
+            warnings.warn(f"{sc.source or 'scenario'}: {step.stiff_message()}", StiffLoopWarning,
+                          stacklevel=2)
         return CheckReport(lines, True)
     except DlccError as exc:
         return CheckReport(lines, False, str(exc))

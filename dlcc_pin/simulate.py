@@ -1311,6 +1311,30 @@ class StepChoice:
     safety: float
     dt_max: float
 
+    #: a loop is stiff when a pole set a step this many times finer than dt_max ...
+    STIFF_RATIO = 10.0
+    #: ... and a run takes at least this many steps (seconds of simulation each)
+    STIFF_STEPS = 50_000
+
+    @property
+    def stiff(self) -> bool:
+        """The fastest pole set a step more than :attr:`STIFF_RATIO` times finer than
+        ``dt_max`` and a run takes :attr:`STIFF_STEPS` steps or more: high feedback gain on a
+        light joint, usually."""
+        return (self.set_by == "pole" and self.dt * self.STIFF_RATIO < self.dt_max
+                and self.steps >= self.STIFF_STEPS)
+
+    def stiff_message(self) -> str:
+        """The warning of a stiff loop: what it costs and what usually slows the pole."""
+        return (
+            f"the closed loop is stiff: its fastest pole, {self.fastest_pole:.3g} 1/s, needs RK4 "
+            f"steps of {self.dt:.3g} s, {self.dt_max / self.dt:.0f} times finer than dt_max = "
+            f"{self.dt_max:g} s, so every simulation of the search takes {self.steps} steps; "
+            "the usual cause is a high feedback gain on a light joint (the gains grow as "
+            "sqrt(Q / R)): a larger [controller] R, smaller position weights in Q or, for the "
+            "GHJB, a narrower domain slow it (docs/scenario.md, \"Recipes: more robots\")"
+        )
+
     def describe(self) -> str:
         """One line for ``dlcc check``."""
         head = f"RK4 step dt = {self.dt:.4g} s, {self.steps} steps per {self.duration:g} s run"

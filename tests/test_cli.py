@@ -175,6 +175,28 @@ def test_check_says_how_fine_the_closed_loop_is(planar_study, capsys):
     assert f"|lambda| dt = {pole * dt:.3g} <= safety 2" in line
 
 
+def test_check_warns_of_a_stiff_closed_loop(tmp_path, capsys):
+    """An LQR with R = 1e-9 on the planar arm has a pole near 3e5 1/s: the RK4 step is more than
+    ten times finer than dt_max, and `dlcc check` says so in one warning line (the step, the
+    steps per run as the ok line gives them, the pole, what usually slows it); the shipped
+    scenario's 1 ms step (2.5 times finer, 12 000 steps) gives no such warning."""
+    import re
+
+    text = replace_once(planar_text(), 'type = "ghjb"', 'type = "lqr"')
+    path = tmp_path / "stiff.toml"
+    path.write_text(re.sub(r"(?m)^R = 1e-4.*$", "R = 1e-9", text))
+    assert main(["check", str(path)]) == 0
+    out, err = capsys.readouterr()
+    line = next(x for x in out.splitlines() if x.startswith("ok  closed loop of the empty robot"))
+    steps = re.search(r", (\d+) steps per 12 s run", line)[1]
+    warned = [x for x in err.splitlines() if "stiff" in x]
+    assert len(warned) == 1 and warned[0].startswith("warning: ")
+    for part in ("fastest pole", f"takes {steps} steps", "times finer than dt_max", "larger"):
+        assert part in warned[0], part
+    assert main(["check", str(SCENARIOS / "planar_square.toml")]) == 0
+    assert "stiff" not in capsys.readouterr().err
+
+
 def test_run_missing_scenario(tmp_path, capsys):
     rc = main(["run", str(tmp_path / "nope.toml"), "--no-progress"])
     _, err = capsys.readouterr()

@@ -578,7 +578,8 @@ def test_an_orientation_only_task_is_tracked_by_its_orientation_tolerance(tmp_pa
     path = _write(tmp_path, "ori.toml", text)
     rc, out, err = _check(path, capsys)
     assert rc == 0, err
-    assert "warning:" not in err
+    # the only warning: the light wrists' stiff loop (a 1.3e5 1/s pole, 128 680 steps a run)
+    assert [w for w in err.splitlines() if w.startswith("warning:") and "stiff" not in w] == []
     beta = "0.01 rad = 0.573 deg ([dlcc] orientation_tolerance, the default)" if given is None \
         else "0.02 rad = 1.15 deg ([dlcc] orientation_tolerance)"
     assert ("ok  tracked (Eq. 31): orientation rows rx, ry, rz: angle of the task frame's "
