@@ -735,22 +735,37 @@ def _root_search(
     above its candidate (the next candidate when the first is feasible), so the steps are the
     serial ones, made in fewer rounds.
     """
+    margins = _Margins(run, runs)
+    f_lo = margins.f(0)[1]
+    if f_lo is None:
+        return (*_bracket(run, 0, first, k_cap), "no usable margin at the smallest payload")
+    found = _bracket_margin(margins, f_lo, first, k_cap)
+    if len(found) == 3:  # the bracketing ended the search
+        return found
+    return _narrow(margins, *found, pair)
 
-    searched: list[str] = []  # the margin searched on, once an infeasible trial names it
 
-    def f(k: int, last: bool = False) -> tuple[bool, float | None, str | None]:
-        """(feasible, margin - 1, why the margin cannot be used); ``last``: an infeasible
-        verdict ends the search, so that run need not go on for its margin."""
-        ok = run(k, not last)
-        res = runs.get(k)
+class _Margins:
+    """The trials' margins as the root finding reads them: ``f(k)`` runs grid index k and
+    gives ``(feasible, margin - 1, why the margin cannot be used)``."""
+
+    def __init__(self, run, runs):
+        self.run, self.runs = run, runs
+        self.searched: list[str] = []  # the margin searched on, once an infeasible trial names it
+
+    def f(self, k: int, last: bool = False) -> tuple[bool, float | None, str | None]:
+        """``last``: an infeasible verdict ends the search, so that run need not go on for its
+        margin."""
+        ok = self.run(k, not last)
+        res = self.runs.get(k)
         if res is None:
             return ok, None, f"no margin at trial {k} (controller design failed)"
-        if not ok and not searched and res.margins:
+        if not ok and not self.searched and res.margins:
             # the constraint this payload exceeds (the largest ratio) is the one whose margin
             # crosses 1 at the answer; others (a joint limit that relaxes with the payload,
             # say) need not grow with the payload
-            searched.append(max(res.margins, key=res.margins.get))
-        phi, _ = value(k)
+            self.searched.append(max(res.margins, key=res.margins.get))
+        phi, _ = self.value(k)
         if not math.isfinite(phi) or (phi <= 0.0) != ok:
             return ok, None, (
                 f"the margin at trial {k} ({phi + 1.0:.6g}) disagrees with its verdict "
@@ -758,27 +773,28 @@ def _root_search(
             )
         return ok, phi, None
 
-    def value(k: int) -> tuple[float, bool]:
+    def value(self, k: int) -> tuple[float, bool]:
         """(margin - 1 of run k on the searched margin, whether it is exact): a run stopped
         before its end (at the cap, or diverged) has only a lower bound, censored at the cap."""
-        res = runs[k]
-        margin = res.margins.get(searched[0], math.nan) if searched else res.margin
+        res = self.runs[k]
+        margin = res.margins.get(self.searched[0], math.nan) if self.searched else res.margin
         exact = getattr(res, "completed", True) and margin < MARGIN_CAP
         return min(margin, MARGIN_CAP) - 1.0, exact
 
-    def measured() -> list[tuple[int, float]]:
+    def measured(self) -> list[tuple[int, float]]:
         """The trials whose margin is exact, (grid index, margin - 1)."""
-        return [(i, phi) for i in runs for phi, exact in [value(i)] if exact]
+        return [(i, phi) for i in self.runs for phi, exact in [self.value(i)] if exact]
 
-    lo, f_lo = 0, f(0)[1]
-    if f_lo is None:
-        return (*_bracket(run, 0, first, k_cap), "no usable margin at the smallest payload")
-    k = first
-    prev: tuple[int, float] | None = None
-    while True:  # bracket: secant extrapolation of the margin, at most doubling
-        ok, phi, why = f(k)
+
+def _bracket_margin(m: _Margins, f_lo: float, first: int, k_cap: int) -> tuple:
+    """From the feasible index 0, up to the first infeasible trial: secant extrapolation of
+    the margin, at most doubling. ``(lo, f_lo, hi, f_hi)`` (f_lo again on the margin the
+    infeasible end exceeds), or a finished ``(lo, hi, fallback)``."""
+    lo, k = 0, first
+    while True:
+        ok, phi, why = m.f(k)
         if why is not None:
-            return (*(_bracket(run, k, min(2 * k, k_cap), k_cap) if ok else (lo, k)), why)
+            return (*(_bracket(m.run, k, min(2 * k, k_cap), k_cap) if ok else (lo, k)), why)
         if not ok:
             hi, f_hi = k, phi
             break
@@ -788,16 +804,25 @@ def _root_search(
         slope = (f_lo - prev[1]) / (lo - prev[0])
         reach = lo - f_lo / slope if slope > 0 else 2.0 * lo  # no slope: double
         k = min(max(math.ceil(min(reach, 2.0 * lo)), lo + 1), k_cap)
-    f_lo = f(lo)[1]  # on the margin the infeasible end exceeds
+    f_lo = m.f(lo)[1]  # on the margin the infeasible end exceeds
     if f_lo is None:
-        return lo, hi, f"no usable {searched[0]!r} margin at trial {lo}"
+        return lo, hi, f"no usable {m.searched[0]!r} margin at trial {lo}"
+    return lo, f_lo, hi, f_hi
+
+
+def _narrow(
+    m: _Margins, lo: int, f_lo: float, hi: int, f_hi: float, pair
+) -> tuple[int, int, str | None]:
+    """From the bracket (lo feasible, hi infeasible) to two neighbouring grid indices: the
+    estimated root (:func:`_estimate_root`, Illinois-weighted regula falsi as its fallback),
+    Brent's shrinking-move safeguard, margins checked to grow with the payload."""
     side, r_last = 0, math.inf
     w_lo, w_hi = f_lo, f_hi  # Illinois-weighted end values
     steps = [math.inf, math.inf]  # the last two moves between trials [grid steps]
     k_last = hi
     while hi - lo > 1:
         # the grid point at or below the estimated root: the answer if the estimate is right
-        r = _estimate_root(measured(), lo, hi, lo + (hi - lo) * (-w_lo) / (w_hi - w_lo))
+        r = _estimate_root(m.measured(), lo, hi, lo + (hi - lo) * (-w_lo) / (w_hi - w_lo))
         k = min(max(math.floor(r), lo + 1), hi - 1)
         if abs(k - k_last) > steps[-2] / 2:  # Brent's safeguard: moves must shrink
             k = (lo + hi) // 2
@@ -805,7 +830,7 @@ def _root_search(
             pair([k, k + 1])  # the estimate has settled: its neighbour decides next
         r_last = r
         steps, k_last = [steps[-1], abs(k - k_last)], k
-        ok, phi, why = f(k, last=k == lo + 1)
+        ok, phi, why = m.f(k, last=k == lo + 1)
         if why is not None:
             if ok:
                 lo = k
