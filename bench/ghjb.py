@@ -13,25 +13,46 @@ System: a chain of k = n/2 inverted pendulums coupled by springs, state (q1, v1,
 will supply them; the per-node loop over the single-state functions is timed too. Each design is
 run 3 times and the fastest run is reported (the first, cold run pays for page faults on the
 large node arrays); the machine's other load shows in the spread.
+
+``--scenarios [NAME ...]`` times instead the designs of shipped scenarios (default ur5_rail, 6
+states, and panda_whole_arm, 12 states): the payload-aware design for a plant carrying
+``--payload`` kg, the minimum of ``--repeat`` designs [s], of which the model at the quadrature
+nodes (the design's f_batch on its own nodes, timed alone), then the scenario's warm search
+(``Study.search``, once) and a warm ``dlcc check`` (minimum of 3 subprocesses, a private cache
+folder filled first). ``--code DIR`` imports dlcc_pin from DIR instead of this checkout, so that
+another commit (``git archive COMMIT | tar -x -C DIR``) prints comparable figures in the same
+session: run both, interleaved, on the same load.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
+import subprocess
 import sys
+import tempfile
 import time
 import timeit
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from dlcc_pin.basis import monomial_basis
-from dlcc_pin.ghjb import GhjbOptions, GhjbProblem, GhjbSolution, solve_ghjb
-from dlcc_pin.quadrature import QuadratureSpec
-from tests.reference.pendulum_chain import pendulum_chain
+def _code_root() -> Path:
+    """The checkout whose dlcc_pin is imported: ``--code DIR`` or this one."""
+    if "--code" in sys.argv[:-1]:
+        return Path(sys.argv[sys.argv.index("--code") + 1]).resolve()
+    return Path(__file__).resolve().parents[1]
+
+
+CODE = _code_root()
+sys.path.insert(0, str(CODE))
+
+from dlcc_pin.basis import monomial_basis  # noqa: E402
+from dlcc_pin.ghjb import GhjbOptions, GhjbProblem, GhjbSolution, solve_ghjb  # noqa: E402
+from dlcc_pin.quadrature import QuadratureSpec  # noqa: E402
+from tests.reference.pendulum_chain import pendulum_chain  # noqa: E402
 
 
 def design(n: int, *, batched: bool = True, assembly: str = "nodes", **quadrature) -> GhjbSolution:
@@ -64,6 +85,65 @@ def row(label: str, sol: GhjbSolution) -> str:
     )
 
 
+def _best(fun, repeat: int) -> float:
+    """Minimum wall time of ``repeat`` calls of ``fun()`` [s]."""
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fun()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def _warm_check(path: Path, runs: int = 3) -> float:
+    """Minimum wall time of ``dlcc check path`` in fresh processes, cache filled first [s]."""
+    with tempfile.TemporaryDirectory(prefix="dlcc_bench_ghjb_") as folder:
+        env = dict(os.environ, DLCC_PIN_CACHE_DIR=folder, PYTHONPATH=str(CODE))
+        env.pop("DLCC_PIN_NO_CACHE", None)
+        cmd = [sys.executable, "-m", "dlcc_pin.cli", "check", str(path)]
+        times = []
+        for _ in range(runs + 1):  # the first run fills the cache
+            t0 = time.perf_counter()
+            subprocess.run(cmd, env=env, cwd=CODE, capture_output=True, check=False)
+            times.append(time.perf_counter() - t0)
+    return min(times[1:])
+
+
+def scenarios(names: list[str], repeat: int, payload: float, search: bool) -> None:
+    """The GHJB design of shipped scenarios (see the module docstring)."""
+    from dlcc_pin import build_study, load_scenario
+
+    root = Path(__file__).resolve().parents[1] / "scenarios"
+    print(f"code: {CODE}; load average {os.getloadavg()[0]:.2f}")
+    print(
+        f"\n## shipped GHJB designs, payload-aware, {payload:g} kg, min of {repeat} [s]\n\n"
+        "| scenario | states | nodes | iterations | design | of which model at nodes | "
+        "rest | warm search | warm dlcc check |\n|---|---|---|---|---|---|---|---|---|"
+    )
+    for name in names:
+        study = build_study(load_scenario(root / f"{name}.toml"))
+        empty = study.problem.empty
+        plant = empty.with_robot(empty.robot.with_payload(payload))
+        controller = study.problem.controller_factory(plant)  # warm: imports, caches
+        sol = controller.solutions[0]
+        t_design = _best(lambda: study.problem.controller_factory(plant), repeat)  # noqa: B023
+        nodes = np.array(sol.rule.nodes)
+        t_star = float(controller.design_times[0])
+        # a new f_batch every time: it keeps the last nodes' values
+        t_nodes = _best(lambda: plant.error_dynamics(t_star)[2](nodes), repeat)  # noqa: B023
+        t_search = check = float("nan")
+        if search:
+            t0 = time.perf_counter()
+            study.search(progress=False)
+            t_search = time.perf_counter() - t0
+            check = _warm_check(root / f"{name}.toml")
+        print(
+            f"| {name} | {plant.n_x} | {sol.n_nodes} | {sol.iterations} | {t_design:.3f} | "
+            f"{t_nodes:.3f} | {t_design - t_nodes:.3f} | {t_search:.2f} | {check:.2f} |"
+        )
+    print(f"\nload average {os.getloadavg()[0]:.2f} at the end")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="skip the slow comparisons")
@@ -72,7 +152,21 @@ def main() -> None:
         action="store_true",
         help="also compare rules at n = 6 and 14 against fine references (about 40 s, 3 GB)",
     )
+    ap.add_argument(
+        "--scenarios",
+        nargs="*",
+        metavar="NAME",
+        help="time the designs of shipped scenarios instead (default ur5_rail panda_whole_arm)",
+    )
+    ap.add_argument("--repeat", type=int, default=7, help="designs per scenario (minimum kept)")
+    ap.add_argument("--payload", type=float, default=2.0, help="the plant's payload [kg]")
+    ap.add_argument("--no-search", action="store_true", help="skip the search and the check")
+    ap.add_argument("--code", metavar="DIR", help="import dlcc_pin from DIR (another commit)")
     args = ap.parse_args()
+    if args.scenarios is not None:
+        names = args.scenarios or ["ur5_rail", "panda_whole_arm"]
+        scenarios(names, args.repeat, args.payload, not args.no_search)
+        return
     print(
         f"python {platform.python_version()}, numpy {np.__version__}, "
         f"{platform.processor() or platform.machine()}"

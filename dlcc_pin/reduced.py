@@ -309,29 +309,27 @@ class ReducedModel:
             return fg(np.asarray(e, dtype=float))[1]
 
         def batch(E):
-            """fg row by row with the same arithmetic (bit for bit), Python only around the
-            Pinocchio calls: the GHJB design evaluates ~15 600 nodes for six states."""
+            """fg at every row with the same arithmetic (bit for bit): one Pinocchio crba and
+            rnea per node (RobotModel.mass_matrices_and_biases), the rest stacked; the GHJB
+            design evaluates ~15 600 nodes for six states."""
             X = x0 + np.asarray(E, dtype=float)
             n_nodes = X.shape[0]
+            idx_nr, idx_r = self.idx_nr, self.idx_r
             Q = np.repeat(q_d[None], n_nodes, axis=0)
             QD = np.repeat(qd_d[None], n_nodes, axis=0)
-            Q[:, self.idx_nr] = X[:, :m]
-            QD[:, self.idx_nr] = X[:, m:]
-            M_nn = np.empty((n_nodes, m, m))
-            h_n = np.empty((n_nodes, m))
-            qdd_r = qdd_d[self.idx_r]
-            dynamics = self.robot.mass_matrix_and_bias
-            ix_nn, ix_nr, idx_nr = self._ix_nn, self._ix_nr, self.idx_nr
-            for i in range(n_nodes):
-                M, b = dynamics(Q[i], QD[i])
-                M_nn[i] = M[ix_nn]
-                h_n[i] = M[ix_nr] @ qdd_r + b[idx_nr]
-            Minv = np.linalg.inv(M_nn)
-            rhs = u0 - h_n
+            Q[:, idx_nr] = X[:, :m]
+            QD[:, idx_nr] = X[:, m:]
+            M, b = self.robot.mass_matrices_and_biases(Q, QD)
+            rows = idx_nr[:, None]
+            # terms_from per node: M[ix_nn], M[ix_nr] @ qdd_r + b[idx_nr], the same products on
+            # C-ordered blocks (fancy indexing after a slice returns them transposed in memory,
+            # and BLAS would then sum in another order)
+            M_nr = np.ascontiguousarray(M[:, rows, idx_r])
+            h_n = M_nr @ qdd_d[idx_r] + b[:, idx_nr]
+            Minv = np.linalg.inv(np.ascontiguousarray(M[:, rows, idx_nr]))
             F = np.empty_like(X)
             F[:, :m] = X[:, m:]
-            for i in range(n_nodes):
-                F[i, m:] = Minv[i] @ rhs[i]
+            F[:, m:] = (Minv @ (u0 - h_n)[:, :, None])[:, :, 0]
             F -= xdot0
             G = np.zeros((n_nodes, 2 * m, m))
             G[:, m:] = Minv

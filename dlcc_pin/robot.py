@@ -642,6 +642,59 @@ class RobotModel:
                 q_pin[:, iq : iq + nv] = Q[:, iv : iv + nv]
         return q_pin
 
+    def mass_matrices_and_biases(
+        self, Q: np.ndarray, Qdot: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`mass_matrix_and_bias` at every row of ``(Q, Qdot)`` (N, n) each: M (N, n, n)
+        and C + G (N, n) [N, N m] (paper Eq. 9), bit for bit.
+
+        A planar root's chart (math.cos/sin per row, the rates rotated element-wise) and the
+        rotations of M and the bias (the same 2x2 products, stacked) are done for all rows at
+        once, so that only ``pin.crba`` and ``pin.rnea`` are left in the loop over rows; other
+        layouts call :meth:`mass_matrix_and_bias` row by row.
+        """
+        Q = self._rows(Q)
+        Qdot = self._rows(Qdot, "qdot")
+        N, n = Q.shape
+        M = np.empty((N, n, n))
+        b = np.empty((N, n))
+        if not (self._identity_q or self._root_planar):
+            for k in range(N):
+                M[k], b[k] = self.mass_matrix_and_bias(Q[k], Qdot[k])
+            return M, b
+        model, data = self.model, self.data
+        crba, rnea = pin.crba, pin.rnea
+        if self._identity_q:
+            zero = self._zero_v
+            for k, (qp, vp) in enumerate(zip(Q, Qdot, strict=True)):
+                M[k] = crba(model, data, qp)
+                b[k] = rnea(model, data, qp, vp, zero)
+        else:  # planar root, one coordinate per other joint (as mass_matrix_and_bias)
+            c = np.fromiter(map(math.cos, Q[:, 2]), float, N)
+            s = np.fromiter(map(math.sin, Q[:, 2]), float, N)
+            q_pin = np.empty((N, model.nq))
+            q_pin[:, 0], q_pin[:, 1], q_pin[:, 2], q_pin[:, 3] = Q[:, 0], Q[:, 1], c, s
+            q_pin[:, 4:] = Q[:, 3:]
+            v_pin = Qdot.copy()
+            vx, vy, w = Qdot[:, 0], Qdot[:, 1], Qdot[:, 2]
+            v_pin[:, 0], v_pin[:, 1] = c * vx + s * vy, -s * vx + c * vy
+            a_pin = np.zeros((N, model.nv))
+            a_pin[:, 0], a_pin[:, 1] = w * (-s * vx + c * vy), w * (-c * vx - s * vy)
+            for k, (qp, vp, ap) in enumerate(zip(q_pin, v_pin, a_pin, strict=True)):
+                M[k] = crba(model, data, qp)
+                b[k] = rnea(model, data, qp, vp, ap)
+        lower = _LOWER.get(n)
+        if lower is None:
+            lower = _LOWER.setdefault(n, np.tril_indices(n, -1))
+        M[:, lower[0], lower[1]] = M[:, lower[1], lower[0]]  # symmetric_crba's triangle
+        if self._root_planar:
+            Rot = np.empty((N, 2, 2))  # T' = blockdiag(R, I), T = blockdiag(R', I)
+            Rot[:, 0, 0], Rot[:, 0, 1], Rot[:, 1, 0], Rot[:, 1, 1] = c, -s, s, c
+            M[:, :2] = Rot @ M[:, :2]
+            M[:, :, :2] = M[:, :, :2] @ np.swapaxes(Rot, 1, 2)
+            b[:, :2] = (Rot @ b[:, :2, None])[:, :, 0]
+        return M, b
+
     def velocity_maps(self, Q: np.ndarray) -> np.ndarray:
         """:meth:`velocity_map` of every row of ``Q`` (N, n): shape (N, n, n)."""
         Q = self._rows(Q)

@@ -59,3 +59,67 @@ def test_batch_obeys_the_equations_of_motion_from_pinocchio(reduced, planar_stud
     acc[3:] = qddot_nr
     tau = pin.rnea(model, data, q_pin, v, acc)  # the arm's torques for this acceleration
     np.testing.assert_allclose(tau[3:], u, atol=1e-9)
+
+
+class _HeldMotion:
+    """A desired motion frozen at one configuration, rates and accelerations (all that
+    ReducedModel.state_dynamics reads from a motion)."""
+
+    def __init__(self, q, qd, qdd):
+        self.q, self.qd, self.qdd = (np.asarray(a, dtype=float) for a in (q, qd, qdd))
+        self.q = self.q[None]
+        self.t = np.zeros(1)
+
+    def sample(self, t):
+        return self.q[0], self.qd, self.qdd
+
+
+def _arm3_continuous(tmp_path):
+    from tests.reference.small_urdf import user_arm3_text
+
+    text = user_arm3_text().replace(
+        'name="shoulder" type="revolute"', 'name="shoulder" type="continuous"', 1
+    )
+    path = tmp_path / "arm3c.urdf"
+    path.write_text(text)
+    return load_robot(path, base="planar", ee_frame="tool", visuals=False)
+
+
+# (robot, non-redundant coordinates): a planar root with three arm coordinates of six (the
+# stacked products of M[nr, r] read C-ordered blocks), a prismatic rail (Pinocchio's q), and a
+# continuous joint on a drive (the one-row fallback)
+LAYOUTS = {
+    "ur5_on_a_drive": (
+        lambda tmp: load_robot("ur5", base="planar", ee_frame="tool0", visuals=False),
+        ("shoulder_lift_joint", "elbow_joint", "wrist_1_joint"),
+    ),
+    "ur5_on_a_rail": (
+        lambda tmp: load_robot("ur5", base="prismatic", axis="x", ee_frame="tool0", visuals=False),
+        ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"),
+    ),
+    "continuous_shoulder_on_a_drive": (_arm3_continuous, ("elbow", "wrist")),
+}
+
+
+@pytest.mark.parametrize("layout", sorted(LAYOUTS))
+def test_rows_and_node_batch_equal_one_at_a_time_on_every_layout(layout, tmp_path):
+    """RobotModel.mass_matrices_and_biases = mass_matrix_and_bias row by row, and the frozen
+    dynamics' node batch = f, g one node at a time, bit for bit (0 tolerance)."""
+    from dlcc_pin.reduced import ReducedModel
+
+    make, nonredundant = LAYOUTS[layout]
+    robot = make(tmp_path).with_payload(0.7)
+    rng = np.random.default_rng(11)
+    n = robot.n
+    Q = rng.normal(scale=0.6, size=(40, n))
+    Qd = rng.normal(size=(40, n))
+    M, b = robot.mass_matrices_and_biases(Q, Qd)
+    one = [robot.mass_matrix_and_bias(q, qd) for q, qd in zip(Q, Qd, strict=True)]
+    assert np.array_equal(M, np.array([r[0] for r in one]))
+    assert np.array_equal(b, np.array([r[1] for r in one]))
+    motion = _HeldMotion(Q[0], Qd[0], rng.normal(size=n))
+    red = ReducedModel(robot, motion, nonredundant)
+    f, g, f_batch, g_batch = red.state_dynamics(0.0)
+    E = rng.normal(scale=0.3, size=(50, red.n_x))
+    assert np.array_equal(f_batch(E), np.array([f(e) for e in E]))
+    assert np.array_equal(g_batch(E), np.array([g(e) for e in E]))
