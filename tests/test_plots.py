@@ -61,7 +61,9 @@ def test_ee_paths_with_motion_draws_the_whole_desired_path(planar_result, planar
     assert len(lines(ax, "base_desired")) == 1
 
 
-def test_ee_paths_spatial_has_3d_view_and_projections(planar_result):
+def _spatial(result):
+    """The planar result lifted out of its plane (z = 0.3 sin t [m]): a spatial path figure."""
+
     def lifted(run):
         z = 0.3 * np.sin(run.t)
         ee, ee_des = run.ee.copy(), run.ee_des.copy()
@@ -69,11 +71,13 @@ def test_ee_paths_spatial_has_3d_view_and_projections(planar_result):
         ee_des[:, 2] += z
         return dataclasses.replace(run, ee=ee, ee_des=ee_des)
 
-    spatial = dataclasses.replace(
-        planar_result,
-        full_load=lifted(planar_result.full_load),
-        no_load=lifted(planar_result.no_load),
+    return dataclasses.replace(
+        result, full_load=lifted(result.full_load), no_load=lifted(result.no_load)
     )
+
+
+def test_ee_paths_spatial_has_3d_view_and_projections(planar_result):
+    spatial = _spatial(planar_result)
     fig = plots.plot_ee_paths(spatial)
     assert len(fig.axes) == 4
     assert fig.axes[0].name == "3d"
@@ -81,6 +85,22 @@ def test_ee_paths_spatial_has_3d_view_and_projections(planar_result):
     assert labels == [("x [m]", "y [m]"), ("x [m]", "z [m]"), ("y [m]", "z [m]")]
     xz = one(fig.axes[2], "full_load").get_xydata()
     np.testing.assert_array_equal(xz, spatial.full_load.ee[:, [0, 2]])
+
+
+@pytest.mark.parametrize("figure", ["torques", "search", "spatial_paths"])
+def test_one_pass_png_is_savefigs_bytes(planar_result, figure, tmp_path):
+    """save_figures' one-pass writer (plots._write_png) gives the bytes of matplotlib's own
+    fig.savefig(path, dpi=...) (constrained layout, shared and twin axes, a 3-D view)."""
+    make = {
+        "torques": lambda: plots.plot_torques(planar_result.full_load),
+        "search": lambda: plots.plot_search(planar_result),
+        "spatial_paths": lambda: plots.plot_ee_paths(_spatial(planar_result)),
+    }[figure]
+    theirs, ours = tmp_path / "savefig.png", tmp_path / "ours.png"
+    make().savefig(theirs, dpi=110)
+    plots._write_png(make(), ours, 110)
+    assert ours.read_bytes().startswith(PNG_MAGIC)
+    assert ours.read_bytes() == theirs.read_bytes()
 
 
 def test_joints(planar_result):

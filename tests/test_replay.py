@@ -583,3 +583,101 @@ def test_scene_refuses_a_run_it_cannot_draw(tmp_path):
     result.no_load.arrays["q"] = np.zeros((3, 1))
     with pytest.raises(replay.ReplayInputError, match=r"q: 3 samples .* but t has 31"):
         replay.replay_html(robot, result, fps=5)
+
+
+def _rotations(rng, n: int) -> np.ndarray:
+    """Random 4x4 transforms: proper rotations (random unit quaternions), the edge cases of the
+    quaternion extraction (identity, half turns about each axis and a diagonal, signs of w), and
+    rotations with a mesh scale on their columns (as Pinocchio's viewer sends them)."""
+    import pinocchio as pin
+
+    quats = rng.normal(size=(n, 4))
+    mats = [pin.Quaternion(*(q / np.linalg.norm(q))).toRotationMatrix() for q in quats]
+    mats += [np.eye(3), np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0])]
+    mats += [np.diag([-1.0, -1.0, 1.0]), pin.exp3(np.pi * np.ones(3) / np.sqrt(3.0))]
+    mats += [m @ np.diag(rng.uniform(0.1, 3.0, 3)) for m in mats[:10]]
+    out = np.tile(np.eye(4), (len(mats), 1, 1))
+    out[:, :3, :3] = mats
+    out[:, :3, 3] = rng.normal(size=(len(mats), 3))
+    return out
+
+
+def test_batched_quaternions_are_meshcats_own_bits():
+    """scene._js_quaternions equals meshcat's animation.js_quaternion (its quaternion_from_matrix)
+    bit for bit, matrix by matrix."""
+    from dlcc_pin.replay import scene
+
+    meshcat = replay.commands.meshcat_module()
+    mats = _rotations(np.random.default_rng(11), 300)
+    ours = scene._js_quaternions(mats)
+    theirs = np.array([meshcat.animation.js_quaternion(m) for m in mats])
+    assert ours.shape == (len(mats), 4)
+    assert ours.tobytes() == theirs.tobytes()
+    assert np.all(ours[:, 3] >= 0.0)
+
+
+def test_recorded_keyframes_are_meshcats_own_animation(planar_study, planar_result):
+    """The keyframes recorded by the stand-in for Animation.at_frame and written in one batch give
+    the animation meshcat's own at_frame gives (same clips, tracks, keys; same packed bytes), for
+    the full-load run of the planar case (robot, payload and target)."""
+    from dlcc_pin.replay import scene
+
+    meshcat = replay.commands.meshcat_module()
+    robot, run = planar_study.robot, planar_result.full_load
+    geom, _, _ = scene._geometries(robot, "robot")
+    track = scene._RunTrack("full_load", run, robot, geom, None, {})
+    vis = replay.static_visualizer()
+    track.viz.initViewer(viewer=vis)
+    track.viz.loadViewerModel(rootNodeName="full_load/robot")
+    idx = scene.frame_indices(run.t, 30.0)
+    theirs = meshcat.animation.Animation(default_framerate=30.0)
+    for f, i in enumerate(idx):
+        with theirs.at_frame(vis, f) as frame:
+            track.show(frame, i)
+    ours = meshcat.animation.Animation(default_framerate=30.0)
+    keys: list = []
+    for f, i in enumerate(idx):
+        track.show(scene._KeyframeRecorder(vis.path, f, keys), i)
+    scene._write_keyframes(ours, keys)
+    assert len(keys) == len(idx) * (len(geom.geometryObjects) + 2)  # + payload and target
+    assert [p.lower() for p in ours.clips] == [p.lower() for p in theirs.clips]
+    assert umsgpack.packb(ours.lower()) == umsgpack.packb(theirs.lower())
+
+
+def test_pack_writes_umsgpacks_bytes():
+    """commands.pack (compiled msgpack) gives umsgpack's bytes (meshcat's packer) for every kind of
+    value a command holds: nested maps and lists, strings and ints of every length class, floats
+    (float64, numpy's too), bools, None, bytes and meshcat's Ext arrays."""
+    meshcat = replay.commands.meshcat_module()
+    rng = np.random.default_rng(3)
+    points = meshcat.geometry.PointsGeometry(rng.normal(size=(3, 40)).astype(np.float32))
+    data = {
+        "type": "set_object",
+        "path": "/meshcat/a/b",
+        "object": points.lower(None),
+        "ints": [0, 1, 127, 128, 255, 256, 65535, 65536, 2**32, -1, -32, -33, -129, -(2**31) - 1],
+        "floats": [0.0, -0.0, 1.5, float("inf"), *rng.normal(size=5), np.float64(2.5)],
+        "strings": ["", "x" * 31, "y" * 32, "z" * 255, "w" * 256, "é<>" * 30_000],
+        "flags": [True, False, None],
+        "blob": bytes(range(256)) * 300,
+        "tuple": (1, 2.0, "3"),
+    }
+    assert replay.commands.pack(data) == umsgpack.packb(data)
+    with pytest.raises(TypeError, match="cannot pack a object"):
+        replay.commands.pack({"x": object()})
+
+
+def test_replay_does_not_import_trimesh():
+    """Pinocchio's MeshcatVisualizer is imported without the trimesh import of its Viser viewer
+    (~0.75 s) when viser is not installed; trimesh itself still imports afterwards."""
+    code = (
+        "import importlib.util, sys\n"
+        "from dlcc_pin.replay.shapes import _pinocchio_meshcat\n"
+        "viz, dae = _pinocchio_meshcat()\n"
+        "assert viz.__name__ == 'MeshcatVisualizer' and dae.__name__ == 'DaeMeshGeometry'\n"
+        "if importlib.util.find_spec('viser') is None:\n"
+        "    assert 'trimesh' not in sys.modules, 'trimesh imported'\n"
+        "import trimesh\n"
+        "assert trimesh.__version__\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)

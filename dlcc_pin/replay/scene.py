@@ -20,8 +20,10 @@ skeleton (:func:`~dlcc_pin.replay.shapes.skeleton_model`) rather than a second c
 Timing: one keyframe every ``1 / fps`` s of simulated time (the nearest recorded sample), in a
 ``meshcat.animation.Animation`` clip at ``fps`` frames per second, so the replay runs in real
 time. Pinocchio's ``MeshcatVisualizer`` has no animation of its own; keyframes are recorded by
-pointing the visualiser's ``viewer`` at ``Animation.at_frame(...)`` while calling ``display(q)``,
-and the animation is sent once.
+pointing the visualiser's ``viewer`` at a stand-in for ``Animation.at_frame(...)`` while calling
+``display(q)``, which keeps the transforms; they go into the animation at the end of the run, with
+the quaternions meshcat would compute one by one computed in one batch (the same bits), and the
+animation is sent once.
 """
 
 from __future__ import annotations
@@ -238,6 +240,72 @@ def _extent(model, geom, full: _RunTrack):
     return lo, hi, floor_z
 
 
+class _KeyframeRecorder:
+    """What meshcat's ``Animation.at_frame(vis, frame)`` returns, for the transforms only: each
+    ``set_transform`` is kept as ``(path, frame, matrix)`` in ``keys``, for
+    :func:`_write_keyframes` to put into the animation in one batch."""
+
+    __slots__ = ("frame", "keys", "path")
+
+    def __init__(self, path, frame: int, keys: list) -> None:
+        self.path, self.frame, self.keys = path, frame, keys
+
+    def __getitem__(self, path: str) -> _KeyframeRecorder:
+        return _KeyframeRecorder(self.path.append(path), self.frame, self.keys)
+
+    def set_transform(self, matrix) -> None:
+        self.keys.append((self.path, self.frame, np.array(matrix, dtype=np.float64)[:4, :4]))
+
+
+def _js_quaternions(matrices: np.ndarray) -> np.ndarray:
+    """Meshcat's ``animation.js_quaternion`` (x, y, z, w) of each 4x4 matrix, (N, 4): its
+    ``transformations.quaternion_from_matrix`` (the eigenvector of the largest eigenvalue of
+    Bar-Itzhack's symmetric matrix K, w >= 0) for all matrices at once, the same arithmetic
+    element by element and the same LAPACK eigensolver per matrix, so the same bits."""
+    m = matrices
+    m00, m01, m02 = m[:, 0, 0], m[:, 0, 1], m[:, 0, 2]
+    m10, m11, m12 = m[:, 1, 0], m[:, 1, 1], m[:, 1, 2]
+    m20, m21, m22 = m[:, 2, 0], m[:, 2, 1], m[:, 2, 2]
+    K = np.zeros((len(m), 4, 4))
+    K[:, 0, 0] = m00 - m11 - m22
+    K[:, 1, 0] = m01 + m10
+    K[:, 1, 1] = m11 - m00 - m22
+    K[:, 2, 0] = m02 + m20
+    K[:, 2, 1] = m12 + m21
+    K[:, 2, 2] = m22 - m00 - m11
+    K[:, 3, 0] = m21 - m12
+    K[:, 3, 1] = m02 - m20
+    K[:, 3, 2] = m10 - m01
+    K[:, 3, 3] = m00 + m11 + m22
+    K /= 3.0
+    w, V = np.linalg.eigh(K)
+    q = V[np.arange(len(m)), :, np.argmax(w, axis=1)]  # (x, y, z, w): meshcat's q[1:], q[0]
+    np.negative(q, out=q, where=q[:, 3:] < 0.0)
+    return q
+
+
+def _write_keyframes(anim, keys: list) -> None:
+    """Put the recorded transforms into ``anim`` as meshcat's ``AnimationFrameVisualizer``
+    would, one by one in the same order (so the same clips, tracks and keys): a ``position``
+    and a ``quaternion`` key per transform, the quaternions computed in one batch."""
+    from meshcat.animation import AnimationClip
+
+    if not keys:
+        return
+    matrices = np.array([matrix for _path, _frame, matrix in keys])
+    positions = matrices[:, :3, 3].tolist()
+    quaternions = _js_quaternions(matrices).tolist()
+    clips = anim.clips
+    for (path, frame, _matrix), position, quaternion in zip(
+        keys, positions, quaternions, strict=True
+    ):
+        clip = clips.get(path)
+        if clip is None:
+            clip = clips[path] = AnimationClip(fps=anim.default_framerate)
+        clip.set_property(frame, "position", "vector3", position)
+        clip.set_property(frame, "quaternion", "quaternion", quaternion)
+
+
 def _draw_run(vis, anim, track: _RunTrack, shift, fps: float, floor_z: float) -> int:
     """Draw one run's group (robot, paths, target, payload), its keyframes and its still pose
     at t = 0; returns its number of keyframes."""
@@ -260,9 +328,10 @@ def _draw_run(vis, anim, track: _RunTrack, shift, fps: float, floor_z: float) ->
     # keyframes: point the visualiser's viewer at each animation frame while displaying
     idx = frame_indices(run.t, fps)
     base_path = []
+    keys: list = []
     for f, i in enumerate(idx):
-        with anim.at_frame(vis, f) as frame:
-            base_path.append(track.show(frame, i))
+        base_path.append(track.show(_KeyframeRecorder(vis.path, f, keys), i))
+    _write_keyframes(anim, keys)
     track.show(vis, 0)  # the still pose (before the animation plays or without it): t = 0
     if moving_base(track.model):
         pts = np.array(base_path)

@@ -185,14 +185,43 @@ def _textures(dae: Path) -> dict[str, str]:
     return out
 
 
+def _pinocchio_meshcat():
+    """Pinocchio's ``MeshcatVisualizer`` and ``DaeMeshGeometry`` classes.
+
+    ``pinocchio.visualize`` imports every viewer it knows, and its Viser viewer starts with
+    ``import trimesh`` (then ``import viser``, in the same ``try``): ~0.75 s of imports (trimesh,
+    scipy.spatial, networkx) when nothing imported trimesh before. Without viser installed that
+    viewer is unusable whether trimesh imports or not, so its import of trimesh is skipped then
+    (``sys.modules["trimesh"] = None`` makes that one import fail, as Python's import system
+    documents, and is removed right after): the same classes, the same scene, no trimesh.
+    """
+    import importlib.util
+    import sys
+
+    block = (
+        "pinocchio.visualize" not in sys.modules
+        and "trimesh" not in sys.modules
+        and importlib.util.find_spec("viser") is None
+    )
+    if block:
+        sys.modules["trimesh"] = None  # type: ignore[assignment]
+    try:
+        from pinocchio.visualize import MeshcatVisualizer
+        from pinocchio.visualize.meshcat_visualizer import DaeMeshGeometry
+    finally:
+        if block and sys.modules.get("trimesh", 0) is None:
+            del sys.modules["trimesh"]
+    return MeshcatVisualizer, DaeMeshGeometry
+
+
 def confined_visualizer(model: pin.Model, visual_model, textures: dict | None = None):
     """Pinocchio's ``MeshcatVisualizer`` for ``visual_model`` whose Collada meshes embed only the
     textures inside their own folder (see the module docstring); ``textures`` keeps each mesh's
     textures across visualisers of one scene (so each is read, and warned about, once)."""
     cache = {} if textures is None else textures
     from meshcat.geometry import ReferenceSceneElement
-    from pinocchio.visualize import MeshcatVisualizer
-    from pinocchio.visualize.meshcat_visualizer import DaeMeshGeometry
+
+    MeshcatVisualizer, DaeMeshGeometry = _pinocchio_meshcat()
 
     class _ConfinedDae(DaeMeshGeometry):
         def __init__(self, dae_path: str) -> None:  # DaeMeshGeometry's, with _textures
