@@ -107,6 +107,8 @@ class MonomialBasis:
         object.__setattr__(self, "names", names)
         # gradient bookkeeping: d/dx_a x^e = e_a x^(e - 1_a); only pairs (j, a) with e_a > 0
         rows, cols = np.nonzero(E)
+        rows.setflags(write=False)
+        cols.setflags(write=False)
         dexp = E[rows].copy()
         dexp[np.arange(rows.size), cols] -= 1
         uniq, inverse = np.unique(dexp, axis=0, return_inverse=True)
@@ -147,26 +149,29 @@ class MonomialBasis:
         return bool(np.all(self.degrees == 2))
 
     def _powers(self, X: np.ndarray) -> np.ndarray:
-        """Table ``T[p, a, k] = X[p, a]**k`` for k = 0..max exponent, shape (P, n, K+1)."""
+        """Table ``T[k, a, p] = X[p, a]**k`` for k = 0..max exponent, shape (K+1, n, P): one
+        row per (power, variable), contiguous over the points."""
         K = max(self.max_partial_degree, 1)
-        T = np.empty((*X.shape, K + 1))
-        T[..., 0] = 1.0
+        Xt = np.ascontiguousarray(X.T)
+        T = np.empty((K + 1, *Xt.shape))
+        T[0] = 1.0
         for k in range(1, K + 1):
-            T[..., k] = T[..., k - 1] * X
+            T[k] = T[k - 1] * Xt
         return T
 
     def _monomials(self, T: np.ndarray, E: np.ndarray) -> np.ndarray:
-        """Monomials with exponent rows ``E`` from a power table ``T``: (P, len(E)).
+        """Monomials with exponent rows ``E`` from a power table ``T``: (P, len(E)), C-ordered.
 
-        One pass per variable, multiplying only the columns whose exponent of that variable is
-        non-zero: O(P nnz(E)) instead of O(P len(E) n).
+        One pass per variable, multiplying only the monomials whose exponent of that variable
+        is non-zero: O(P nnz(E)) instead of O(P len(E) n); the products run on rows that are
+        contiguous over the points and the result is transposed once at the end.
         """
-        out = np.ones((T.shape[0], E.shape[0]))
+        out = np.ones((E.shape[0], T.shape[2]))
         for a in range(E.shape[1]):
             j = np.nonzero(E[:, a])[0]
             if j.size:
-                out[:, j] *= T[:, a, E[j, a]]
-        return out
+                out[j] *= T[E[j, a], a]
+        return np.ascontiguousarray(out.T)
 
     def values(self, X: np.ndarray) -> np.ndarray:
         """``Phi[p, j] = prod_a X[p, a]^E[j, a]``, shape (P, N)."""
@@ -176,14 +181,22 @@ class MonomialBasis:
     def gradients(self, X: np.ndarray) -> np.ndarray:
         """``dPhi[p, j, a] = E[j, a] X[p]^(E[j] - 1_a)``, shape (P, N, n).
 
-        Only the non-zero entries are computed: the distinct derivative monomials are evaluated
-        once and scattered (a quadratic basis in 14 states has 196 non-zeros out of 1470).
+        Only the non-zero entries are computed (:meth:`gradient_entries`) and scattered (a
+        quadratic basis in 14 states has 196 non-zeros out of 1470).
         """
+        values, rows, cols = self.gradient_entries(X)
+        out = np.zeros((values.shape[0], self.size, self.n_states))
+        out[:, rows, cols] = values
+        return out
+
+    def gradient_entries(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The structural non-zeros of :meth:`gradients`: ``(values (P, nnz), j (nnz,),
+        a (nnz,))`` with ``gradients(X)[:, j, a] == values`` (the same numbers) and every other
+        entry zero; the pairs (j, a) are ordered by j, then a (read-only). The distinct
+        derivative monomials are evaluated once."""
         X = _as_points(X, self.n_states)
         D = self._monomials(self._powers(X), self._d_exponents)  # (P, n_distinct)
-        out = np.zeros((X.shape[0], self.size, self.n_states))
-        out[:, self._d_rows, self._d_cols] = D[:, self._d_index] * self._d_factor
-        return out
+        return D[:, self._d_index] * self._d_factor, self._d_rows, self._d_cols
 
     def gradient_polynomial(self, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``grad V`` of ``V = sum_j c_j phi_j`` as a polynomial: ``grad V(x) = C @ m(x)``.

@@ -523,11 +523,13 @@ def galerkin_system(
     w_abs = np.abs(w) / np.abs(w).sum()
     F, Gx, L = _model_at_nodes(problem, X)
     Phi = np.asarray(basis.values(X), dtype=float)
-    dPhi = np.asarray(basis.gradients(X), dtype=float)
     if Phi.shape != (q, N):
         raise ShapeError("basis.values(X)", (q, N), Phi.shape)
-    if dPhi.shape != (q, N, n):
-        raise ShapeError("basis.gradients(X)", (q, N, n), dPhi.shape)
+    entries = getattr(basis, "gradient_entries", None)
+    if entries is None:
+        dPhi = np.asarray(basis.gradients(X), dtype=float)
+        if dPhi.shape != (q, N, n):
+            raise ShapeError("basis.gradients(X)", (q, N, n), dPhi.shape)
     s = np.sqrt(w_abs @ Phi**2)
     dead = np.nonzero(~(s > 1e-300))[0]
     if dead.size:
@@ -539,9 +541,14 @@ def galerkin_system(
             history=np.empty((0, N)),
         )
     Psi = Phi / s
-    dPsiT = np.empty((q, n, N))  # contiguous for BLAS
-    np.divide(np.swapaxes(dPhi, 1, 2), s, out=dPsiT)
-    del dPhi
+    if entries is None:
+        dPsiT = np.empty((q, n, N))  # contiguous for BLAS
+        np.divide(np.swapaxes(dPhi, 1, 2), s, out=dPsiT)
+        del dPhi
+    else:  # only the structural non-zeros are divided and written: the same numbers
+        values, rows, cols = entries(X)
+        dPsiT = np.zeros((q, n, N))
+        dPsiT.reshape(q, n * N)[:, cols * N + rows] = values / s[rows]
     PsiW = w[:, None] * Psi
     M = (Gx @ np.linalg.inv(problem.R)) @ np.swapaxes(Gx, 1, 2)  # g R^-1 g', (q, n, n)
     return GalerkinSystem(

@@ -172,6 +172,43 @@ def test_monomial_values_and_gradients_match_finite_differences() -> None:
     np.testing.assert_allclose(mD @ C.T, np.einsum("pka,k->pa", b.gradients(X), c), atol=1e-12)
 
 
+def test_monomial_values_are_the_products_and_gradient_entries_the_nonzeros() -> None:
+    """values(X) are the monomials' own products (exactly, contiguous); gradient_entries(X)
+    are the non-zeros of gradients(X), the same numbers, at the pairs (j, a) with E[j, a] > 0."""
+    b = monomial_basis(3, (1, 2, 5))
+    X = RNG.uniform(-1.5, 1.5, size=(9, 3))
+    X[4] = 0.0
+    Phi = b.values(X)
+    assert Phi.flags["C_CONTIGUOUS"]
+    j = b.names.index("x1*x2^2*x3^2")
+    np.testing.assert_array_equal(Phi[:, j], X[:, 0] * (X[:, 1] * X[:, 1]) * (X[:, 2] * X[:, 2]))
+    values, rows, cols = b.gradient_entries(X)
+    dPhi = b.gradients(X)
+    np.testing.assert_array_equal(np.column_stack([rows, cols]), np.argwhere(b.exponents > 0))
+    np.testing.assert_array_equal(dPhi[:, rows, cols], values)
+    mask = np.ones(dPhi.shape[1:], dtype=bool)
+    mask[rows, cols] = False
+    assert not dPhi[:, mask].any()
+
+
+def test_galerkin_arrays_of_a_monomial_basis_equal_those_of_its_dense_twin() -> None:
+    """galerkin_system builds dPsiT from the monomial basis's non-zeros; a CustomBasis with the
+    same values and dense gradients (no gradient_entries) gives the same arrays bit for bit."""
+    from dlcc_pin.ghjb import galerkin_system
+
+    f, g, fb, gb, box = pendulum_chain(2)
+    mono = monomial_basis(4, (2, 4))
+    twin = CustomBasis(4, mono.values, mono.gradients, max_degree=4)
+    systems = []
+    for basis in (mono, twin):
+        problem = GhjbProblem(f, g, np.eye(4), 0.01 * np.eye(2), basis, box, f_batch=fb,
+                              g_batch=gb)
+        rule = QuadratureSpec(nodes_per_dim=4).rule(problem.low, problem.high, 4)
+        systems.append(galerkin_system(problem, rule))
+    for name in ("Psi", "dPsiT", "PsiW", "A_f", "b_l", "s"):
+        np.testing.assert_array_equal(getattr(systems[0], name), getattr(systems[1], name))
+
+
 def test_custom_basis_checks_shapes() -> None:
     cb = CustomBasis(2, lambda X: X**2, lambda X: np.stack([np.diag(2 * x) for x in X]))
     assert cb.size == 2 and cb.names == ("phi1", "phi2")
