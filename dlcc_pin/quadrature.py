@@ -166,9 +166,8 @@ def gauss_legendre_rule(low: np.ndarray, high: np.ndarray, nodes_per_dim: int) -
 def sobol_rule(
     low: np.ndarray, high: np.ndarray, n_points: int = 2**13, seed: int | None = 0
 ) -> QuadratureRule:
-    """Scrambled Sobol rule with ``n_points`` (a power of two) equal weights on the box."""
-    from scipy.stats import qmc
-
+    """Scrambled Sobol rule with ``n_points`` (a power of two) equal weights on the box
+    (``scipy.stats.qmc.Sobol``'s points, scaled as ``qmc.scale`` does; see :func:`_sobol_unit`)."""
     low = np.asarray(low, dtype=float)
     high = np.asarray(high, dtype=float)
     n_points = int(n_points)
@@ -181,10 +180,49 @@ def sobol_rule(
         raise ProblemDefinitionError(
             f"{n_points} exceeds the limit {_HARD_MAX_NODES}", "n_points", n_points
         )
-    sampler = qmc.Sobol(d=low.size, scramble=True, seed=seed)
-    U = sampler.random_base2(m)
-    X = qmc.scale(U, low, high)
+    U = _sobol_unit(low.size, m, seed)
+    X = U * (high - low) + low  # scipy.stats.qmc.scale's arithmetic
     return QuadratureRule(X, np.full(n_points, 1.0 / n_points), low, high, "sobol", seed=seed)
+
+
+_SOBOL: dict[tuple[int, int, int], np.ndarray] = {}
+
+
+def _sobol_unit(d: int, m: int, seed: int | None) -> np.ndarray:
+    """``scipy.stats.qmc.Sobol(d, scramble=True, seed=seed).random_base2(m)``: 2^m points in
+    the unit cube, read-only. With a seed they are kept for the process and in the disk cache
+    (:mod:`dlcc_pin.cache`, kind ``"sobol"``, keyed by d, m, the seed and the versions, scipy's
+    included), so a hit is scipy's own points bit for bit and a warm ``dlcc check`` of a
+    design on Sobol nodes never imports scipy.stats (~0.5 s); an entry of the wrong shape or
+    outside the cube is not trusted."""
+
+    def compute() -> dict[str, np.ndarray]:
+        from scipy.stats import qmc  # here, not at import: `import dlcc_pin` stays light
+
+        return {"U": qmc.Sobol(d=d, scramble=True, seed=seed).random_base2(m)}
+
+    if seed is None:
+        return compute()["U"]
+    key = (int(d), int(m), int(seed))
+    U = _SOBOL.get(key)
+    if U is not None:
+        return U
+    from . import cache
+
+    store = cache.active()
+    if store is None:
+        U = compute()["U"]
+    else:
+        from importlib.metadata import version
+
+        name = cache.cache_key("sobol", cache.versions(), f"scipy {version('scipy')}", repr(key))
+        U = store.fetch("sobol", name, ("U",), compute)[0]["U"]
+        if U.shape != (2**m, d) or not (np.all(U >= 0.0) and np.all(U < 1.0)):
+            U = compute()["U"]
+    U = np.array(U, dtype=float)
+    U.setflags(write=False)
+    _SOBOL[key] = U
+    return U
 
 
 def smolyak_rule(low: np.ndarray, high: np.ndarray, level: int) -> QuadratureRule:

@@ -134,9 +134,7 @@ def test_a_process_answering_from_the_riccati_cache_never_imports_scipy_linalg(
 ) -> None:
     """A fresh process whose LQR is in the cache gives the same gain without importing
     scipy.linalg (what a warm `dlcc check` saves, ~0.2 s)."""
-    import subprocess
-    import sys
-    from pathlib import Path
+    from tests.reference.fresh_process import fresh_process_lines
 
     A, B, Q, R = _plant()
     K, _ = lqr_gain(A, B, Q, R)
@@ -148,7 +146,4 @@ def test_a_process_answering_from_the_riccati_cache_never_imports_scipy_linalg(
         "print(K.tobytes().hex())\n"
         "print('scipy.linalg' in sys.modules)\n"
     )
-    root = Path(__file__).resolve().parents[1]
-    out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True,
-                         check=True).stdout.splitlines()
-    assert out == [K.tobytes().hex(), "False"]
+    assert fresh_process_lines(code) == [K.tobytes().hex(), "False"]

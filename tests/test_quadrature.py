@@ -124,3 +124,73 @@ def test_box_validation() -> None:
         box_from_domain([(-1, 2), (3, 3)], 2)
     with pytest.raises(ProblemDefinitionError, match="finite"):
         box_from_domain([(-1, np.inf)], 1)
+
+
+# --- the Sobol points' cache ------------------------------------------------------------------
+
+
+@pytest.fixture
+def sobol_folder(tmp_path, monkeypatch):
+    from dlcc_pin import cache, quadrature
+
+    monkeypatch.setenv(cache.ENV_DIR, str(tmp_path))
+    monkeypatch.delenv(cache.ENV_OFF, raising=False)
+    monkeypatch.setattr(quadrature, "_SOBOL", {})
+    return tmp_path / "sobol"
+
+
+def _scipy_sobol(low, high, n_points: int, seed: int) -> np.ndarray:
+    from scipy.stats import qmc
+
+    U = qmc.Sobol(d=len(low), scramble=True, seed=seed).random_base2(int(np.log2(n_points)))
+    return qmc.scale(U, low, high)
+
+
+def test_sobol_nodes_are_scipys_from_scipy_disk_and_memory(sobol_folder) -> None:
+    """The rule's nodes are qmc.scale(qmc.Sobol(...).random_base2(m)) bit for bit: computed,
+    read back from the disk cache in a new process memory, and from the process's memo; another
+    seed or size is another entry, a random (seed None) rule is never stored."""
+    from dlcc_pin import quadrature
+
+    ref = _scipy_sobol(LOW, HIGH, 2**9, 5)
+    np.testing.assert_array_equal(sobol_rule(LOW, HIGH, 2**9, seed=5).nodes, ref)
+    assert len(list(sobol_folder.glob("*.npz"))) == 1
+    quadrature._SOBOL.clear()
+    np.testing.assert_array_equal(sobol_rule(LOW, HIGH, 2**9, seed=5).nodes, ref)  # disk
+    np.testing.assert_array_equal(sobol_rule(LOW, HIGH, 2**9, seed=5).nodes, ref)  # memory
+    sobol_rule(LOW, HIGH, 2**9, seed=6)
+    sobol_rule(LOW, HIGH, 2**8, seed=5)
+    sobol_rule(LOW, HIGH, 2**8, seed=None)
+    assert len(list(sobol_folder.glob("*.npz"))) == 3
+
+
+def test_a_bad_sobol_entry_is_not_trusted(sobol_folder) -> None:
+    """A corrupt file or points outside the unit cube under the right key: scipy's points."""
+    from dlcc_pin import quadrature
+
+    ref = _scipy_sobol(LOW, HIGH, 2**6, 2)
+    sobol_rule(LOW, HIGH, 2**6, seed=2)
+    (entry,) = sobol_folder.glob("*.npz")
+    key = str(np.load(entry)["key"])
+    for U in (None, np.full((2**6, 3), 1.5), np.zeros((2**5, 3))):
+        if U is None:
+            entry.write_bytes(b"not an npz")
+        else:
+            np.savez(entry, key=np.array(key), U=U)
+        quadrature._SOBOL.clear()
+        np.testing.assert_array_equal(sobol_rule(LOW, HIGH, 2**6, seed=2).nodes, ref)
+
+
+def test_a_process_reading_cached_sobol_points_never_imports_scipy_stats(sobol_folder) -> None:
+    """What a warm `dlcc check` of a 12-state GHJB design saves (~0.5 s)."""
+    from tests.reference.fresh_process import fresh_process_lines
+
+    nodes = sobol_rule(LOW, HIGH, 2**7, seed=0).nodes
+    code = (
+        "import sys, numpy as np\n"
+        "from dlcc_pin.quadrature import sobol_rule\n"
+        f"r = sobol_rule(np.array({LOW.tolist()!r}), np.array({HIGH.tolist()!r}), 128, 0)\n"
+        "print(r.nodes.tobytes().hex())\n"
+        "print('scipy.stats' in sys.modules)\n"
+    )
+    assert fresh_process_lines(code) == [nodes.tobytes().hex(), "False"]
