@@ -369,6 +369,45 @@ def _initial_controller(
 
 
 @dataclass(frozen=True, eq=False)
+class _StateBlocks:
+    """The non-zeros of ``dPsiT`` state by state, for the product :meth:`along` when the dense
+    array is mostly zeros (a quadratic basis in n states has 2 / (n + 1) of it non-zero): for
+    state a, the basis functions ``ks[a]`` whose derivative along x_a is not identically zero
+    and those derivatives at the nodes, ``blocks[a]`` (len(ks[a]), q), contiguous over them."""
+
+    ks: tuple[np.ndarray, ...]
+    blocks: tuple[np.ndarray, ...]
+    N: int
+
+    def along(self, V: np.ndarray) -> np.ndarray:
+        """``W[q, k] = sum_a dPsiT[q, a, k] V[q, a]`` (q, N): the sums of
+        ``einsum("qak,qa->qk", dPsiT, V)`` in its order (a increasing, from zero) without the
+        zero terms, so the same numbers."""
+        Vt = np.ascontiguousarray(V.T)
+        Wt = np.zeros((self.N, Vt.shape[1]))
+        for a, (k, block) in enumerate(zip(self.ks, self.blocks, strict=True)):
+            if k.size:
+                Wt[k] += block * Vt[a]
+        return np.ascontiguousarray(Wt.T)
+
+
+def _state_blocks(
+    values: np.ndarray, rows: np.ndarray, cols: np.ndarray, n: int, N: int
+) -> _StateBlocks | None:
+    """:class:`_StateBlocks` of the scaled non-zeros ``values`` (q, nnz) at ``(rows = k,
+    cols = a)``, or None when the dense einsum is as cheap (it reads n N entries a node, the
+    blocks about four per non-zero)."""
+    if 4 * rows.size >= n * N:
+        return None
+    ks, blocks = [], []
+    for a in range(n):
+        p = np.nonzero(cols == a)[0]
+        ks.append(rows[p])
+        blocks.append(np.ascontiguousarray(values[:, p].T))
+    return _StateBlocks(tuple(ks), tuple(blocks), N)
+
+
+@dataclass(frozen=True, eq=False)
 class GalerkinSystem:
     """The Galerkin integrals of paper Eq. 22-29 on a quadrature rule, built by
     :func:`galerkin_system` (arrays shared, not copied; treat them as read-only).
@@ -405,6 +444,14 @@ class GalerkinSystem:
     A_f: np.ndarray
     b_l: np.ndarray
     G3: np.ndarray | None
+    blocks: _StateBlocks | None = None
+
+    def along(self, V: np.ndarray) -> np.ndarray:
+        """``W[q, k] = sum_a dPsiT[q, a, k] V[q, a]`` for V (q, n) at the nodes: (q, N)
+        (``einsum("qak,qa->qk")``, or the same sums on the non-zeros only, ``blocks``)."""
+        if self.blocks is None:
+            return np.einsum("qak,qa->qk", self.dPsiT, V)
+        return self.blocks.along(V)
 
     def gradients(self, y: np.ndarray) -> np.ndarray:
         """``grad V`` at the nodes (q, n) for coefficients y of the psi."""
@@ -415,7 +462,7 @@ class GalerkinSystem:
         """``(A, b)`` of the GHJB (paper Eq. 20, 22) for a controller with values U (q, m) at the
         nodes: ``A_jk = int psi_j grad psi_k . (f + g u)``, ``b_j = -int (l + u'Ru) psi_j``."""
         closed = self.F + np.einsum("qam,qm->qa", self.Gx, U)
-        A = self.PsiW.T @ np.einsum("qak,qa->qk", self.dPsiT, closed)
+        A = self.PsiW.T @ self.along(closed)
         b = self.b_l - self.PsiW.T @ np.einsum("qm,mr,qr->q", U, self.problem.R, U)
         return A, b
 
@@ -427,7 +474,7 @@ class GalerkinSystem:
             return self.A_f - 0.5 * Gy, self.b_l - 0.25 * (Gy @ y)  # A_f + A_u, B_Q + B_u
         dV = self.gradients(y)  # grad V^(i-1) at the nodes
         MdV = np.einsum("qab,qb->qa", self.M, dV)  # -2 g u^(i)
-        A = self.A_f - 0.5 * (self.PsiW.T @ np.einsum("qak,qa->qk", self.dPsiT, MdV))
+        A = self.A_f - 0.5 * (self.PsiW.T @ self.along(MdV))
         b = self.b_l - 0.25 * (self.PsiW.T @ np.einsum("qa,qa->q", dV, MdV))
         return A, b
 
@@ -541,16 +588,20 @@ def galerkin_system(
             history=np.empty((0, N)),
         )
     Psi = Phi / s
+    blocks = None
     if entries is None:
         dPsiT = np.empty((q, n, N))  # contiguous for BLAS
         np.divide(np.swapaxes(dPhi, 1, 2), s, out=dPsiT)
         del dPhi
     else:  # only the structural non-zeros are divided and written: the same numbers
         values, rows, cols = entries(X)
+        values = values / s[rows]
         dPsiT = np.zeros((q, n, N))
-        dPsiT.reshape(q, n * N)[:, cols * N + rows] = values / s[rows]
+        dPsiT.reshape(q, n * N)[:, cols * N + rows] = values
+        blocks = _state_blocks(values, rows, cols, n, N)
     PsiW = w[:, None] * Psi
     M = (Gx @ np.linalg.inv(problem.R)) @ np.swapaxes(Gx, 1, 2)  # g R^-1 g', (q, n, n)
+    W_f = np.einsum("qak,qa->qk", dPsiT, F) if blocks is None else blocks.along(F)
     return GalerkinSystem(
         problem=problem,
         rule=rule,
@@ -566,9 +617,10 @@ def galerkin_system(
         dPsiT=dPsiT,
         PsiW=PsiW,
         psi_mean=PsiW.sum(axis=0),
-        A_f=PsiW.T @ np.einsum("qak,qa->qk", dPsiT, F),  # paper Eq. 24
+        A_f=PsiW.T @ W_f,  # paper Eq. 24
         b_l=-(PsiW.T @ L),  # paper Eq. 26 (with the sign of Eq. 22)
         G3=_tensor_g(PsiW, dPsiT, M) if tensor else None,
+        blocks=blocks,
     )
 
 

@@ -209,6 +209,27 @@ def test_galerkin_arrays_of_a_monomial_basis_equal_those_of_its_dense_twin() -> 
         np.testing.assert_array_equal(getattr(systems[0], name), getattr(systems[1], name))
 
 
+@pytest.mark.parametrize("n, degrees", [(12, (2,)), (10, (2, 3))])
+def test_galerkin_products_on_the_nonzeros_are_the_dense_einsum(n, degrees) -> None:
+    """Where dPsiT is mostly zeros its product W = sum_a dPsiT[:, a, :] V[:, a] runs on the
+    non-zeros state by state: bit for bit einsum("qak,qa->qk") on the dense array (the same
+    sums in the same order), also with three-variable monomials (three terms per k)."""
+    from dlcc_pin.ghjb import _state_blocks
+
+    basis = monomial_basis(n, degrees)
+    X = RNG.uniform(-0.3, 0.3, size=(300, n))
+    X[7] = 0.0
+    values, rows, cols = basis.gradient_entries(X)
+    values = values / RNG.uniform(0.5, 2.0, size=basis.size)[rows]
+    dense = np.zeros((300, n, basis.size))
+    dense[:, cols, rows] = values
+    blocks = _state_blocks(values, rows, cols, n, basis.size)
+    assert blocks is not None
+    V = RNG.normal(size=(300, n))
+    np.testing.assert_array_equal(blocks.along(V), np.einsum("qak,qa->qk", dense, V))
+    assert _state_blocks(*monomial_basis(4, (2,)).gradient_entries(X[:, :4]), 4, 10) is None
+
+
 def test_custom_basis_checks_shapes() -> None:
     cb = CustomBasis(2, lambda X: X**2, lambda X: np.stack([np.diag(2 * x) for x in X]))
     assert cb.size == 2 and cb.names == ("phi1", "phi2")
