@@ -29,7 +29,7 @@ import pytest
 replay = pytest.importorskip("dlcc_pin.replay")
 umsgpack = pytest.importorskip("umsgpack")
 
-from dlcc_pin.errors import DlccError  # noqa: E402
+from dlcc_pin.errors import DlccError, ReplayInputError  # noqa: E402
 from dlcc_pin.report import write_outputs  # noqa: E402
 
 try:
@@ -663,7 +663,7 @@ def test_pack_writes_umsgpacks_bytes():
         "tuple": (1, 2.0, "3"),
     }
     assert replay.commands.pack(data) == umsgpack.packb(data)
-    with pytest.raises(TypeError, match="cannot pack a object"):
+    with pytest.raises(ReplayInputError, match="cannot pack a object"):
         replay.commands.pack({"x": object()})
 
 

@@ -126,7 +126,9 @@ def _ext(value):
         import msgpack
 
         return msgpack.ExtType(value.type, value.data)
-    raise TypeError(f"cannot pack a {type(value).__name__} into a meshcat command")
+    from ..errors import ReplayInputError  # msgpack lets the hook's exception through
+
+    raise ReplayInputError(f"cannot pack a {type(value).__name__} into a meshcat command")
 
 
 def command_js(packed: bytes) -> str:
