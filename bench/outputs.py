@@ -8,12 +8,15 @@ load only ever adds); each subprocess pays its own imports, as ``dlcc run`` does
 - ``dlcc run SCENARIO --out TMP`` warm (a private cache folder, ``DLCC_PIN_CACHE_DIR``, filled by
   one untimed run first) and cold (``--no-cache``), and warm with ``--no-figures --no-replay``
   (the difference is what the figures and the page cost);
-- the output stage alone in one process after ``build_study`` + ``search`` (warm cache): the
-  whole of ``report.write_outputs`` with the CLI's two writers, and inside it the figures
-  (``plots.save_figures``), the replay page (``replay.write_replay_html``) and the rest (npz
-  files, ``result.json``, the move into place). The pieces are timed as the CLI runs them (each
-  writer's own wall time; with pieces running side by side the rest is what the main thread
-  waited for besides the writers).
+- the output stage alone, in a process that ran ``build_study`` + ``search`` (warm cache) first:
+  the CLI's own ``_search_and_write`` with the search already done (imports of matplotlib and
+  meshcat, the figures, the replay page, the npz files, ``result.json``, the move into place),
+  and the same with ``--no-replay`` or ``--no-figures``; its cpu figure is the whole process's
+  (build and search included), so differences between code versions are the output stage's.
+
+The machine's other load changes the wall times (the output stage shares its work out to
+``forked.default_processes()`` processes, which only pays with idle cores); the cpu times
+change much less.
 """
 
 from __future__ import annotations
@@ -27,32 +30,34 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN = [sys.executable, "-m", "dlcc_pin.cli", "run", "--no-progress"]
+STAGES = {
+    "all": "figures + replay + result files",
+    "figures": "figures + result files (--no-replay)",
+    "replay": "replay + result files (--no-figures)",
+}
 
 _STAGE = r"""
-import json, sys, time
-from pathlib import Path
+import contextlib, io, json, sys, time
+from dlcc_pin import cli
 from dlcc_pin.scenario import load_scenario, build_study
-from dlcc_pin.report import write_outputs
-from dlcc_pin.cli import _figures, _html
 
 sc = load_scenario(sys.argv[1])
 study = build_study(sc)
 result = study.search(progress=False)
-times = {}
+study.search = lambda progress=True: result  # the CLI's own call returns it at once
 
-def timed(name, fn):
-    def writer(d):
-        t = time.perf_counter()
-        paths = fn(result, study, d)
-        times[name] = time.perf_counter() - t
-        return paths
-    return writer
+
+class Args:
+    no_progress = True
+    out = sys.argv[2]
+    no_figures = sys.argv[3] == "replay"
+    no_replay = sys.argv[3] == "figures"
+
 
 t = time.perf_counter()
-write_outputs(result, Path(sys.argv[2]), motion=study.motion, scenario=sc.name,
-              writers=[timed("figures", _figures), timed("replay", _html)])
-times["output stage"] = time.perf_counter() - t
-print(json.dumps(times))
+with contextlib.redirect_stdout(io.StringIO()):
+    cli._search_and_write(Args(), sc, study=study, t0=t)
+print(json.dumps({"output stage": time.perf_counter() - t}))
 """
 
 
@@ -63,26 +68,41 @@ def _env(cache: str) -> dict[str, str]:
     return env
 
 
-def _wall(cmd: list[str], env: dict[str, str]) -> float:
+def _cpu() -> float:
+    """CPU time [s] (user + system) of the children this process has waited for."""
+    import resource
+
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _wall(cmd: list[str], env: dict[str, str]) -> tuple[float, float]:
+    """Wall time and CPU time (with the command's own helper processes) of one run [s]."""
     import time
 
-    t0 = time.perf_counter()
+    c0, t0 = _cpu(), time.perf_counter()
     done = subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, text=True)
     if done.returncode:
         raise SystemExit(f"{' '.join(cmd)} failed ({done.returncode}):\n{done.stderr}")
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, _cpu() - c0
 
 
-def _stage(scenario: Path, env: dict[str, str], out: str) -> dict[str, float]:
-    cmd = [sys.executable, "-c", _STAGE, str(scenario), out]
+def _stage(scenario: Path, env: dict[str, str], out: str, what: str) -> tuple[float, float]:
+    """Wall time of the CLI's output stage [s] (``write_outputs`` as ``dlcc run`` calls it)
+    after an untimed ``build_study`` + ``search``: ``what`` = "all", "figures" or "replay";
+    and the CPU time of the whole process with its helpers [s]."""
+    cmd = [sys.executable, "-c", _STAGE, str(scenario), out, what]
+    c0 = _cpu()
     done = subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, text=True)
     if done.returncode:
         raise SystemExit(f"output stage of {scenario.name} failed:\n{done.stderr}")
-    times = json.loads(done.stdout.strip().splitlines()[-1])
-    times["rest (npz, result.json, move)"] = (
-        times["output stage"] - times["figures"] - times["replay"]
-    )
-    return times
+    return json.loads(done.stdout.strip().splitlines()[-1])["output stage"], _cpu() - c0
+
+
+def _row(label: str, samples: list[tuple[float, float]]) -> str:
+    wall = min(w for w, _ in samples)
+    cpu = min(c for _, c in samples)
+    return f"  {label:<52} {wall:6.2f}   (cpu {cpu:5.2f})"
 
 
 def main() -> None:
@@ -102,12 +122,12 @@ def main() -> None:
                     *RUN, str(sc), "--out", out, "--no-figures", "--no-replay"
                 ],
             }
-            print(f"{sc.name}:")
+            print(f"{sc.name}: wall [s] (cpu: user + system of the process and its helpers)")
             for label, cmd in rows.items():
-                print(f"  {label:<44} {min(_wall(cmd, env) for _ in range(n)):7.2f}")
-            stages = [_stage(sc, env, out) for _ in range(n)]
-            for key in stages[0]:
-                print(f"  {'stage: ' + key:<44} {min(s[key] for s in stages):7.2f}")
+                print(_row(label, [_wall(cmd, env) for _ in range(n)]))
+            for what, label in STAGES.items():
+                samples = [_stage(sc, env, out, what) for _ in range(n)]
+                print(_row("output stage: " + label, samples))
     print(f"load average {os.getloadavg()[0]:.2f} at the end")
 
 

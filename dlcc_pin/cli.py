@@ -261,6 +261,7 @@ def _run(args) -> int:
 
 
 def _search_and_write(args, sc, *, study, t0: float) -> int:
+    from .forked import default_processes
     from .report import summary_table, write_outputs
 
     result = study.search(progress=not args.no_progress)
@@ -272,13 +273,19 @@ def _search_and_write(args, sc, *, study, t0: float) -> int:
         "desired_motion_residuals": study.motion.max_residuals(),
         "paper_dlcc_kg": sc.paper.get("dlcc_kg"),
     }
-    writers = []
-    if not args.no_figures:
-        writers.append(lambda d: _optional("figures", lambda: _figures(result, study, d)))
+    writers = []  # the slowest first: they are handed out to the processes in this order
     if not args.no_replay:
         writers.append(lambda d: _optional("replay", lambda: _html(result, study, d)))
+    if not args.no_figures:
+        writers += _figure_writers(result, study)
     paths = write_outputs(
-        result, out, motion=study.motion, scenario=sc.name, extra=extra, writers=writers
+        result,
+        out,
+        motion=study.motion,
+        scenario=sc.name,
+        extra=extra,
+        writers=writers,
+        processes=default_processes(),
     )
     print(summary_table(result, name=sc.name, paper_kg=sc.paper.get("dlcc_kg")))
     print(f"outputs in {out}/: " + ", ".join(sorted(p.name for p in paths.values())))
@@ -296,10 +303,26 @@ def _optional(what: str, fn) -> dict:
     return {}
 
 
-def _figures(result, study, out: Path) -> dict:
+def _figures(result, study, out: Path, names=None) -> dict:
     from .plots import save_figures
 
-    return save_figures(result, out, motion=study.motion)
+    return save_figures(result, out, motion=study.motion, names=names)
+
+
+def _figure_writers(result, study) -> list:
+    """One writer per figure (they are written side by side); none, with one warning, when
+    the figures cannot be drawn here (matplotlib missing)."""
+    names = _optional("figures", lambda: {"names": _figure_names(result)}).get("names", [])
+    return [
+        lambda d, n=n: _optional("figures", lambda: _figures(result, study, d, [n]))
+        for n in names
+    ]
+
+
+def _figure_names(result) -> list[str]:
+    from .plots import figure_names
+
+    return figure_names(result)
 
 
 def _html(result, study, out: Path) -> dict:

@@ -435,38 +435,69 @@ def plot_search(result) -> Figure:
     return fig
 
 
-def save_figures(result, out_dir: str | Path, motion=None, *, dpi: int = 110) -> dict[str, Path]:
+def figure_names(result) -> list[str]:
+    """The figures :func:`save_figures` writes for ``result``, in its order (file stems):
+    ``torques_limiting`` only when the result has a limiting run."""
+    names = ["paths", "joints", "joints_no_load", "torques", "torques_no_load"]
+    names += ["tracking_error", "search"]
+    if getattr(result, "limiting_run", None) is not None:
+        names.append("torques_limiting")
+    return names
+
+
+def save_figures(
+    result,
+    out_dir: str | Path,
+    motion=None,
+    *,
+    dpi: int = 110,
+    names: Sequence[str] | None = None,
+) -> dict[str, Path]:
     """Write the figures of a DLCC result as PNGs into ``out_dir`` (Agg canvas: headless).
 
     Files: ``paths.png``, ``joints.png`` / ``joints_no_load.png``, ``torques.png`` /
     ``torques_no_load.png`` (and ``torques_limiting.png`` for the first infeasible run),
-    ``tracking_error.png`` (no load, full load and the limiting run), ``search.png``.
+    ``tracking_error.png`` (no load, full load and the limiting run), ``search.png``; ``names``
+    writes only those of :func:`figure_names` (each figure is built only when written).
     Returns the paths by name (``"figure_paths"``, ...).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     full, no = result.full_load, result.no_load
     lim = getattr(result, "limiting_run", None)
-    err_runs: list[Any] = [no, full]
-    err_labels = [_run_label("no load", no), _run_label("full load", full)]
-    if lim is not None:
-        err_runs.append(lim)
-        err_labels.append(_run_label("first infeasible", lim))
-    figures = {
-        "paths": plot_ee_paths(result, motion),
-        "joints": plot_joints(full),
-        "joints_no_load": plot_joints(no),
-        "torques": plot_torques(full),
-        "torques_no_load": plot_torques(no),
-        "tracking_error": plot_tracking_error(err_runs, err_labels),
-        "search": plot_search(result),
+    known = figure_names(result)
+    if names is None:
+        names = known
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise ParameterError(
+            f"no figure {unknown[0]!r} for this result; figures: {', '.join(known)}",
+            "names",
+            unknown[0],
+        )
+
+    def tracking_error() -> Figure:
+        err_runs: list[Any] = [no, full]
+        err_labels = [_run_label("no load", no), _run_label("full load", full)]
+        if lim is not None:
+            err_runs.append(lim)
+            err_labels.append(_run_label("first infeasible", lim))
+        return plot_tracking_error(err_runs, err_labels)
+
+    makers = {
+        "paths": lambda: plot_ee_paths(result, motion),
+        "joints": lambda: plot_joints(full),
+        "joints_no_load": lambda: plot_joints(no),
+        "torques": lambda: plot_torques(full),
+        "torques_no_load": lambda: plot_torques(no),
+        "tracking_error": tracking_error,
+        "search": lambda: plot_search(result),
+        "torques_limiting": lambda: plot_torques(lim),
     }
-    if lim is not None:
-        figures["torques_limiting"] = plot_torques(lim)
     paths: dict[str, Path] = {}
-    for name, fig in figures.items():
+    for name in names:
         path = out / f"{name}.png"
-        _write_png(fig, path, dpi)
+        _write_png(makers[name](), path, dpi)
         paths[f"figure_{name}"] = path
     return paths
 
@@ -622,6 +653,7 @@ def _edges(centres: np.ndarray) -> np.ndarray:
 
 
 __all__ = [
+    "figure_names",
     "plot_ee_paths",
     "plot_joints",
     "plot_map",

@@ -106,6 +106,7 @@ def write_outputs(
     extra: dict | None = None,
     writers: Sequence[Callable[[Path], dict[str, Path]]] = (),
     run_id: str | None = None,
+    processes: int = 1,
 ) -> dict[str, Path]:
     """Write ``result.json``, ``full_load.npz``, ``no_load.npz`` (and ``limiting_run.npz``,
     ``desired_motion.npz``) into ``out_dir``, whole or not at all (:mod:`dlcc_pin.outputs`);
@@ -114,24 +115,40 @@ def write_outputs(
     ``writers`` add files (figures, the replay page): each is called with the temporary folder
     and returns the paths it wrote there by name. ``result.json`` is written last; its
     ``run_id`` is in every npz and its ``files`` lists every file of the run (bytes, SHA-256).
+    With ``processes`` > 1 the writers and the npz files are written side by side in forked
+    processes (:func:`dlcc_pin.forked.run_tasks`: the writers first, in the order given, so put
+    the slowest first; the same files, and a writer's error is raised here); writers must then
+    not depend on each other.
     Raises :class:`~dlcc_pin.errors.OutputError` (the folder keeps its previous content) when
     the folder is unusable or a write fails (a full disk).
     """
+    from .forked import run_tasks
+
     with OutputFolder(out_dir, run_id) as folder, writing(folder.out):
         stage = folder.path(".")
         rid = folder.run_id
-        paths = {
-            "full_load": save_run(result.full_load, stage / "full_load.npz", run_id=rid),
-            "no_load": save_run(result.no_load, stage / "no_load.npz", run_id=rid),
-        }
+        runs = {"full_load": result.full_load, "no_load": result.no_load}
         if result.limiting_run is not None:
-            paths["limiting_run"] = save_run(
-                result.limiting_run, stage / "limiting_run.npz", run_id=rid
-            )
+            runs["limiting_run"] = result.limiting_run
+        arrays = [
+            lambda name=name, run=run: {name: save_run(run, stage / f"{name}.npz", run_id=rid)}
+            for name, run in runs.items()
+        ]
         if motion is not None:
-            paths["desired_motion"] = save_motion(motion, stage / "desired_motion.npz", run_id=rid)
-        for writer in writers:
-            paths.update(writer(stage))
+            arrays.append(
+                lambda: {
+                    "desired_motion": save_motion(motion, stage / "desired_motion.npz", run_id=rid)
+                }
+            )
+        files = [lambda writer=writer: writer(stage) for writer in writers]
+        if processes > 1:  # the slow writers handed out first; the paths in the usual order
+            written = run_tasks([*files, *arrays], processes)
+            written = written[len(files) :] + written[: len(files)]
+        else:
+            written = [task() for task in (*arrays, *files)]
+        paths: dict[str, Path] = {}
+        for part in written:
+            paths.update(part)
         content = result_dict(result, scenario=scenario, extra=extra)
         content["run_id"] = rid
         content["files"] = file_manifest(stage, [p.name for p in paths.values()])

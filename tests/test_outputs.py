@@ -235,7 +235,9 @@ else:
     outputs.os.replace = replace_and_signal
 try:
     with outputs.terminate_as_interrupt():
-        report.write_outputs(tiny_result(5.0), sys.argv[2], scenario="child")
+        report.write_outputs(
+            tiny_result(5.0), sys.argv[2], scenario="child", processes=int(sys.argv[3])
+        )
     print("finished", flush=True)
 except KeyboardInterrupt:
     print("interrupted", flush=True)
@@ -243,11 +245,11 @@ except KeyboardInterrupt:
 """
 
 
-def run_child(mode: str, out: Path) -> subprocess.Popen:
+def run_child(mode: str, out: Path, processes: int = 1) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     code = CHILD.format(tests=str(ROOT / "tests"))
     return subprocess.Popen(
-        [sys.executable, "-c", textwrap.dedent(code), mode, str(out)],
+        [sys.executable, "-c", textwrap.dedent(code), mode, str(out), str(processes)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -255,10 +257,13 @@ def run_child(mode: str, out: Path) -> subprocess.Popen:
     )
 
 
+@pytest.mark.parametrize("processes", [1, 2])
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_an_interrupt_while_writing_leaves_the_previous_run(old_run, sig):
+def test_an_interrupt_while_writing_leaves_the_previous_run(old_run, sig, processes):
+    """With 2 processes the forked helper (its npz write sleeping 30 s too) is stopped: the
+    child's stdout, which the helper shares, closes within the timeout."""
     before = snapshot(old_run)
-    child = run_child("write", old_run)
+    child = run_child("write", old_run, processes)
     try:
         assert child.stdout.readline().strip() == "writing"
         child.send_signal(sig)
@@ -280,6 +285,46 @@ def test_an_interrupt_while_the_files_move_in_leaves_the_new_run(old_run):
     info = check_complete(old_run)
     assert info["scenario"] == "child" and (old_run / "notes.txt").read_text() == "mine"
     assert leftovers(old_run) == []
+
+
+def test_files_written_side_by_side_are_the_serial_ones(tmp_path):
+    """write_outputs with 2 processes (writers and npz files shared out to a forked helper)
+    writes the files, paths and result.json of a serial run (npz arrays equal; result.json
+    equal but for the file hashes, as the zip entries carry their write time)."""
+
+    def writer(name: str):
+        def write(folder: Path) -> dict[str, Path]:
+            (folder / f"{name}.png").write_bytes(name.encode() * 100)
+            return {f"figure_{name}": folder / f"{name}.png"}
+
+        return write
+
+    writers = [writer(n) for n in ("search", "paths", "joints")]
+    result = tiny_result(3.0, limiting=True, seed=4)
+    runs = {}
+    for processes in (1, 2):
+        out = tmp_path / f"p{processes}"
+        runs[processes] = (
+            out,
+            report.write_outputs(result, out, writers=writers, run_id="same", processes=processes),
+        )
+    (one, paths1), (two, paths2) = runs[1], runs[2]
+    assert list(paths2) == list(paths1)  # the same names, in the same order
+    assert {k: p.name for k, p in paths2.items()} == {k: p.name for k, p in paths1.items()}
+    assert sorted(p.name for p in two.iterdir()) == sorted(p.name for p in one.iterdir())
+    for name in ("search.png", "paths.png", "joints.png"):
+        assert (two / name).read_bytes() == (one / name).read_bytes()
+    for name in ("full_load.npz", "no_load.npz", "limiting_run.npz"):
+        with np.load(one / name) as a, np.load(two / name) as b:
+            assert sorted(a.files) == sorted(b.files)
+            for key in a.files:
+                np.testing.assert_array_equal(a[key], b[key])
+    info1, info2 = (json.loads((d / "result.json").read_text()) for d in (one, two))
+    assert info1.keys() == info2.keys() and info1["files"].keys() == info2["files"].keys()
+    assert {k: v for k, v in info1.items() if k != "files"} == {
+        k: v for k, v in info2.items() if k != "files"
+    }
+    assert leftovers(one) == leftovers(two) == []
 
 
 def test_a_capped_result_says_so_in_the_summary_and_in_result_json(tmp_path):

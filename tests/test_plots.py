@@ -204,6 +204,25 @@ def test_save_figures_writes_pngs(planar_result, planar_study, tmp_path):
         assert data.startswith(PNG_MAGIC) and len(data) > 10_000, path
 
 
+def test_save_figures_writes_the_figures_named(planar_result, planar_study, tmp_path):
+    """figure_names lists what save_figures writes; names= writes those only (the same bytes as
+    the whole set), and a name it does not know is a ParameterError listing the known ones."""
+    from dlcc_pin.errors import ParameterError
+
+    names = plots.figure_names(planar_result)
+    assert names[-1] == "torques_limiting" and len(names) == 8
+    no_limit = dataclasses.replace(planar_result, limiting_run=None)
+    assert plots.figure_names(no_limit) == names[:-1]
+    paths = plots.save_figures(planar_result, tmp_path / "two", names=["search", "torques"])
+    assert list(paths) == ["figure_search", "figure_torques"]
+    assert sorted(p.name for p in (tmp_path / "two").iterdir()) == ["search.png", "torques.png"]
+    whole = tmp_path / "whole"
+    plots.save_figures(planar_result, whole, motion=planar_study.motion)  # all of them
+    assert (whole / "torques.png").read_bytes() == paths["figure_torques"].read_bytes()
+    with pytest.raises(ParameterError, match=r"'torques_limiting'.*figures: paths, joints"):
+        plots.save_figures(no_limit, tmp_path, names=["torques_limiting"])
+
+
 def test_figures_from_a_run_folder(planar_result, planar_study, tmp_path):
     """The runs read back from `dlcc run` outputs (dlcc_pin.replay.RecordedResult) plot too."""
     from dlcc_pin.replay import load_replay_dir
