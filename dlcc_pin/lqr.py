@@ -18,6 +18,7 @@ Pinocchio's analytic RNEA derivatives).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 import numpy as np
@@ -91,15 +92,21 @@ def riccati(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.nd
     store = cache.active()
     if store is None:
         return solve()["P"]
-    from importlib.metadata import version
-
     key = cache.cache_key(
         "riccati",
         cache.versions(),
-        f"scipy {version('scipy')}",
+        _scipy_version(),
         *(repr(a.shape).encode() + a.tobytes() for a in arrays),
     )
     return store.fetch("riccati", key, ("P",), solve)[0]["P"]
+
+
+@functools.cache
+def _scipy_version() -> str:
+    """scipy's version, read once from its package metadata (not by importing it)."""
+    from importlib.metadata import version
+
+    return f"scipy {version('scipy')}"
 
 
 def lqr_gain(
