@@ -7,8 +7,9 @@ arrives. A task that raises an unexpected exception is retried ``retries`` times
 ``retries=``); a task whose worker process dies is run again on another worker, ``retries``
 more times on the local cluster (the scheduler's ``allowed-failures``; an existing cluster uses
 its own setting, and a point lost that way is submitted once more, since such a cluster may have
-queued it on the dying worker beside the culprit), then reported as a ``"worker"`` failure, which
-becomes an error row. The cluster the engine starts, it closes, also on Ctrl-C; a cluster given
+queued it on the dying worker beside the culprit; these second submissions run one at a time, so
+that a point cannot be lost twice beside the same culprit), then reported as a ``"worker"``
+failure, which becomes an error row. The cluster the engine starts, it closes, also on Ctrl-C; a cluster given
 by address is left running.
 
 Dask is imported when the engine is entered (``import dlcc_pin`` stays light).
@@ -150,9 +151,22 @@ class DaskEngine:
             return fut
 
         pending = distributed.as_completed([submit(i, 0) for i, _ in tasks])
+        # an existing cluster may queue several points per worker: one that died beside a
+        # crashing neighbour gets one more submission; those run one at a time, so that a
+        # point cannot die twice beside the same crashing neighbour
+        waiting: list[int] = []
+        running: list[int] = []  # the resubmitted point on the cluster now (at most one)
+
+        def resubmit_next() -> None:
+            if waiting and not running:
+                running.append(waiting.pop(0))
+                pending.add(submit(running[0], 1))
+
         for fut in pending:
             i = index[fut.key]
             self._pending.remove(fut)
+            if running and running[0] == i and fut.key.endswith("-1"):
+                running.clear()
             if fut.status == "finished":
                 outcome = fut.result()
             else:
@@ -160,11 +174,10 @@ class DaskEngine:
                 if isinstance(exc, distributed.KilledWorker):
                     deaths[i] = deaths.get(i, 0) + exc.allowed_failures + 1
                     if self.cluster is None and i not in resubmitted:
-                        # an existing cluster may queue several points per worker: one that
-                        # died beside a crashing neighbour gets one more submission
                         resubmitted.add(i)
                         fut.release()
-                        pending.add(submit(i, 1))
+                        waiting.append(i)
+                        resubmit_next()
                         continue
                     outcome = PointFailure(
                         "worker",
@@ -174,6 +187,7 @@ class DaskEngine:
                 else:
                     outcome = PointFailure("exception", f"{type(exc).__name__}: {exc}")
             fut.release()
+            resubmit_next()
             yield i, outcome
 
     def __exit__(self, *exc) -> None:
