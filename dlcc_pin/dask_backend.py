@@ -9,8 +9,8 @@ more times on the local cluster (the scheduler's ``allowed-failures``; an existi
 its own setting, and a point lost that way is submitted once more, since such a cluster may have
 queued it on the dying worker beside the culprit; these second submissions run one at a time, so
 that a point cannot be lost twice beside the same culprit), then reported as a ``"worker"``
-failure, which becomes an error row. The cluster the engine starts, it closes, also on Ctrl-C; a cluster given
-by address is left running.
+failure, which becomes an error row. The cluster the engine starts, it closes, also on Ctrl-C;
+a cluster given by address is left running.
 
 Dask is imported when the engine is entered (``import dlcc_pin`` stays light).
 """
