@@ -430,7 +430,8 @@ def _prepare(
 
 
 def _integrate(run: _Run, opts: SimulationOptions) -> _Recording:
-    """The RK4 loop: record every step, check it (Eq. 31-32), measure the margins."""
+    """The RK4 loop: record every step, check it (Eq. 31-32), measure the margins (with the
+    cyclic garbage collector paused by :func:`simulate`)."""
     m = run.plant.m
     motors, grid, stage, step_record, x = run.motors, run.grid, run.stage, run.step_record, run.x
     strict_torque, stop_on_violation = opts.strict_torque, opts.stop_on_violation
@@ -454,67 +455,66 @@ def _integrate(run: _Run, opts: SimulationOptions) -> _Recording:
     def torque_excess(u, xs) -> float:
         return _torque_excess(u, xs, ts, slope)
 
-    with _gc_paused():
-        for k in range(K):
-            j = 2 * k
-            t = half[j]
-            if not math.isfinite(sum(x)):
-                raise _non_finite(t, x)
-            k1, u, tau, acc, ctx = stage(j, x)
-            ee, err, ang, base = step_record(k, ctx, acc)
-            clipped = u != tau and (joint := _clipped_joint(u, tau, names)) is not None
-            if clipped:
-                last_saturated_joint = joint
-            rows.append((x, u, tau, ee, err, ang, base, clipped))
-            if err > max_err:
-                max_err = err
-            if ang > max_ang:
-                max_ang = ang
-            if strict_torque:
-                max_torque = max(max_torque, torque_excess(u, x))
-            if violation is None:
-                if err > alpha:
-                    violation = Violation("tracking", float(t), err, alpha, last_saturated_joint)
-                elif ang > beta:
-                    violation = Violation(
-                        "orientation", float(t), ang, beta, last_saturated_joint
-                    )
-                elif strict_torque and clipped:
+    for k in range(K):
+        j = 2 * k
+        t = half[j]
+        if not math.isfinite(sum(x)):
+            raise _non_finite(t, x)
+        k1, u, tau, acc, ctx = stage(j, x)
+        ee, err, ang, base = step_record(k, ctx, acc)
+        clipped = u != tau and (joint := _clipped_joint(u, tau, names)) is not None
+        if clipped:
+            last_saturated_joint = joint
+        rows.append((x, u, tau, ee, err, ang, base, clipped))
+        if err > max_err:
+            max_err = err
+        if ang > max_ang:
+            max_ang = ang
+        if strict_torque:
+            max_torque = max(max_torque, torque_excess(u, x))
+        if violation is None:
+            if err > alpha:
+                violation = Violation("tracking", float(t), err, alpha, last_saturated_joint)
+            elif ang > beta:
+                violation = Violation(
+                    "orientation", float(t), ang, beta, last_saturated_joint
+                )
+            elif strict_torque and clipped:
+                violation = _torque_violation(
+                    motors, np.array(u), np.array(tau), x[m:], float(t)
+                )
+            if violation is not None:
+                k_cut = k + 1
+        if violation is not None and stop_on_violation:
+            if max(max_err / alpha, max_ang / beta, 1.0 + max_torque) >= cap or \
+                    cap == math.inf:
+                break
+        if err > divergence_error:
+            violation = violation or Violation("diverged", float(t), err, divergence_error)
+            k_cut = k_cut or k + 1
+            break
+        if k == K - 1:
+            break
+        k2 = stage(j + 1, x, h2, k1)[0]  # at x + h2 k1
+        k3 = stage(j + 1, x, h2, k2)[0]
+        k4 = stage(n_half + k, x, dt, k3)[0]
+        x = [
+            a + h6 * (b + 2.0 * c + 2.0 * d + e)
+            for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)
+        ]
+        if strict_torque and math.isfinite(sum(x)):
+            # the command just before t_k+1 too: where the desired acceleration jumps at a grid
+            # time (a corner), the left-hand limit is the one that can leave the envelope
+            _, u_l, tau_l, _, _ = stage(n_half + k, x)
+            max_torque = max(max_torque, torque_excess(u_l, x))
+            if violation is None and u_l != tau_l:
+                if max(abs(a - b) for a, b in zip(u_l, tau_l, strict=True)) > _CLIP_TOL:
                     violation = _torque_violation(
-                        motors, np.array(u), np.array(tau), x[m:], float(t)
+                        motors, np.array(u_l), np.array(tau_l), x[m:], float(half[j + 2])
                     )
-                if violation is not None:
                     k_cut = k + 1
-            if violation is not None and stop_on_violation:
-                if max(max_err / alpha, max_ang / beta, 1.0 + max_torque) >= cap or \
-                        cap == math.inf:
-                    break
-            if err > divergence_error:
-                violation = violation or Violation("diverged", float(t), err, divergence_error)
-                k_cut = k_cut or k + 1
-                break
-            if k == K - 1:
-                break
-            k2 = stage(j + 1, x, h2, k1)[0]  # at x + h2 k1
-            k3 = stage(j + 1, x, h2, k2)[0]
-            k4 = stage(n_half + k, x, dt, k3)[0]
-            x = [
-                a + h6 * (b + 2.0 * c + 2.0 * d + e)
-                for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)
-            ]
-            if strict_torque and math.isfinite(sum(x)):
-                # the command just before t_k+1 too: where the desired acceleration jumps at a grid
-                # time (a corner), the left-hand limit is the one that can leave the envelope
-                _, u_l, tau_l, _, _ = stage(n_half + k, x)
-                max_torque = max(max_torque, torque_excess(u_l, x))
-                if violation is None and u_l != tau_l:
-                    if max(abs(a - b) for a, b in zip(u_l, tau_l, strict=True)) > _CLIP_TOL:
-                        violation = _torque_violation(
-                            motors, np.array(u_l), np.array(tau_l), x[m:], float(half[j + 2])
-                        )
-                        k_cut = k + 1
-                        if stop_on_violation and (1.0 + max_torque >= cap or cap == math.inf):
-                            break
+                    if stop_on_violation and (1.0 + max_torque >= cap or cap == math.inf):
+                        break
 
     k_done = len(rows)
     k_keep = k_cut if (violation is not None and stop_on_violation and k_cut) else k_done
@@ -834,20 +834,17 @@ def _stage_function(
     crba, rnea = pin.crba, pin.rnea
     cos, sin = math.cos, math.sin
 
-    XD = grid.x_d  # the controller's desired state: the same motion at the same times
     kind = law.kind
+    if m not in (2, 3) or angle:  # numpy on the law's own arrays
+        return _stage_many(locals())
+    XD = grid.x_d  # the controller's desired state: the same motion at the same times
     if kind in ("gain", "inertia_gain"):
         UFF, G0, G = grid.law_lists(law)
         Rinv = None if law.Rinv is None else law.Rinv.tolist()
     else:  # computed torque
         QDD = grid.qdd_nr
         kp, kd = law.kp.tolist(), law.kd.tolist()
-
-    if m == 2 and not angle:
-        return _stage_two(locals())
-    if m == 3 and not angle:
-        return _stage_three(locals())
-    return _stage_many(locals())
+    return (_stage_two if m == 2 else _stage_three)(locals())
 
 
 def _stage_two(env: dict):
@@ -1046,11 +1043,11 @@ def _stage_three(env: dict):
 
 def _stage_many(env: dict):
     """The stage of :func:`_stage_function` for four or more non-redundant joints (whole arms)
-    the state stays a list (the loop's), the products run in numpy on the controller's prepared
-    arrays and the two solves (M_nn of the design model and of the plant) by LAPACK's Cholesky
-    (M_nn is a principal block of the mass matrix: symmetric positive definite); above three
-    joints that beats scalar loops, and it serves the cases not written out (one joint, or a
-    continuous joint among the non-redundant ones) as well."""
+    and the cases not written out (one joint, or a continuous joint among the non-redundant
+    ones): the state stays a list (the loop's), the products run in numpy on the controller's
+    prepared arrays and the two solves (M_nn of the design model and of the plant) by LAPACK's
+    Cholesky (M_nn is a principal block of the mass matrix: symmetric positive definite); above
+    three joints that beats scalar loops."""
     from scipy.linalg.lapack import dposv
 
     m, law, grid = env["m"], env["law"], env["grid"]
@@ -1063,10 +1060,11 @@ def _stage_many(env: dict):
     ts, slope = np.array(env["ts"]), np.array(env["slope"])
     if kind in ("gain", "inertia_gain"):
         UFF, gain = law.u_ff, law.gain
-        G0 = gain[0] if env["G"] is None else None  # law_lists: constant gain, one matrix
+        G0 = gain[0] if np.all(gain == gain[:1]) else None  # a constant gain: one matrix
         Rinv = np.asarray(law.Rinv) if kind == "inertia_gain" else None
     else:
-        QDD, kp, kd = np.asarray(grid.qdd_nr), np.asarray(law.kp), np.asarray(law.kd)
+        QDD = grid.qdd_d[:, env["plant"].idx_nr]
+        kp, kd = np.asarray(law.kp), np.asarray(law.kd)
 
     def stage(j, x, h=0.0, d=None):
         if d is not None:
@@ -1185,16 +1183,14 @@ def _step_recorder(
     robot = plant.robot
     rows, target = targets.rows, targets.rows_target
     angle = targets.orientation_angle
-    sqrt = math.sqrt
+    err_of = _distance(rows)
     if not fast:
 
         def record_generic(k, terms, acc):
             M = robot.frame_placement(terms.q, task.frame)
-            ee = M.translation
-            tk = target[k]
-            err = sqrt(sum((ee.item(r) - tk[i]) ** 2 for i, r in enumerate(rows)))
+            ee = M.translation.tolist()
             ang = angle(k, M.rotation) if angle is not None else 0.0
-            return ee.tolist(), err, ang, terms.base_forces(acc).tolist()
+            return ee, err_of(ee, target[k]), ang, terms.base_forces(acc).tolist()
 
         return record_generic
 
@@ -1204,7 +1200,6 @@ def _step_recorder(
     pr = [int(i) for i in plant.idx_r]
     fk, place = pin.forwardKinematics, pin.updateFramePlacement
 
-    err_of = _distance(rows)
     base_of = _base_forces(grid.w_rows, pv, pr, model, data)
 
     def record(k, ctx, acc):
