@@ -22,27 +22,21 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from dlcc_pin import build_study, load_scenario
-from dlcc_pin import cache as disk_cache
-from dlcc_pin import motion as motion_module
-from dlcc_pin.errors import DlccError
-
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "bench"))
 
+from dlcc_search import best  # noqa: E402
 
-def best(fn, repeat: int):
-    """(min, max, last result) of ``repeat`` timed calls of fn."""
-    times, out = [], None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), max(times), out
+from dlcc_pin import build_study, load_scenario  # noqa: E402
+from dlcc_pin import cache as disk_cache  # noqa: E402
+from dlcc_pin import motion as motion_module  # noqa: E402
+from dlcc_pin.errors import DlccError  # noqa: E402
 
 
 def bench(path: Path, repeat: int) -> str:

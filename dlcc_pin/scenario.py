@@ -621,11 +621,16 @@ def _warn_placeholders(study: Study, sc: Scenario) -> None:
         return
     message = placeholder_limits(*_urdf_motors(study, sc))
     if message is not None:
-        import warnings
-
         from .errors import UrdfWarning
 
-        warnings.warn(f"{sc.source or 'scenario'}: {message}", UrdfWarning, stacklevel=3)
+        _warn(sc, message, UrdfWarning, stacklevel=3)
+
+
+def _warn(sc: Scenario, message: str, category: type[Warning], stacklevel: int) -> None:
+    """One ``warning: <scenario file>: <message>`` (``stacklevel`` counted from the caller)."""
+    import warnings
+
+    warnings.warn(f"{sc.source or 'scenario'}: {message}", category, stacklevel=stacklevel + 1)
 
 
 def _urdf_motors(study: Study, sc: Scenario) -> tuple[list[str], list[float], list[float]]:
@@ -711,12 +716,9 @@ def check_scenario(sc: Scenario) -> CheckReport:
         step = step_choice(study.empty, ctrl, study.problem.options)
         lines.append(f"ok  closed loop of the empty robot: {step.describe()}")
         if step.stiff:
-            import warnings
-
             from .errors import StiffLoopWarning
 
-            warnings.warn(f"{sc.source or 'scenario'}: {step.stiff_message()}", StiffLoopWarning,
-                          stacklevel=2)
+            _warn(sc, step.stiff_message(), StiffLoopWarning, stacklevel=2)
         return CheckReport(lines, True)
     except DlccError as exc:
         return CheckReport(lines, False, str(exc))
