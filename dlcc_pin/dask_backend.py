@@ -155,18 +155,18 @@ class DaskEngine:
         # crashing neighbour gets one more submission; those run one at a time, so that a
         # point cannot die twice beside the same crashing neighbour
         waiting: list[int] = []
-        running: list[int] = []  # the resubmitted point on the cluster now (at most one)
+        running: set = set()  # the key of the resubmitted point on the cluster now, if any
 
         def resubmit_next() -> None:
             if waiting and not running:
-                running.append(waiting.pop(0))
-                pending.add(submit(running[0], 1))
+                fut = submit(waiting.pop(0), 1)
+                running.add(fut.key)
+                pending.add(fut)
 
         for fut in pending:
             i = index[fut.key]
             self._pending.remove(fut)
-            if running and running[0] == i and fut.key.endswith("-1"):
-                running.clear()
+            running.discard(fut.key)
             if fut.status == "finished":
                 outcome = fut.result()
             else:
