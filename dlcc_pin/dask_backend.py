@@ -9,7 +9,9 @@ more times on the local cluster (the scheduler's ``allowed-failures``; an existi
 its own setting, and a point lost that way is submitted once more, since such a cluster may have
 queued it on the dying worker beside the culprit; these second submissions run one at a time, so
 that a point cannot be lost twice beside the same culprit), then reported as a ``"worker"``
-failure, which becomes an error row. The cluster the engine starts, it closes, also on Ctrl-C;
+failure, which becomes an error row. A point that had finished on a worker that died before
+its result reached the client is computed again by the scheduler and waited for: it is a row,
+not a failure. The cluster the engine starts, it closes, also on Ctrl-C;
 a cluster given by address is left running.
 
 Dask is imported when the engine is entered (``import dlcc_pin`` stays light).
@@ -165,27 +167,29 @@ class DaskEngine:
 
         for fut in pending:
             i = index[fut.key]
-            self._pending.remove(fut)
             running.discard(fut.key)
-            if fut.status == "finished":
+            # the result is gathered here, not read from fut.status: a worker that dies after
+            # finishing this point but before its result reached the client sends the point
+            # back to "pending" (the scheduler computes it again); result() waits for that
+            try:
                 outcome = fut.result()
-            else:
-                exc = fut.exception()
-                if isinstance(exc, distributed.KilledWorker):
-                    deaths[i] = deaths.get(i, 0) + exc.allowed_failures + 1
-                    if self.cluster is None and i not in resubmitted:
-                        resubmitted.add(i)
-                        fut.release()
-                        waiting.append(i)
-                        resubmit_next()
-                        continue
-                    outcome = PointFailure(
-                        "worker",
-                        f"the worker running this point died {deaths[i]} time(s) "
-                        f"(last: {exc.last_worker.address})",
-                    )
-                else:
-                    outcome = PointFailure("exception", f"{type(exc).__name__}: {exc}")
+            except distributed.KilledWorker as exc:
+                deaths[i] = deaths.get(i, 0) + exc.allowed_failures + 1
+                if self.cluster is None and i not in resubmitted:
+                    resubmitted.add(i)
+                    self._pending.remove(fut)
+                    fut.release()
+                    waiting.append(i)
+                    resubmit_next()
+                    continue
+                outcome = PointFailure(
+                    "worker",
+                    f"the worker running this point died {deaths[i]} time(s) "
+                    f"(last: {exc.last_worker.address})",
+                )
+            except Exception as exc:  # the point function raised (after its retries)
+                outcome = PointFailure("exception", f"{type(exc).__name__}: {exc}")
+            self._pending.remove(fut)
             fut.release()
             resubmit_next()
             yield i, outcome

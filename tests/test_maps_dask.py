@@ -17,6 +17,7 @@ import socket
 import subprocess
 import sys
 import time
+import types
 from pathlib import Path
 
 import pytest
@@ -123,6 +124,46 @@ def _external(folder: Path, scheduler_env: dict | None = None):
 def external_cluster(tmp_path):
     with _external(tmp_path) as address:
         yield address
+
+
+class _LostThenGathered:
+    """A future as the client sees it when the worker that finished it died before its result
+    was gathered: ``as_completed`` has yielded it, its status is back to ``"lost"``, and
+    ``result()`` waits for the scheduler to compute it again and returns that."""
+
+    def __init__(self, key: str, value):
+        self.key, self.value, self.status = key, value, "lost"
+
+    def result(self):
+        self.status = "finished"
+        return self.value
+
+    def exception(self):  # what the status-reading code asked: no exception, it is not failed
+        return None
+
+    def release(self) -> None:
+        pass
+
+
+class _FakeClient:
+    def submit(self, fn, *args, key, pure, retries):
+        return _LostThenGathered(key, fn(*args))
+
+
+def test_a_point_whose_result_was_lost_with_its_worker_is_a_row_not_an_error(monkeypatch):
+    """The race that a loaded machine shows (a neighbour kills the worker holding a finished
+    point's result): the engine gathers the result again instead of reporting the point as an
+    exception ("NoneType: None")."""
+    import distributed
+
+    from dlcc_pin import dask_backend
+
+    fake = types.SimpleNamespace(as_completed=list, KilledWorker=distributed.KilledWorker)
+    monkeypatch.setattr(dask_backend, "_distributed", lambda: (None, fake))
+    engine = DaskEngine(2)
+    engine.client = _FakeClient()
+    out = dict(engine.run(lambda x: 2 * x, [(0, (1,)), (1, (5,))]))
+    assert out == {0: 2, 1: 10} and engine._pending == []
 
 
 def test_separate_scheduler_and_worker_processes_equal_serial(external_cluster, tmp_path):
