@@ -27,11 +27,35 @@ def _pid_after(seconds: float):
     return task
 
 
-def test_values_in_task_order_from_several_processes():
+def _helper_gate(folder):
+    """A call for the start of a task that makes a helper take part however loaded the machine
+    is: in the parent it waits (at most 20 s) until a helper has passed it, in a helper it
+    marks that it has."""
+    parent, mark = os.getpid(), folder / "a_helper_ran"
+
+    def gate() -> None:
+        if os.getpid() != parent:
+            mark.touch()
+            return
+        t0 = time.perf_counter()
+        while not mark.exists() and time.perf_counter() - t0 < 20.0:
+            time.sleep(0.01)
+
+    return gate
+
+
+def test_values_in_task_order_from_several_processes(tmp_path):
     parent = os.getpid()
     tasks = [lambda k=k: (k, k * k) for k in range(20)]
     assert forked.run_tasks(tasks, 3) == [(k, k * k) for k in range(20)]
-    pids = forked.run_tasks([_pid_after(0.1) for _ in range(8)], 2)
+    gate = _helper_gate(tmp_path)
+
+    def task():
+        gate()
+        time.sleep(0.1)
+        return os.getpid()
+
+    pids = forked.run_tasks([task for _ in range(8)], 2)
     assert parent in pids and len(set(pids)) == 2  # the parent and one helper both worked
     assert multiprocessing.active_children() == []
 
@@ -95,11 +119,13 @@ def test_an_interrupt_here_stops_the_helpers():
     assert multiprocessing.active_children() == []
 
 
-def test_helper_output_and_warnings_reach_this_process(capsys):
+def test_helper_output_and_warnings_reach_this_process(capsys, tmp_path):
     parent = os.getpid()
+    gate = _helper_gate(tmp_path)
 
     def speak(k: int):
         def task():
+            gate()
             time.sleep(0.05)
             where = "here" if os.getpid() == parent else "helper"
             print(f"out {k}")
