@@ -2,9 +2,10 @@
 
 A run's files (``result.json``, the npz arrays, figures, ``replay.html``) are written into a
 temporary folder *beside* the output folder (same file system, so a rename is atomic), and moved
-into place only when every one of them is written. ``result.json`` goes last and lists the files
-of its run with their size and SHA-256 under one ``run_id`` (the npz files carry the same id as
-an array ``run_id``), so a reader can tell which files belong together.
+into place only when every one of them is written: a new folder is the temporary one renamed
+(atomic), an existing one receives the files one by one. ``result.json`` goes last and lists the
+files of its run with their size and SHA-256 under one ``run_id`` (the npz files carry the same
+id as an array ``run_id``), so a reader can tell which files belong together.
 
 - :func:`check_output_folder` refuses an unusable ``--out`` before any work: an empty name, an
   existing file, a path below a file, a folder that cannot be written, an output name that is
@@ -13,7 +14,9 @@ an array ``run_id``), so a reader can tell which files belong together.
   parent cannot be written). A failure while writing (a full disk: ``OSError``
   ENOSPC, an interrupt) removes the temporary folder and leaves ``out`` as it was. The moves
   into place run with SIGINT and SIGTERM held back (they take microseconds), so an interrupt leaves
-  either the previous complete run or the new complete one. Files of the previous run that the
+  either the previous complete run or the new complete one (SIGKILL cannot be held back: in a new
+  folder it leaves no folder or the complete one; in an existing one it may leave files of both
+  runs, which the replay's reader refuses by their ``run_id``). Files of the previous run that the
   new run does not write (listed in the previous ``result.json``) are removed; files the tool
   did not write are never touched.
 - :func:`exclusive_folder` holds an exclusive lock on an output folder for as long as one
@@ -171,6 +174,8 @@ class OutputFolder:
             raise OutputError("the output folder is not open (use it in a with block)")
         names = sorted(p.name for p in self.staging.iterdir())
         names.sort(key=lambda n: n == "result.json")  # result.json last
+        if self._move_in_whole(names):
+            return dict(self.committed)
         old = previous_run_files(self.out, self.owned)
         try:
             self.out.mkdir(parents=True, exist_ok=True)
@@ -188,6 +193,31 @@ class OutputFolder:
                     (self.out / name).unlink()
             self.discard()
         return dict(self.committed)
+
+
+    def _move_in_whole(self, names: Sequence[str]) -> bool:
+        """A new output folder is the staging folder renamed (one atomic step, so even SIGKILL
+        leaves no folder or the complete one); False when ``out`` exists (or appears
+        meanwhile), or the staging folder is inside it: the files then move one by one."""
+        real = self.out.resolve()
+        if self.staging is None or self.staging.parent != real.parent or os.path.lexists(real):
+            return False
+        os.chmod(self.staging, 0o777 & ~_umask())  # what mkdir would have made, not mkdtemp's 0700
+        with _signals_held():
+            try:
+                os.rename(self.staging, real)
+            except OSError:  # out was created meanwhile (or the rename is refused)
+                return False
+            self.staging = None
+            self.committed = {name: self.out / name for name in names}
+        return True
+
+
+def _umask() -> int:
+    """This process's umask (read by setting it and back)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def _remove_orphans(real: Path) -> None:

@@ -229,8 +229,18 @@ def replace_and_signal(src, dst):
         os.kill(os.getpid(), signal.SIGTERM)
     real_replace(src, dst)
 
+def killed_after(move):
+    def moved_then_killed(src, dst):  # SIGKILL right after the first move into place
+        move(src, dst)
+        if ".dlcc-tmp-" in str(src):
+            os.kill(os.getpid(), signal.SIGKILL)
+    return moved_then_killed
+
 if mode == "write":
     report.save_run = slow_save
+elif mode == "kill":
+    outputs.os.replace = killed_after(os.replace)
+    outputs.os.rename = killed_after(os.rename)
 else:
     outputs.os.replace = replace_and_signal
 try:
@@ -285,6 +295,32 @@ def test_an_interrupt_while_the_files_move_in_leaves_the_new_run(old_run):
     info = check_complete(old_run)
     assert info["scenario"] == "child" and (old_run / "notes.txt").read_text() == "mine"
     assert leftovers(old_run) == []
+
+
+def test_a_new_folder_killed_as_it_moves_in_is_whole(tmp_path):
+    """SIGKILL (which no handler holds back) right after the first move into a folder that did
+    not exist: the folder is there complete (it was the temporary one, renamed), with the mode
+    a plain mkdir gives, and no temporary folder is left."""
+    out = tmp_path / "new" / "out"
+    child = run_child("kill", out)
+    try:
+        out_text, err = child.communicate(timeout=20)
+    finally:
+        child.kill()
+    assert child.returncode == -signal.SIGKILL and "finished" not in out_text, err
+    info = check_complete(out)
+    assert info["scenario"] == "child" and leftovers(out) == []
+    (tmp_path / "new" / "plain").mkdir()
+    assert out.stat().st_mode == (tmp_path / "new" / "plain").stat().st_mode
+
+
+def test_an_existing_folder_gets_the_files_one_by_one(old_run):
+    """An existing --out is not swapped for a new folder (its other files, a shell's working
+    directory in it, stay): the run's files move in, the folder is the same inode."""
+    inode = old_run.stat().st_ino
+    report.write_outputs(tiny_result(4.0), old_run, scenario="new")
+    assert old_run.stat().st_ino == inode and (old_run / "notes.txt").read_text() == "mine"
+    assert check_complete(old_run)["scenario"] == "new" and leftovers(old_run) == []
 
 
 def test_files_written_side_by_side_are_the_serial_ones(tmp_path):
