@@ -197,7 +197,10 @@ def _orientation_rows(result: DlccResult) -> list[tuple[str, str]]:
 def _found_by(result: DlccResult) -> str:
     """How the search found its answer, in words (``[dlcc] method`` and what answered)."""
     if result.answered_by == "brent":
-        return f"{result.method}: root finding on the margin, ends verified"
+        return (
+            f"{result.method} search: Brent-style root finding on the margin, "
+            "both grid neighbours verified"
+        )
     return result.answered_by
 
 
