@@ -506,8 +506,8 @@ class SearchOptions:
             infeasible one (``DlccResult.non_monotone``).
         progress: show a progress bar.
         root_finding: with ``method="bisection"``, narrow the bracket by root finding on the
-            trials' margins (Illinois), falling back to bisection where they are ill-behaved;
-            False: plain bisection.
+            trials' margins (Brent-style, Illinois regula falsi as its fallback), falling back
+            to bisection where they are ill-behaved; False: plain bisection.
         workers: with root finding, simulate two trial payloads per round (the smallest one
             and the start; then, once the root estimate settles, the grid points on both sides
             of it) in this many forked worker processes (>= 2; 0: one at a time, here). Same

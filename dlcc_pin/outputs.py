@@ -194,7 +194,6 @@ class OutputFolder:
             self.discard()
         return dict(self.committed)
 
-
     def _move_in_whole(self, names: Sequence[str]) -> bool:
         """A new output folder is the staging folder renamed (one atomic step, so even SIGKILL
         leaves no folder or the complete one); False when ``out`` exists (or appears
