@@ -10,6 +10,7 @@ Every server step is bounded (start 30 s, each request 30 s, HTTP 10 s, thread j
 from __future__ import annotations
 
 import base64
+import io
 import json
 import math
 import re
@@ -437,6 +438,12 @@ def _write(path: Path, data: bytes) -> None:
     path.write_bytes(data)
 
 
+def _npy_bytes(a: np.ndarray) -> bytes:
+    buffer = io.BytesIO()
+    np.save(buffer, a, allow_pickle=False)
+    return buffer.getvalue()
+
+
 def _nan_q(d: Path) -> None:
     with np.load(d / "full_load.npz") as z:
         q = z["q"].copy()
@@ -469,6 +476,10 @@ DAMAGED = {
         "cannot read the run file",
     ),
     "npz of text": (lambda d: _write(d / "full_load.npz", b"not a zip" * 50), "cannot read"),
+    "npy, not npz": (
+        lambda d: _write(d / "full_load.npz", _npy_bytes(np.zeros(3))),
+        "a single .npy array, not an .npz archive",
+    ),
     "3 times, thousands of configurations": (_few_times, "but t has 3 time samples"),
     "NaN configuration": (_nan_q, "q: not finite at 1 sample(s), the first at t = "),
     "payload NaN": (lambda d: _resave(d / "full_load.npz", payload_kg=np.nan), "payload_kg"),

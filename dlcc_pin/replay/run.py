@@ -133,8 +133,13 @@ def check_run_arrays(
 def _read_npz(path: Path) -> dict[str, np.ndarray]:
     """Every member of an ``.npz`` file (any damage to the file: one ReplayInputError)."""
     try:
-        with np.load(path, allow_pickle=False) as d:
-            arrays = {k: np.array(d[k]) for k in d.files} if hasattr(d, "files") else None
+        with open(path, "rb") as fh:  # closed however np.load fails
+            d = np.load(fh, allow_pickle=False)
+            if isinstance(d, np.ndarray):  # a .npy file: one array, no context manager
+                arrays = None
+            else:
+                with d:
+                    arrays = {k: np.array(d[k]) for k in d.files}
     except Exception as exc:  # zipfile, zlib, OSError, ValueError, EOFError...: a damaged file
         detail = str(exc).strip() or type(exc).__name__
         raise ReplayInputError(
