@@ -31,6 +31,7 @@ from .fast_paths import fast_path_holds
 from .orientation import TASK_AXES, axes_rows, expand_axes, orientation_error
 from .registry import Registry
 from .robot import RobotModel
+from .text import one_line
 from .trajectory import Trajectory
 
 
@@ -813,7 +814,7 @@ class ConstraintSet:
             raise SingularJacobianError(
                 f"augmented Jacobian J_a is singular{when} (condition {cond:.3g} > "
                 f"{self.max_condition:.3g}); constraints involved: {', '.join(involved)}; "
-                f"q = {np.array2string(np.asarray(q), precision=4)}"
+                f"q = {one_line(q)}"
                 + "".join(f"; {h}" for h in hints),
                 t=t,
                 q=np.array(q),

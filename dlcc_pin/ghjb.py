@@ -59,6 +59,7 @@ from .errors import (
 )
 from .lqr import central_jacobian, check_stabilizable, lqr_gain
 from .quadrature import QuadratureRule, QuadratureSpec, box_from_domain
+from .text import one_line
 
 __all__ = [
     "Basis",
@@ -295,19 +296,13 @@ class GhjbOptions:
 # --- admissibility of u0 ----------------------------------------------------------------------
 
 
-def _one_line(values: np.ndarray) -> str:
-    """Eigenvalues for a one-line message (numpy wraps long arrays over several lines, which
-    broke the 'limited by' line of ``dlcc run``)."""
-    return np.array2string(np.asarray(values), precision=4, max_line_width=10**9)
-
-
 def _check_hurwitz(A: np.ndarray, B: np.ndarray, K: np.ndarray, what: str) -> np.ndarray:
     eig = np.linalg.eigvals(A - B @ K)
     if not np.all(eig.real < 0.0):
         raise NotStabilizingError(
             f"{what} does not stabilise the linearisation at the origin: "
             f"max Re eig(A - B K) = {eig.real.max():.6g} >= 0; eigenvalues of A - B K: "
-            f"{_one_line(eig)}; open-loop eigenvalues: {_one_line(np.linalg.eigvals(A))}",
+            f"{one_line(eig)}; open-loop eigenvalues: {one_line(np.linalg.eigvals(A))}",
             eigenvalues=eig,
         )
     return eig
@@ -1117,7 +1112,7 @@ def _diagnose(
         raise GalerkinError(
             f"the final controller does not stabilise the linearisation at the origin: "
             f"max Re eig(A - B K) = {eig.real.max():.6g} >= 0; eigenvalues of A - B K "
-            f"{_one_line(eig)}; enlarge the basis or shrink the box",
+            f"{one_line(eig)}; enlarge the basis or shrink the box",
             problem=problem,
             iteration=len(it.history) - 1,
             history=hist,

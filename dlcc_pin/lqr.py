@@ -24,6 +24,7 @@ from collections.abc import Callable
 import numpy as np
 
 from .errors import NotStabilizingError, ShapeError
+from .text import one_line
 
 __all__ = ["FD_RELATIVE_STEP", "central_jacobian", "check_stabilizable", "lqr_gain", "riccati"]
 
@@ -68,7 +69,8 @@ def check_stabilizable(A: np.ndarray, B: np.ndarray) -> None:
             raise NotStabilizingError(
                 f"(A, B) of the linearisation at the origin is not stabilisable: the eigenvalue "
                 f"{lam:.6g} of A is uncontrollable (PBH rank test), so no controller, and no "
-                f"LQR initial controller, stabilises the origin; open-loop eigenvalues {eig}",
+                "LQR initial controller, stabilises the origin; open-loop eigenvalues "
+                f"{one_line(eig, None)}",
                 eigenvalues=eig,
             )
 

@@ -30,6 +30,7 @@ from .errors import (
     UnreachableTargetError,
 )
 from .limits import check_motion_size
+from .text import one_line
 
 #: samples :func:`_samples_at_once` treats together (its stacked Jacobians take
 #: 8 n_s^2 bytes each)
@@ -257,7 +258,7 @@ def project(
     raise UnreachableTargetError(
         f"cannot reach the target of constraint {cset.row_owner[worst]!r} at t = {t:.4f} s: "
         f"residual {np.max(np.abs(res)):.3g} after {max_iter} Newton steps "
-        f"(q = {np.array2string(q, precision=4)}); the target is probably out of reach",
+        f"(q = {one_line(q)}); the target is probably out of reach",
         t=t,
         distance=float(np.max(np.abs(res))),
         q=q,
@@ -326,7 +327,7 @@ def reach_diagnosis(cset: ConstraintSet, times, q: np.ndarray) -> str | None:
     t0, d0, reach, joint, name, target = first
     msg = (
         f"the target of {name!r} leaves the reach at t = {t0:.4f} s: "
-        f"{np.array2string(target, precision=3)} m is {d0:.3f} m from joint {joint!r}, "
+        f"{one_line(target, 3)} m is {d0:.3f} m from joint {joint!r}, "
         f"beyond which the arm reaches at most {reach:.3f} m"
     )
     if worst is not first:
@@ -379,8 +380,8 @@ def start_offset_message(cset, q0, offset_m: float, offset_rad: float, tol: floa
         f"from the task's start, more than {tol:g} m{' (or rad)' if rotates else ''} "
         "([task] start_tolerance); it would be "
         "projected onto the constraints silently. At the initial configuration the frame is "
-        f"at {np.array2string(M.translation, precision=5, separator=', ')} m, roll-pitch-yaw "
-        f"{np.array2string(rpy, precision=5, separator=', ')} rad: start the task there, "
+        f"at {one_line(M.translation, 5, ', ')} m, roll-pitch-yaw "
+        f"{one_line(rpy, 5, ', ')} rad: start the task there, "
         "correct the initial configuration, or allow the offset (start_tolerance)"
     )
 

@@ -58,6 +58,17 @@ def distinct_numbers(value: float, limit: float, digits: int = 4) -> tuple[str, 
     return a, b
 
 
+def one_line(values, precision: int | None = 4, separator: str = " ") -> str:
+    """An array for a message, on one line (``np.array2string`` wraps arrays longer than 75
+    characters over several lines, which broke one-line messages such as the 'limited by' line
+    of ``dlcc run``); ``precision`` None: numpy's default (``str`` of the array)."""
+    import numpy as np
+
+    return np.array2string(
+        np.asarray(values), precision=precision, separator=separator, max_line_width=10**9
+    )
+
+
 def first_few(items: list[str], n: int = 3) -> str:
     """``"a, b, c and 4 more"``: the first ``n`` of ``items`` joined, and how many are left out."""
     more = f" and {len(items) - n} more" if len(items) > n else ""
@@ -70,6 +81,7 @@ __all__ = [
     "distinct_numbers",
     "escape_controls",
     "first_few",
+    "one_line",
     "quote",
     "shorten",
     "terminal_line",
