@@ -402,6 +402,14 @@ def _state_blocks(
     return _StateBlocks(tuple(ks), tuple(blocks), N)
 
 
+def _along(dPsiT: np.ndarray, blocks: _StateBlocks | None, V: np.ndarray) -> np.ndarray:
+    """``W[q, k] = sum_a dPsiT[q, a, k] V[q, a]`` for V (q, n) at the nodes: (q, N)
+    (``einsum("qak,qa->qk")``, or the same sums on the non-zeros only, ``blocks``)."""
+    if blocks is None:
+        return np.einsum("qak,qa->qk", dPsiT, V)
+    return blocks.along(V)
+
+
 @dataclass(frozen=True, eq=False)
 class GalerkinSystem:
     """The Galerkin integrals of paper Eq. 22-29 on a quadrature rule, built by
@@ -444,9 +452,7 @@ class GalerkinSystem:
     def along(self, V: np.ndarray) -> np.ndarray:
         """``W[q, k] = sum_a dPsiT[q, a, k] V[q, a]`` for V (q, n) at the nodes: (q, N)
         (``einsum("qak,qa->qk")``, or the same sums on the non-zeros only, ``blocks``)."""
-        if self.blocks is None:
-            return np.einsum("qak,qa->qk", self.dPsiT, V)
-        return self.blocks.along(V)
+        return _along(self.dPsiT, self.blocks, V)
 
     def gradients(self, y: np.ndarray) -> np.ndarray:
         """``grad V`` at the nodes (q, n) for coefficients y of the psi."""
@@ -596,7 +602,7 @@ def galerkin_system(
         blocks = _state_blocks(values, rows, cols, n, N)
     PsiW = w[:, None] * Psi
     M = (Gx @ np.linalg.inv(problem.R)) @ np.swapaxes(Gx, 1, 2)  # g R^-1 g', (q, n, n)
-    W_f = np.einsum("qak,qa->qk", dPsiT, F) if blocks is None else blocks.along(F)
+    W_f = _along(dPsiT, blocks, F)
     return GalerkinSystem(
         problem=problem,
         rule=rule,
