@@ -104,17 +104,13 @@ def command_data(command) -> dict:
 def pack(data: dict) -> bytes:
     """A command's dictionary packed as the viewer reads it (msgpack).
 
-    Meshcat packs with the pure-Python ``umsgpack``; the compiled ``msgpack`` writes the same
-    bytes for what a command holds (dicts, lists, str, float64, int, bool, None, bytes and
-    meshcat's ``umsgpack.Ext`` arrays, turned into ``msgpack.ExtType``) ~10x faster, and is used
-    when installed (``umsgpack`` otherwise).
+    Meshcat packs with the pure-Python ``umsgpack``; the compiled ``msgpack`` (a dependency of
+    the package) writes the same bytes for what a command holds (dicts, lists, str, float64,
+    int, bool, None, bytes and meshcat's ``umsgpack.Ext`` arrays, turned into
+    ``msgpack.ExtType``) ~10x faster.
     """
-    try:
-        import msgpack
-    except ImportError:  # pragma: no cover - msgpack is a declared dependency
-        import umsgpack
+    import msgpack
 
-        return umsgpack.packb(data)
     return msgpack.packb(data, default=_ext)
 
 
