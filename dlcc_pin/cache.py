@@ -24,6 +24,7 @@ command and the worker processes it starts, :func:`disabled`) or :func:`configur
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import tempfile
@@ -101,6 +102,29 @@ def versions() -> str:
     from . import __version__
 
     return f"dlcc_pin {__version__}; pinocchio {pin.__version__}; numpy {np.__version__}"
+
+
+@functools.cache
+def scipy_version() -> str:
+    """``"scipy X.Y.Z"`` for the keys of entries scipy computed, read once from its package
+    metadata (not by importing it: that is what a hit saves)."""
+    from importlib.metadata import version
+
+    return f"scipy {version('scipy')}"
+
+
+def cached_arrays(
+    kind: str,
+    parts: Iterable[str | bytes],
+    names: Iterable[str],
+    compute: Callable[[], dict[str, np.ndarray]],
+) -> dict[str, np.ndarray]:
+    """``compute()``'s arrays, read from the process's disk cache (:func:`active`) when it is on
+    and holds them under ``cache_key(kind, versions(), *parts)``, else computed (and stored)."""
+    store = active()
+    if store is None:
+        return compute()
+    return store.fetch(kind, cache_key(kind, versions(), *parts), names, compute)[0]
 
 
 def files_digest(paths: Iterable[str | Path]) -> str:
@@ -214,11 +238,13 @@ __all__ = [
     "DiskCache",
     "active",
     "cache_key",
+    "cached_arrays",
     "configure",
     "default_folder",
     "disabled",
     "files_digest",
     "motion_key",
     "robot_digest",
+    "scipy_version",
     "versions",
 ]

@@ -18,7 +18,6 @@ Pinocchio's analytic RNEA derivatives).
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable
 
 import numpy as np
@@ -91,24 +90,8 @@ def riccati(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.nd
 
     from . import cache
 
-    store = cache.active()
-    if store is None:
-        return solve()["P"]
-    key = cache.cache_key(
-        "riccati",
-        cache.versions(),
-        _scipy_version(),
-        *(repr(a.shape).encode() + a.tobytes() for a in arrays),
-    )
-    return store.fetch("riccati", key, ("P",), solve)[0]["P"]
-
-
-@functools.cache
-def _scipy_version() -> str:
-    """scipy's version, read once from its package metadata (not by importing it)."""
-    from importlib.metadata import version
-
-    return f"scipy {version('scipy')}"
+    parts = (cache.scipy_version(), *(repr(a.shape).encode() + a.tobytes() for a in arrays))
+    return cache.cached_arrays("riccati", parts, ("P",), solve)["P"]
 
 
 def lqr_gain(

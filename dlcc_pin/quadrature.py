@@ -209,16 +209,9 @@ def _sobol_unit(d: int, m: int, seed: int | None) -> np.ndarray:
         return U
     from . import cache
 
-    store = cache.active()
-    if store is None:
+    U = cache.cached_arrays("sobol", (cache.scipy_version(), repr(key)), ("U",), compute)["U"]
+    if U.shape != (2**m, d) or not (np.all(U >= 0.0) and np.all(U < 1.0)):  # not trusted
         U = compute()["U"]
-    else:
-        from importlib.metadata import version
-
-        name = cache.cache_key("sobol", cache.versions(), f"scipy {version('scipy')}", repr(key))
-        U = store.fetch("sobol", name, ("U",), compute)[0]["U"]
-        if U.shape != (2**m, d) or not (np.all(U >= 0.0) and np.all(U < 1.0)):
-            U = compute()["U"]
     U = np.array(U, dtype=float)
     U.setflags(write=False)
     _SOBOL[key] = U
