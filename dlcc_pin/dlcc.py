@@ -908,13 +908,13 @@ class _WorkerPool:
 
     def __init__(self, problem, workers: int, cap: float | None):
         import multiprocessing
-        import os
+
+        from .forked import can_fork, usable_cpus
 
         self.size = 0
         self._pool = None
         self._cap = cap
-        usable = workers >= 2 and (os.cpu_count() or 1) >= 2
-        if usable and "fork" in multiprocessing.get_all_start_methods():
+        if workers >= 2 and usable_cpus() >= 2 and can_fork():
             _WORKER_PROBLEM[:] = [problem]
             self._pool = multiprocessing.get_context("fork").Pool(workers)
             self.size = workers
