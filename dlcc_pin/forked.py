@@ -58,14 +58,9 @@ def can_fork() -> bool:
 
 def _indices(fd: int) -> Iterator[int]:
     """The next task numbers from the shared queue (a pipe holding one byte per task: a one-byte
-    read is atomic, so each number goes to exactly one process)."""
-    while True:
-        try:
-            byte = os.read(fd, 1)
-        except InterruptedError:  # pragma: no cover - PEP 475 retries; kept for clarity
-            continue
-        if not byte:
-            return
+    read is atomic, so each number goes to exactly one process; a read interrupted by a
+    signal is retried by Python itself, PEP 475)."""
+    while byte := os.read(fd, 1):
         yield byte[0]
 
 
