@@ -425,29 +425,33 @@ class RobotModel:
         """``a_pin = T qddot + Tdot qdot``."""
         return self.velocity_to_pinocchio(q, qddot) + self._acc_bias(q, qdot)
 
-    def to_pinocchio_batch(self, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray):
+    def to_pinocchio_batch(
+        self, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray | None = None
+    ):
         """Rows of paper ``(q, qdot, qddot)``, shape (N, n) each -> Pinocchio
         ``(q_pin (N, nq), v_pin (N, nv), a_pin (N, nv))`` with ``v_pin = T qdot`` and
-        ``a_pin = T qddot + Tdot qdot`` (the row-by-row methods above, vectorised)."""
-        q, qdot, qddot = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (q, qdot, qddot))
-        q_pin = np.empty((len(q), self.model.nq))
+        ``a_pin = T qddot + Tdot qdot`` (the row-by-row methods above, vectorised; q_pin is
+        :meth:`to_pinocchio_rows`). Without ``qddot``, ``a_pin = Tdot qdot`` (as
+        :meth:`_acc_bias`: no zero rotated in)."""
+        q, qdot = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (q, qdot))
+        q_pin = self.to_pinocchio_rows(q)
         v_pin = qdot.copy()
-        a_pin = qddot.copy()
-        for kind, iq, iv, nv in self._segments:
-            if kind == "planar":
-                th, w = q[:, iv + 2], qdot[:, iv + 2]
-                c, s = np.cos(th), np.sin(th)
-                q_pin[:, iq], q_pin[:, iq + 1] = q[:, iv], q[:, iv + 1]
-                q_pin[:, iq + 2], q_pin[:, iq + 3] = c, s
-                vx, vy = qdot[:, iv], qdot[:, iv + 1]
+        if qddot is None:
+            a_pin = np.zeros(qdot.shape)
+        else:
+            qddot = np.atleast_2d(np.asarray(qddot, dtype=float))
+            a_pin = qddot.copy()
+        for _, iq, iv, _ in self._planar:
+            c, s = q_pin[:, iq + 2], q_pin[:, iq + 3]  # cos, sin of the heading
+            w, vx, vy = qdot[:, iv + 2], qdot[:, iv], qdot[:, iv + 1]
+            v_pin[:, iv], v_pin[:, iv + 1] = c * vx + s * vy, -s * vx + c * vy
+            if qddot is None:
+                a_pin[:, iv] = w * (-s * vx + c * vy)
+                a_pin[:, iv + 1] = w * (-c * vx - s * vy)
+            else:
                 ax, ay = qddot[:, iv], qddot[:, iv + 1]
-                v_pin[:, iv], v_pin[:, iv + 1] = c * vx + s * vy, -s * vx + c * vy
                 a_pin[:, iv] = (c * ax + s * ay) + w * (-s * vx + c * vy)
                 a_pin[:, iv + 1] = (-s * ax + c * ay) + w * (-c * vx - s * vy)
-            elif kind == "angle":
-                q_pin[:, iq], q_pin[:, iq + 1] = np.cos(q[:, iv]), np.sin(q[:, iv])
-            else:
-                q_pin[:, iq : iq + nv] = q[:, iv : iv + nv]
         return q_pin, v_pin, a_pin
 
     def inverse_dynamics_batch(
@@ -648,10 +652,11 @@ class RobotModel:
         """:meth:`mass_matrix_and_bias` at every row of ``(Q, Qdot)`` (N, n) each: M (N, n, n)
         and C + G (N, n) [N, N m] (paper Eq. 9), bit for bit.
 
-        A planar root's chart (math.cos/sin per row, the rates rotated element-wise) and the
-        rotations of M and the bias (the same 2x2 products, stacked) are done for all rows at
-        once, so that only ``pin.crba`` and ``pin.rnea`` are left in the loop over rows; other
-        layouts call :meth:`mass_matrix_and_bias` row by row.
+        A planar root's chart (:meth:`to_pinocchio_batch`: numpy's cos/sin, equal to
+        math.cos/sin bit for bit as :meth:`to_pinocchio_rows` relies on, the rates rotated
+        element-wise) and the rotations of M and the bias (the same 2x2 products, stacked) are
+        done for all rows at once, so that only ``pin.crba`` and ``pin.rnea`` are left in the
+        loop over rows; other layouts call :meth:`mass_matrix_and_bias` row by row.
         """
         Q = self._rows(Q)
         Qdot = self._rows(Qdot, "qdot")
@@ -670,16 +675,8 @@ class RobotModel:
                 M[k] = crba(model, data, qp)
                 b[k] = rnea(model, data, qp, vp, zero)
         else:  # planar root, one coordinate per other joint (as mass_matrix_and_bias)
-            c = np.fromiter(map(math.cos, Q[:, 2]), float, N)
-            s = np.fromiter(map(math.sin, Q[:, 2]), float, N)
-            q_pin = np.empty((N, model.nq))
-            q_pin[:, 0], q_pin[:, 1], q_pin[:, 2], q_pin[:, 3] = Q[:, 0], Q[:, 1], c, s
-            q_pin[:, 4:] = Q[:, 3:]
-            v_pin = Qdot.copy()
-            vx, vy, w = Qdot[:, 0], Qdot[:, 1], Qdot[:, 2]
-            v_pin[:, 0], v_pin[:, 1] = c * vx + s * vy, -s * vx + c * vy
-            a_pin = np.zeros((N, model.nv))
-            a_pin[:, 0], a_pin[:, 1] = w * (-s * vx + c * vy), w * (-c * vx - s * vy)
+            q_pin, v_pin, a_pin = self.to_pinocchio_batch(Q, Qdot)
+            c, s = q_pin[:, 2], q_pin[:, 3]  # the heading's cos and sin
             for k, (qp, vp, ap) in enumerate(zip(q_pin, v_pin, a_pin, strict=True)):
                 M[k] = crba(model, data, qp)
                 b[k] = rnea(model, data, qp, vp, ap)
@@ -756,17 +753,7 @@ class RobotModel:
         """:meth:`frame_acceleration_bias` [m/s^2] at every row of ``(Q, Qdot)`` (N, n) each:
         shape (N, 3); ``spatial``: :meth:`frame_acceleration_bias6`, shape (N, 6)."""
         fid = self.frame_id(frame)
-        Qdot = self._rows(Qdot, "qdot")
-        q_pin = self.to_pinocchio_rows(Q)
-        v_pin = Qdot.copy()
-        a_pin = np.zeros(Qdot.shape)
-        for _, _, iv, _ in self._planar:  # T qdot and Tdot qdot, as velocity_to_pinocchio and
-            th, w = Q[:, iv + 2], Qdot[:, iv + 2]  # _acc_bias compute them
-            c, s = np.cos(th), np.sin(th)
-            vx, vy = Qdot[:, iv], Qdot[:, iv + 1]
-            v_pin[:, iv], v_pin[:, iv + 1] = c * vx + s * vy, -s * vx + c * vy
-            a_pin[:, iv] = w * (-s * vx + c * vy)
-            a_pin[:, iv + 1] = w * (-c * vx - s * vy)
+        q_pin, v_pin, a_pin = self.to_pinocchio_batch(self._rows(Q), self._rows(Qdot, "qdot"))
         model, data, lwa = self.model, self.data, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         out = np.empty((len(q_pin), 6 if spatial else 3))
         for k in range(len(q_pin)):
