@@ -671,9 +671,8 @@ def _judge(
             (
                 UrdfWarning.__name__,
                 f"{path}: the inertia of {len(unphysical)} link(s) breaks the triangle "
-                f"inequality I1 + I2 >= I3 ({', '.join(quote(n) for n in unphysical[:3])}"
-                + (f" and {len(unphysical) - 3} more" if len(unphysical) > 3 else "")
-                + "): no rigid body has such moments; check the URDF's <inertia>",
+                f"inequality I1 + I2 >= I3 ({first_few([quote(n) for n in unphysical])}): no "
+                "rigid body has such moments; check the URDF's <inertia>",
             )
         )
     joints = tuple(
