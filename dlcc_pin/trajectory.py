@@ -629,7 +629,8 @@ def _evaluate_pieces(pieces: Sequence[Trajectory], starts: FloatArray, t: FloatA
                      dim: int) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Evaluate consecutive pieces; piece k covers ``[starts[k], starts[k+1])``."""
     n = t.shape[0]
-    if n == 1:  # one time (the desired-motion integrator's calls): no masks
+    if n == 1:  # one time (Trajectory._evaluate_one's generic row, for a subclass that
+        # overrides _evaluate, and evaluate([t])): no masks, ~12 us less per call
         k = min(max(bisect_right(starts, float(t[0])) - 1, 0), len(pieces) - 1)
         p, v, a = pieces[k]._evaluate(np.clip(t - starts[k], 0.0, pieces[k].duration))
         return (np.array(p, dtype=float).reshape(1, dim), np.array(v, dtype=float).reshape(1, dim),
