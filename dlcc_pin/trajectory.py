@@ -1040,6 +1040,8 @@ class Arc(Trajectory):
         object.__setattr__(self, "law", time_law(self.law))
         object.__setattr__(self, "_u", u)
         object.__setattr__(self, "_w", w)
+        # the (u, w) entries as float pairs, for _evaluate_one (as StraightLine._d)
+        object.__setattr__(self, "_uw", tuple(zip(u.tolist(), w.tolist(), strict=True)))
 
     @property
     def duration(self) -> float:
@@ -1074,9 +1076,9 @@ class Arc(Trajectory):
         phi = self.start_angle + self.sweep * s
         dphi, ddphi = self.sweep * ds / T, self.sweep * dds / T**2
         cos, sin = float(np.cos(phi)), float(np.sin(phi))
-        u, w = self._u.tolist(), self._w.tolist()
-        radial = [cos * a + sin * b for a, b in zip(u, w, strict=True)]
-        tangent = [-sin * a + cos * b for a, b in zip(u, w, strict=True)]
+        uw = self._uw
+        radial = [cos * a + sin * b for a, b in uw]
+        tangent = [-sin * a + cos * b for a, b in uw]
         rv, ra, rc = r * dphi, r * ddphi, r * (dphi * dphi)
         pos = [c + r * x for c, x in zip(self.centre, radial, strict=True)]
         acc = [ra * x - rc * y for x, y in zip(tangent, radial, strict=True)]
