@@ -168,7 +168,7 @@ def _preload_targets(owner, trajectory: TrajectoryLike | None, times: np.ndarray
         owner.__dict__.pop("_preloaded", None)
         return
     times = np.asarray(times, dtype=float)
-    p, v, a = (np.array(x, dtype=float).reshape(len(times), -1) for x in trajectory.evaluate(times))
+    p, v, a = _targets_at(trajectory, times, -1)
     for x in (p, v, a):
         x.flags.writeable = False
     owner.__dict__["_preloaded"] = {
@@ -177,8 +177,8 @@ def _preload_targets(owner, trajectory: TrajectoryLike | None, times: np.ndarray
 
 
 def _targets_at(trajectory: TrajectoryLike, times: np.ndarray, dim: int):
-    """``trajectory.evaluate`` at ``times`` [s] in one batched call: three arrays (N, dim)
-    (the rows :func:`_preload_targets` stores)."""
+    """``trajectory.evaluate`` at ``times`` [s] in one batched call: three float arrays (N, dim)
+    (-1: the trajectory's dimension; the rows :func:`_preload_targets` stores)."""
     times = np.asarray(times, dtype=float)
     return tuple(
         np.array(x, dtype=float).reshape(len(times), dim) for x in trajectory.evaluate(times)
@@ -392,12 +392,10 @@ class FrameTask(Constraint):
 
     def target_batch(self, times: np.ndarray):
         """Position-row targets at many times: three arrays of shape (len(times), len(rows))."""
-        shape = (len(times), len(self.rows))
         if not self.rows:
-            z = np.zeros(shape)
+            z = np.zeros((len(times), 0))
             return z, z, z
-        p, v, a = self.trajectory.evaluate(np.asarray(times, dtype=float))
-        return np.reshape(p, shape), np.reshape(v, shape), np.reshape(a, shape)
+        return _targets_at(self.trajectory, times, len(self.rows))
 
 
 class CoordinatePath(Constraint):
@@ -838,13 +836,10 @@ class ConstraintSet:
         constraint; ``position_targets`` (N, n_s) are :meth:`targets_at`'s positions."""
         R = np.empty(Q.shape)
         J = np.empty((len(Q), self.robot.n, self.robot.n))
-        i = 0
-        for c in self.constraints:
-            sl = slice(i, i + c.dim)
-            R[:, sl], J[:, sl] = _fast(c, "residuals_and_jacobians")(
-                self.robot, Q, times, position_targets[:, sl]
+        for c, rows in zip(self.constraints, self._slices, strict=True):
+            R[:, rows], J[:, rows] = _fast(c, "residuals_and_jacobians")(
+                self.robot, Q, times, position_targets[:, rows]
             )
-            i += c.dim
         return R, J
 
     def drifts(self, Q: np.ndarray, Qdot: np.ndarray) -> np.ndarray:
