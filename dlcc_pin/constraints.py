@@ -727,6 +727,12 @@ class ConstraintSet:
         for c in self.constraints:
             self._slices.append(slice(len(self.row_owner), len(self.row_owner) + c.dim))
             self.row_owner += [c.name] * c.dim
+        # each constraint's velocity_target (or the generic one, see _fast) with its rows,
+        # resolved once: velocity_targets is the desired-motion integrator's right-hand side
+        self._velocity_targets = [
+            (_fast(c, "velocity_target"), rows)
+            for c, rows in zip(self.constraints, self._slices, strict=True)
+        ]
 
     def free_coordinates(self) -> tuple[int, ...]:
         """Indices of the coordinates no extra or nonholonomic constraint involves (the arm's):
@@ -777,8 +783,8 @@ class ConstraintSet:
     def velocity_targets(self, t: float) -> np.ndarray:
         """``[Xdot_d, Zdot_d, 0]`` at time t [s] (:meth:`targets`' velocities), shape (n_s,)."""
         out = np.empty(self.robot.n)
-        for c, rows in zip(self.constraints, self._slices, strict=True):
-            out[rows] = _fast(c, "velocity_target")(t)
+        for velocity_target, rows in self._velocity_targets:
+            out[rows] = velocity_target(t)
         return out
 
     def position_residual(self, q: np.ndarray, t: float) -> np.ndarray:
