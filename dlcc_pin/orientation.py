@@ -92,7 +92,16 @@ def orientation_angle(R: ArrayLike, R_d: ArrayLike, rows: Sequence[int] = (0, 1,
     """The orientation error [rad] the closed loop checks (``[dlcc] orientation_tolerance``):
     the length of components ``rows`` of e = log3(R R_d'); with all three, the angle of the
     rotation between R and R_d, |log3(R_d' R)| (e and log3(R_d' R) are conjugate)."""
-    e = orientation_error(R, R_d)
+    return orientation_angle_from_transpose(np.asarray(R), np.asarray(R_d).T, rows)
+
+
+def orientation_angle_from_transpose(
+    R: FloatArray, R_d_T: FloatArray, rows: Sequence[int] = (0, 1, 2)
+) -> float:
+    """:func:`orientation_angle` from the transposed desired rotation ``R_d_T`` = R_d' (an
+    array), for a loop that computes R_d' once per target: the length of components ``rows``
+    of e = log3(R R_d') [rad]."""
+    e = pin.log3(R @ R_d_T)
     return math.sqrt(sum(e.item(r) ** 2 for r in rows))
 
 
@@ -261,6 +270,7 @@ __all__ = [
     "check_orientation_tolerance",
     "expand_axes",
     "orientation_angle",
+    "orientation_angle_from_transpose",
     "orientation_error",
     "orientation_error_jacobian",
     "orientation_trajectory",

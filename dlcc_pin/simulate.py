@@ -47,7 +47,11 @@ from .errors import ParameterError, ShapeError, SimulationError
 from .limits import check_step_count
 from .lqr import central_jacobian
 from .motor import MotorEnvelope
-from .orientation import DEFAULT_ORIENTATION_TOLERANCE, check_orientation_tolerance
+from .orientation import (
+    DEFAULT_ORIENTATION_TOLERANCE,
+    check_orientation_tolerance,
+    orientation_angle_from_transpose,
+)
 from .reduced import ReducedModel
 from .text import distinct_numbers
 
@@ -769,8 +773,7 @@ class StepTargets:
         task's rows drive to zero, :func:`dlcc_pin.orientation.orientation_error`). With all
         three rows it is the angle of the rotation between R and R_d, |log3(R_d' R)|
         (:func:`~dlcc_pin.orientation.orientation_angle`, with R_d' computed once)."""
-        e = pin.log3(R @ self._R_d_T[k])
-        return math.sqrt(sum(e.item(r) ** 2 for r in self.rot_rows))
+        return orientation_angle_from_transpose(R, self._R_d_T[k], self.rot_rows)
 
 
 def stage_grid(plant: ReducedModel, n_steps: int, duration: float) -> StageGrid:
