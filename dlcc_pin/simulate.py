@@ -354,7 +354,7 @@ def simulate(
     opts = options_with(SimulationOptions, options, changes)
     with _gc_paused():  # the step grid, the loop and the result make many lists, no cycles
         run = _prepare(plant, controller, motors, task, opts, x0)
-        return _result(run, _integrate(run, opts))
+        return _result(run, _integrate(run))
 
 
 @dataclass
@@ -370,8 +370,7 @@ class _Run:
     stage: object  # stage(j, x) of _stage_function
     step_record: object  # record(k, ctx, acc) of _step_recorder
     x: list  # the initial state
-    alpha: float  # the tracking tolerance [m]
-    beta: float  # the orientation tolerance [rad]
+    opts: SimulationOptions  # the run's options (tolerance, orientation_tolerance, ...)
 
 
 @dataclass
@@ -427,24 +426,22 @@ def _prepare(
     fast = grid.fast and law.kind != "generic"
     stage = _stage_function(plant, controller, law, motors, grid, fast)
     step_record = _step_recorder(plant, task, grid, targets, fast)
-    return _Run(
-        plant, controller, motors, grid, targets, fast, stage, step_record, x, opts.tolerance,
-        opts.orientation_tolerance,
-    )
+    return _Run(plant, controller, motors, grid, targets, fast, stage, step_record, x, opts)
 
 
-def _integrate(run: _Run, opts: SimulationOptions) -> _Recording:
+def _integrate(run: _Run) -> _Recording:
     """The RK4 loop: record every step, check it (Eq. 31-32), measure the margins (with the
     cyclic garbage collector paused by :func:`simulate`)."""
     m = run.plant.m
     motors, grid, stage, step_record, x = run.motors, run.grid, run.stage, run.step_record, run.x
+    opts = run.opts
     strict_torque, stop_on_violation = opts.strict_torque, opts.stop_on_violation
     divergence_error, margin_cap = opts.divergence_error, opts.margin_cap
     ts, slope, names = motors.stall_torque.tolist(), motors.slope.tolist(), motors.names
     half, n_half, dt = grid.half, grid.n_half, grid.dt
     K = grid.n_steps + 1
     h2, h6 = 0.5 * dt, dt / 6.0
-    alpha, beta, targets = run.alpha, opts.orientation_tolerance, run.targets
+    alpha, beta, targets = opts.tolerance, opts.orientation_tolerance, run.targets
     cap = math.inf if margin_cap is None or not stop_on_violation else float(margin_cap)
     rows: list[tuple] = []  # per step: x, u, tau, ee, error, angle (0 with no rotation rows),
     # U_r, clipped
@@ -627,10 +624,10 @@ def _result(run: _Run, rec: _Recording) -> SimulationResult:
         controller=run.controller.describe(),
         coordinate_names=robot.coordinate_names,
         joint_names=tuple(robot.coordinate_names[i] for i in idx_nr),
-        tolerance_m=float(run.alpha),
+        tolerance_m=float(run.opts.tolerance),
         margins=rec.margins,
         orientation_error=None if rec.angs is None else np.array(rec.angs, dtype=float),
-        orientation_tolerance_rad=math.nan if rec.angs is None else run.beta,
+        orientation_tolerance_rad=math.nan if rec.angs is None else run.opts.orientation_tolerance,
     )
 
 # --- what does not depend on the payload or the state, once per motion and step -----------------
