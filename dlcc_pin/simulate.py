@@ -453,9 +453,6 @@ def _integrate(run: _Run) -> _Recording:
     max_ang = 0.0
     max_torque = -math.inf  # largest (excess over the envelope - 1e-12) / tau_s, strict mode
 
-    def torque_excess(u, xs) -> float:
-        return _torque_excess(u, xs, ts, slope)
-
     for k in range(K):
         j = 2 * k
         t = half[j]
@@ -472,7 +469,7 @@ def _integrate(run: _Run) -> _Recording:
         if ang > max_ang:
             max_ang = ang
         if strict_torque:
-            max_torque = max(max_torque, torque_excess(u, x))
+            max_torque = max(max_torque, _torque_excess(u, x, ts, slope))
         if violation is None:
             if err > alpha:
                 violation = Violation("tracking", float(t), err, alpha, last_saturated_joint)
@@ -507,7 +504,7 @@ def _integrate(run: _Run) -> _Recording:
             # the command just before t_k+1 too: where the desired acceleration jumps at a grid
             # time (a corner), the left-hand limit is the one that can leave the envelope
             _, u_l, tau_l, _, _ = stage(n_half + k, x)
-            max_torque = max(max_torque, torque_excess(u_l, x))
+            max_torque = max(max_torque, _torque_excess(u_l, x, ts, slope))
             if violation is None and u_l != tau_l:
                 if max(abs(a - b) for a, b in zip(u_l, tau_l, strict=True)) > _CLIP_TOL:
                     violation = _torque_violation(
