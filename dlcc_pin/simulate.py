@@ -637,6 +637,8 @@ class StageSamples:
     Attributes:
         stage_times: the times [s]; q_d, qd_d, qdd_d: desired motion there, (S, n_s).
         x_d: the desired non-redundant state there, rows as lists (``x_d_array``: the array).
+        qdd_nr: the desired non-redundant accelerations there, rows as lists
+            (``qdd_nr_array``: the array).
         fast: the non-redundant coordinates are plain Pinocchio coordinates (not part of a
             planar joint), so a stage only writes them into the precomputed Pinocchio vectors:
         qp_rows, vp_rows: Pinocchio q and v at each stage time, the redundant entries from the
@@ -653,7 +655,8 @@ class StageSamples:
         idx_nr = plant.idx_nr
         self.x_d_array = np.concatenate([self.q_d[:, idx_nr], self.qd_d[:, idx_nr]], axis=1)
         self.x_d = self.x_d_array.tolist()
-        self.qdd_nr = self.qdd_d[:, idx_nr].tolist()
+        self.qdd_nr_array = self.qdd_d[:, idx_nr]
+        self.qdd_nr = self.qdd_nr_array.tolist()
         self.slots = [robot.pinocchio_slots(int(i)) for i in idx_nr]
         self.fast = all(kind != "planar" for kind, _ in self.slots)
         if self.fast:
@@ -1060,7 +1063,7 @@ def _stage_many(env: dict):
         G0 = gain[0] if np.all(gain == gain[:1]) else None  # a constant gain: one matrix
         Rinv = np.asarray(law.Rinv) if kind == "inertia_gain" else None
     else:
-        QDD = grid.qdd_d[:, env["plant"].idx_nr]
+        QDD = grid.qdd_nr_array  # the same accelerations as the lists of the other stages
         kp, kd = np.asarray(law.kp), np.asarray(law.kd)
 
     def stage(j, x, h=0.0, d=None):
