@@ -1111,7 +1111,7 @@ def _stage_many(env: dict):
 
 def _distance(rows: list[int]):
     """``err(ee, target) = sqrt(sum((ee[r] - target[i])**2))`` over the task's position rows
-    (Eq. 31) [m], written out for the usual one to three rows (the same sum, in order)."""
+    (Eq. 31) [m], written out for the usual two and three rows (the same sum, in order)."""
     sqrt = math.sqrt
     if len(rows) == 2:
         r0, r1 = rows
