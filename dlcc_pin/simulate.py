@@ -855,7 +855,7 @@ def _stage_two(env: dict):
     crba, rnea = env["crba"], env["rnea"]
     (_, s0), (_, s1) = env["same"]
     p0, p1 = env["pv"]
-    a00, a01, a11 = (min(p0, p0), p0), (min(p0, p1), max(p0, p1)), (p1, p1)
+    a00, a01, a11 = (p0, p0), (min(p0, p1), max(p0, p1)), (p1, p1)
     ts0, ts1 = env["ts"]
     sl0, sl1 = env["slope"]
     kind, needs = env["kind"], env["needs"]
