@@ -17,8 +17,15 @@ from dlcc_pin.constraints import FrameTask
 from dlcc_pin.controllers import Controller
 from dlcc_pin.errors import ShapeError, SimulationError
 from dlcc_pin.motor import MotorEnvelope
+from dlcc_pin.orientation import DEFAULT_ORIENTATION_TOLERANCE
 from dlcc_pin.reduced import ReducedModel
-from dlcc_pin.simulate import SimulationResult, Violation, _torque_violation, stable_step
+from dlcc_pin.simulate import (
+    SimulationResult,
+    Violation,
+    _torque_violation,
+    stable_step,
+    step_choice,
+)
 
 
 def reference_simulate(
@@ -28,7 +35,7 @@ def reference_simulate(
     task: FrameTask,
     *,
     tolerance: float,
-    orientation_tolerance: float = 0.01,
+    orientation_tolerance: float = DEFAULT_ORIENTATION_TOLERANCE,
     dt: float | str = "auto",
     dt_max: float = 0.0025,
     safety: float = 2.0,
@@ -183,9 +190,10 @@ def reference_simulate(
 def reference_ends(problem, result) -> list:
     """The plain loop's runs at both ends of a DLCC search's answer: ``[(mass [kg], fast run,
     reference run)]`` at ``result.dlcc_kg`` and at ``result.next_infeasible_kg`` (when the
-    search was not capped), each at the step the search's own run took (the auto step of that
-    payload's closed loop), with the redundant and locked joints' motors checked as the
-    search checks them."""
+    search was not capped), each at the step the search's own run took (the library's
+    :func:`~dlcc_pin.simulate.step_choice` under the problem's options: the auto step of that
+    payload's closed loop, or the fixed ``[dlcc] dt``), with the redundant and locked joints'
+    motors checked as the search checks them."""
     from dlcc_pin.actuators import check_run
 
     ends = [(result.dlcc_kg, result.full_load)]
@@ -195,7 +203,7 @@ def reference_ends(problem, result) -> list:
     for mass, fast in ends:
         plant = problem.empty.with_robot(problem.empty.robot.with_payload(mass))
         ctrl = problem.controller_for(plant)
-        dt = stable_step(plant, ctrl, plant.motion.duration, dt_max=problem.dt_max)
+        dt = step_choice(plant, ctrl, problem.options).dt
         ref = reference_simulate(plant, ctrl, problem.motors, problem.task,
                                  tolerance=problem.tolerance, dt=dt,
                                  strict_torque=problem.strict_torque,
