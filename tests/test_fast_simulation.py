@@ -8,12 +8,14 @@ and tracking error (and orientation error [rad]) agree to 1e-12 (m, rad, m/s), t
 forces to 1e-9 N m (1e-12 relative to their ~100 N m), and the verdict (feasible, violation,
 saturation) is the same, on every shipped scenario (the literal Puma one is refused by `dlcc
 check`), in both controller modes (payload-aware and designed once), with and without strict
-torques, for every controller kind.
+torques, for every controller kind; and on a small arm whose first joint is continuous (cos and
+sin in Pinocchio's q; tests/reference/small_urdf.py).
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -21,13 +23,16 @@ import pytest
 
 from dlcc_pin.controllers import FeedbackLaw, LqrController
 from dlcc_pin.dlcc import DlccProblem, find_dlcc
+from dlcc_pin.errors import MissingMeshWarning
 from dlcc_pin.scenario import build_study, load_scenario
 from dlcc_pin.simulate import simulate, stable_step
 
 try:  # `python -m pytest` from the repository root, or tests/ as a package
     from tests.reference.closed_loop import reference_ends, reference_simulate
+    from tests.reference.small_urdf import SMALL_SCENARIO, SMALL_URDF
 except ImportError:  # plain `pytest`: tests/ itself is on sys.path
     from reference.closed_loop import reference_ends, reference_simulate
+    from reference.small_urdf import SMALL_SCENARIO, SMALL_URDF
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 SHIPPED = sorted(p.stem for p in SCENARIOS.glob("*.toml") if p.stem != "puma_track_paper")
@@ -249,3 +254,45 @@ def test_the_reference_loop_confirms_the_dlcc(studies, name, aware):
         if not ref.feasible:
             v, w = fast.violation, ref.violation
             assert (v.constraint, v.time, v.joint) == (w.constraint, w.time, w.joint)
+
+
+@pytest.fixture(scope="module")
+def turn_study(tmp_path_factory):
+    """The small arm of tests/reference/small_urdf.py, whose first joint is continuous."""
+    folder = tmp_path_factory.mktemp("turn")
+    (folder / "small.urdf").write_text(SMALL_URDF)
+    (folder / "small.toml").write_text(SMALL_SCENARIO)
+    return _without_its_mesh(load_scenario(folder / "small.toml"))
+
+
+def _without_its_mesh(scenario, **kw):
+    """build_study of the small arm (its base link's visual mesh is missing on purpose)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MissingMeshWarning)
+        return build_study(scenario, **kw)
+
+
+TURN_CASES = [("weak", False), ("weak", True), ("urdf", False)]  # (motors, payload-aware)
+
+
+@pytest.mark.parametrize(("motors", "aware"), TURN_CASES,
+                         ids=[f"{m}-{'aware' if a else 'once'}" for m, a in TURN_CASES])
+@pytest.mark.parametrize("controller", ["ghjb", "lqr", "computed_torque"])
+def test_fast_loop_equals_plain_loop_with_a_continuous_joint(turn_study, controller, motors,
+                                                             aware):
+    """A continuous joint among the non-redundant ones (cos and sin in Pinocchio's q: the
+    numpy-and-LAPACK stage, though only two joints), every law form, 2 kg: on weak motors
+    (0.5 and 0.25 N m: they saturate, and the run stops at its tracking violation) over
+    0.5 s, and on the URDF's motors (none saturates) over the 1 s motion (which the GHJB and
+    LQR runs complete; the computed-torque one, designed for the empty arm, leaves its
+    tolerance on the way)."""
+    overrides = {"controller": controller, "payload_aware": aware}
+    if motors == "weak":
+        overrides.update(stall_torque=[0.5, 0.25], no_load_speed=[3.0, 3.0])
+    sc = turn_study.scenario.with_overrides(**overrides)
+    problem = _without_its_mesh(sc, motion=turn_study.motion).problem
+    robot = problem.empty.robot
+    assert [robot.pinocchio_slots(int(i))[0] for i in problem.empty.idx_nr] == ["angle", "same"]
+    fast, ref = both(problem, 2.0, horizon=0.5 if motors == "weak" else 1.0)
+    assert (fast.saturated > 0.0) is (motors == "weak")
+    assert_same_run(fast, ref)

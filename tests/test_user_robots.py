@@ -30,7 +30,7 @@ import pytest
 
 from dlcc_pin import cli
 from dlcc_pin.scenario import build_study, check_scenario, load_scenario
-from tests.reference.small_urdf import user_arm3_text
+from tests.reference.small_urdf import SMALL_SCENARIO, SMALL_URDF, user_arm3_text
 from tests.reference.user_scenarios import kinova_wrists_text
 
 DATA = Path(__file__).resolve().parent / "data"
@@ -298,57 +298,7 @@ def test_seven_joint_arm_with_placeholder_limits_warns(tmp_path, capsys):
 
 
 # --- a small URDF: continuous and fixed joints, a missing visual mesh ---------------------------
-
-SMALL_URDF = """<?xml version="1.0"?>
-<robot name="small">
-  <link name="base">
-    <inertial><mass value="1.0"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>
-    <visual><geometry><mesh filename="meshes/base.stl"/></geometry></visual>
-  </link>
-  <joint name="turn" type="continuous">
-    <parent link="base"/><child link="upper"/><origin xyz="0 0 0.1"/><axis xyz="0 0 1"/>
-    <limit effort="20" velocity="3"/>
-  </joint>
-  <link name="upper">
-    <inertial><origin xyz="0.15 0 0"/><mass value="1.0"/><inertia ixx="0.001" iyy="0.008" izz="0.008" ixy="0" ixz="0" iyz="0"/></inertial>
-  </link>
-  <joint name="bracket" type="fixed">
-    <parent link="upper"/><child link="bracket_link"/><origin xyz="0.3 0 0"/>
-  </joint>
-  <link name="bracket_link">
-    <inertial><mass value="0.2"/><inertia ixx="0.0001" iyy="0.0001" izz="0.0001" ixy="0" ixz="0" iyz="0"/></inertial>
-  </link>
-  <joint name="elbow" type="revolute">
-    <parent link="bracket_link"/><child link="fore"/><axis xyz="0 0 1"/>
-    <limit lower="-2.5" upper="2.5" effort="10" velocity="3"/>
-  </joint>
-  <link name="fore">
-    <inertial><origin xyz="0.125 0 0"/><mass value="0.5"/><inertia ixx="0.0005" iyy="0.003" izz="0.003" ixy="0" ixz="0" iyz="0"/></inertial>
-  </link>
-  <joint name="hand_joint" type="fixed">
-    <parent link="fore"/><child link="hand"/><origin xyz="0.25 0 0"/>
-  </joint>
-  <link name="hand"/>
-</robot>
-"""
-
-SMALL = """
-[robot]
-urdf = "small.urdf"
-base = "fixed"
-ee_frame = "hand"
-initial_configuration = { turn = 0.0, elbow = 1.2 }
-[task]
-axes = ["x", "y"]
-[task.trajectory]
-type = "straight_line"
-start = [0.39059, 0.23301]
-end = [0.3, 0.35]
-duration = 1.0
-[dlcc]
-tolerance = 0.005
-motion_dt = 0.02
-"""
+# (tests/reference/small_urdf.py: SMALL_URDF, SMALL_SCENARIO)
 
 
 def test_small_urdf_info_lists_joints_and_frames_without_a_frame(tmp_path, capsys):
@@ -365,7 +315,7 @@ def test_small_urdf_info_lists_joints_and_frames_without_a_frame(tmp_path, capsy
 
 def test_small_urdf_loads_with_one_warning(tmp_path, capsys):
     _write(tmp_path, "small.urdf", SMALL_URDF)
-    path = _write(tmp_path, "small.toml", SMALL)
+    path = _write(tmp_path, "small.toml", SMALL_SCENARIO)
     rc, out, err = _check(path, capsys)
     assert rc == 0, err
     assert err.count("warning:") == 1 and "1 visual mesh file(s) not found" in err
@@ -522,8 +472,8 @@ def test_a_far_start_is_refused_with_the_unit_and_the_key(tmp_path, capsys):
     """A position-only task: the refusal gives the tolerance in m, names the key, and does not
     mention an angle; a pose task adds the angle."""
     _write(tmp_path, "small.urdf", SMALL_URDF)
-    path = _write(tmp_path, "far.toml", SMALL.replace("start = [0.39059, 0.23301]",
-                                                      "start = [0.5, 0.2]"))
+    path = _write(tmp_path, "far.toml", SMALL_SCENARIO.replace("start = [0.39059, 0.23301]",
+                                                               "start = [0.5, 0.2]"))
     rc, _, err = _check(path, capsys)
     assert rc == 2
     assert "the task frame 114 mm from the task's start, more than 0.001 m ([task] start_tolerance)" in err

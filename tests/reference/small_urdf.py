@@ -1,5 +1,6 @@
 # ruff: noqa: E501  (the user-written URDF text below keeps one element a line)
-"""Small hand-written URDFs for the tests: a three-link arm in the vertical x-z plane.
+"""Small hand-written URDFs for the tests: a three-link arm in the vertical x-z plane (and, last,
+a two-joint arm with a continuous joint, ``SMALL_URDF``).
 
 Joints j1, j2, j3 turn about the world y axis; links of length 0.5, 0.4, 0.3 m along x (rods,
 mass at mid-length); the tool frame ``ee`` sits at the end of link 3. Effort, velocity and
@@ -80,3 +81,58 @@ def user_arm3_text(*, shoulder: float = 60, elbow: float = 3, wrist: float = 20)
     ``tool`` frame; joints about y), with the joints' URDF efforts [N m] as parameters: the
     default is the weak-elbow arm of tests/test_user_robots.py."""
     return _USER_ARM3.format(shoulder=shoulder, elbow=elbow, wrist=wrist)
+
+
+#: A two-joint arm in the horizontal plane written by hand: a continuous joint (``turn``: cos and
+#: sin in Pinocchio's q), fixed joints and a missing visual mesh. ``SMALL_SCENARIO`` (the URDF
+#: saved next to it as ``small.urdf``) moves its ``hand`` frame along a straight line in x-y.
+SMALL_URDF = """<?xml version="1.0"?>
+<robot name="small">
+  <link name="base">
+    <inertial><mass value="1.0"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>
+    <visual><geometry><mesh filename="meshes/base.stl"/></geometry></visual>
+  </link>
+  <joint name="turn" type="continuous">
+    <parent link="base"/><child link="upper"/><origin xyz="0 0 0.1"/><axis xyz="0 0 1"/>
+    <limit effort="20" velocity="3"/>
+  </joint>
+  <link name="upper">
+    <inertial><origin xyz="0.15 0 0"/><mass value="1.0"/><inertia ixx="0.001" iyy="0.008" izz="0.008" ixy="0" ixz="0" iyz="0"/></inertial>
+  </link>
+  <joint name="bracket" type="fixed">
+    <parent link="upper"/><child link="bracket_link"/><origin xyz="0.3 0 0"/>
+  </joint>
+  <link name="bracket_link">
+    <inertial><mass value="0.2"/><inertia ixx="0.0001" iyy="0.0001" izz="0.0001" ixy="0" ixz="0" iyz="0"/></inertial>
+  </link>
+  <joint name="elbow" type="revolute">
+    <parent link="bracket_link"/><child link="fore"/><axis xyz="0 0 1"/>
+    <limit lower="-2.5" upper="2.5" effort="10" velocity="3"/>
+  </joint>
+  <link name="fore">
+    <inertial><origin xyz="0.125 0 0"/><mass value="0.5"/><inertia ixx="0.0005" iyy="0.003" izz="0.003" ixy="0" ixz="0" iyz="0"/></inertial>
+  </link>
+  <joint name="hand_joint" type="fixed">
+    <parent link="fore"/><child link="hand"/><origin xyz="0.25 0 0"/>
+  </joint>
+  <link name="hand"/>
+</robot>
+"""
+
+SMALL_SCENARIO = """
+[robot]
+urdf = "small.urdf"
+base = "fixed"
+ee_frame = "hand"
+initial_configuration = { turn = 0.0, elbow = 1.2 }
+[task]
+axes = ["x", "y"]
+[task.trajectory]
+type = "straight_line"
+start = [0.39059, 0.23301]
+end = [0.3, 0.35]
+duration = 1.0
+[dlcc]
+tolerance = 0.005
+motion_dt = 0.02
+"""
