@@ -9,6 +9,13 @@ For a joint with stall torque tau_s [N m] and no-load speed omega_nl [rad/s], bo
 With an optional gear ratio N and motor-side data (``motor_side=True``): tau_s,joint = N tau_s,motor
 and omega_nl,joint = omega_nl,motor / N (an ideal, lossless gear; efficiency is a parameter).
 
+A drive also stops at its peak current: with a peak torque tau_p (optional, ``peak_torque``) the
+envelope is further capped, ``tau_min >= -tau_p`` and ``tau_max <= tau_p``. Eq. 32 alone lets
+the available torque grow without bound in the braking quadrant (a joint driven backwards,
+``qdot * tau < 0``); a real drive does not give more than its peak there. Without a peak the
+envelope is the paper's line exactly (the cap is +inf). At rates beyond the no-load speed the
+two caps can cross (``tau_max < -tau_p``); :meth:`MotorEnvelope.clip` then gives ``tau_max``.
+
 From a URDF (:meth:`MotorEnvelope.from_urdf`): a joint's ``<limit effort>`` is read as its stall
 torque tau_s (the torque available at rest) and its ``<limit velocity>`` as its no-load speed
 omega_nl, so the available torque falls linearly with the joint rate and reaches zero at the URDF
@@ -36,11 +43,14 @@ class MotorEnvelope:
         stall_torque: tau_s per joint [N m], joint side, > 0.
         no_load_speed: omega_nl per joint [rad/s], joint side, > 0.
         names: joint names (for messages and reports).
+        peak_torque: tau_p per joint [N m], joint side, > 0 (+inf: no cap, the paper's
+            Eq. 32 alone); None for no cap on any joint (stored as +inf).
     """
 
     stall_torque: np.ndarray
     no_load_speed: np.ndarray
     names: tuple[str, ...] = ()
+    peak_torque: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         ts = np.atleast_1d(np.asarray(self.stall_torque, dtype=float))
@@ -57,6 +67,13 @@ class MotorEnvelope:
         object.__setattr__(self, "no_load_speed", wn)
         object.__setattr__(self, "names", names)
         object.__setattr__(self, "_slope", ts / wn)
+        if self.peak_torque is None:
+            peak = np.full(ts.shape, np.inf)
+        else:
+            peak = np.broadcast_to(np.asarray(self.peak_torque, dtype=float), ts.shape).copy()
+        if np.any(np.isnan(peak)) or np.any(peak <= 0):
+            raise ModelError(f"motor data: peak_torque must be > 0 (or inf), got {peak}")
+        object.__setattr__(self, "peak_torque", peak)
 
     @classmethod
     def from_gear(
@@ -107,10 +124,19 @@ class MotorEnvelope:
     def size(self) -> int:
         return int(self.stall_torque.size)
 
+    @property
+    def has_peak(self) -> bool:
+        """Whether any joint's envelope is capped by a finite peak torque."""
+        return bool(np.any(np.isfinite(self.peak_torque)))
+
     def limits(self, qdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(tau_min, tau_max) at joint rates ``qdot`` [rad/s] (paper Eq. 32); broadcasts."""
+        """(tau_min, tau_max) at joint rates ``qdot`` [rad/s] (paper Eq. 32, capped at
+        +-``peak_torque``); broadcasts."""
         shift = self._slope * np.asarray(qdot, dtype=float)
-        return -self.stall_torque - shift, self.stall_torque - shift
+        peak = self.peak_torque
+        return np.maximum(-self.stall_torque - shift, -peak), np.minimum(
+            self.stall_torque - shift, peak
+        )
 
     def clip(self, u: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         """Applied torque: the command clipped to the envelope (paper Eq. 33)."""

@@ -438,6 +438,7 @@ def _integrate(run: _Run) -> _Recording:
     strict_torque, stop_on_violation = opts.strict_torque, opts.stop_on_violation
     divergence_error, margin_cap = opts.divergence_error, opts.margin_cap
     ts, slope, names = motors.stall_torque.tolist(), motors.slope.tolist(), motors.names
+    pk = motors.peak_torque.tolist()
     half, n_half, dt = grid.half, grid.n_half, grid.dt
     K = grid.n_steps + 1
     h2, h6 = 0.5 * dt, dt / 6.0
@@ -469,7 +470,7 @@ def _integrate(run: _Run) -> _Recording:
         if ang > max_ang:
             max_ang = ang
         if strict_torque:
-            max_torque = max(max_torque, _torque_excess(u, x, ts, slope))
+            max_torque = max(max_torque, _torque_excess(u, x, ts, slope, pk))
         if violation is None:
             if err > alpha:
                 violation = Violation("tracking", float(t), err, alpha, last_saturated_joint)
@@ -504,7 +505,7 @@ def _integrate(run: _Run) -> _Recording:
             # the command just before t_k+1 too: where the desired acceleration jumps at a grid
             # time (a corner), the left-hand limit is the one that can leave the envelope
             _, u_l, tau_l, _, _ = stage(n_half + k, x)
-            max_torque = max(max_torque, _torque_excess(u_l, x, ts, slope))
+            max_torque = max(max_torque, _torque_excess(u_l, x, ts, slope, pk))
             if violation is None and u_l != tau_l:
                 if max(abs(a - b) for a, b in zip(u_l, tau_l, strict=True)) > _CLIP_TOL:
                     violation = _torque_violation(
@@ -531,14 +532,15 @@ def _integrate(run: _Run) -> _Recording:
 _CLIP_TOL = 1e-12  # [N m]: a command farther than this from the envelope counts as clipped
 
 
-def _torque_excess(u: list, xs: list, ts: list, slope: list) -> float:
-    """The largest distance of the command u outside the envelope at the state xs, less
-    :data:`_CLIP_TOL`, over the stall torque [-] (negative inside; strict-torque margin)."""
+def _torque_excess(u: list, xs: list, ts: list, slope: list, pk: list) -> float:
+    """The largest distance of the command u outside the envelope (capped at the peaks pk) at
+    the state xs, less :data:`_CLIP_TOL`, over the stall torque [-] (negative inside;
+    strict-torque margin)."""
     m = len(u)
     worst = -math.inf
     for i in range(m):
         shift = slope[i] * xs[m + i]
-        lo, hi = -ts[i] - shift, ts[i] - shift
+        lo, hi = max(-ts[i] - shift, -pk[i]), min(ts[i] - shift, pk[i])
         worst = max(worst, (max(u[i] - hi, lo - u[i]) - _CLIP_TOL) / ts[i])
     return worst
 
@@ -811,9 +813,10 @@ def _stage_function(
     m = plant.m
     n = 2 * m
     if motors is None:  # no envelope: the command is applied as it is
-        ts, slope = [math.inf] * m, [0.0] * m
+        ts, slope, pk = [math.inf] * m, [0.0] * m, [math.inf] * m
     else:
         ts, slope = motors.stall_torque.tolist(), motors.slope.tolist()
+        pk = motors.peak_torque.tolist()  # +inf where no peak: the caps below never bite
     shared = controller.design.robot is plant.robot
     needs = "" if shared else law.needs
 
@@ -858,6 +861,8 @@ def _stage_two(env: dict):
     a00, a01, a11 = (p0, p0), (min(p0, p1), max(p0, p1)), (p1, p1)
     ts0, ts1 = env["ts"]
     sl0, sl1 = env["slope"]
+    pk0, pk1 = env["pk"]
+    nk0, nk1 = -pk0, -pk1
     kind, needs = env["kind"], env["needs"]
     if kind in ("gain", "inertia_gain"):
         UFF, G0, G = env["UFF"], env["G0"], env["G"]
@@ -917,10 +922,18 @@ def _stage_two(env: dict):
         sh = sl0 * x2
         hi = ts0 - sh
         lo = -ts0 - sh
+        if hi > pk0:  # the drive's peak torque (never with pk0 = inf)
+            hi = pk0
+        if lo < nk0:
+            lo = nk0
         t0 = hi if u0 > hi else (lo if u0 < lo else u0)
         sh = sl1 * x3
         hi = ts1 - sh
         lo = -ts1 - sh
+        if hi > pk1:
+            hi = pk1
+        if lo < nk1:
+            lo = nk1
         t1 = hi if u1 > hi else (lo if u1 < lo else u1)
         b0, b1 = t0 - h0, t1 - h1
         det = m00 * m11 - m01 * m01
@@ -964,7 +977,7 @@ def _stage_three(env: dict):
 
     i00, i01, i02, i11, i12, i22 = ix(p0, p0), ix(p0, p1), ix(p0, p2), ix(p1, p1), ix(p1, p2), \
         ix(p2, p2)
-    (ts0, ts1, ts2), (sl0, sl1, sl2) = env["ts"], env["slope"]
+    (ts0, ts1, ts2), (sl0, sl1, sl2), (pk0, pk1, pk2) = env["ts"], env["slope"], env["pk"]
     kind, needs = env["kind"], env["needs"]
     if kind in ("gain", "inertia_gain"):
         UFF, G0, G = env["UFF"], env["G0"], env["G"]
@@ -984,8 +997,12 @@ def _stage_three(env: dict):
             (r0 * A2 + r1 * (b * c - a * f) + r2 * (a * e - b * b)) / det,
         )
 
-    def clip(u, ts, shift):
+    def clip(u, ts, shift, pk):
         hi, lo = ts - shift, -ts - shift
+        if hi > pk:  # the drive's peak torque (never with pk = inf)
+            hi = pk
+        if lo < -pk:
+            lo = -pk
         return hi if u > hi else (lo if u < lo else u)
 
     def stage(j, x, h=0.0, d=None):
@@ -1034,7 +1051,9 @@ def _stage_three(env: dict):
                 u0 = uff[0] - (r00 * y0 + r01 * y1 + r02 * y2)
                 u1 = uff[1] - (r10 * y0 + r11 * y1 + r12 * y2)
                 u2 = uff[2] - (r20 * y0 + r21 * y1 + r22 * y2)
-        t0, t1, t2 = clip(u0, ts0, sl0 * x3), clip(u1, ts1, sl1 * x4), clip(u2, ts2, sl2 * x5)
+        t0, t1, t2 = (
+            clip(u0, ts0, sl0 * x3, pk0), clip(u1, ts1, sl1 * x4, pk1), clip(u2, ts2, sl2 * x5, pk2)
+        )
         acc = list(solve(*M, t0 - h0, t1 - h1, t2 - h2))
         return [x3, x4, x5, *acc], [u0, u1, u2], [t0, t1, t2], acc, (qp, vp, j, Mp, hp)
 
@@ -1057,7 +1076,7 @@ def _stage_many(env: dict):
     same, angle, vel, flat, pv = env["same"], env["angle"], env["vel"], env["flat"], env["pv"]
     kind, needs = env["kind"], env["needs"]
     XD = grid.x_d_array  # the same desired states as the lists of the other stages
-    ts, slope = np.array(env["ts"]), np.array(env["slope"])
+    ts, slope, pk = np.array(env["ts"]), np.array(env["slope"]), np.array(env["pk"])
     if kind in ("gain", "inertia_gain"):
         UFF, gain = law.u_ff, law.gain
         G0 = gain[0] if np.all(gain == gain[:1]) else None  # a constant gain: one matrix
@@ -1098,7 +1117,8 @@ def _stage_many(env: dict):
                 Md = crba(dmodel, ddata, qp).take(flat).reshape(m, m) if needs else M
                 u = UFF[j] - Rinv @ spd_solve(Md, c)
         shift = slope * xa[m:]
-        tau = np.minimum(np.maximum(u, -ts - shift), ts - shift)  # Eq. 33 (lo < hi)
+        lo, hi = np.maximum(-ts - shift, -pk), np.minimum(ts - shift, pk)  # Eq. 32, the peak
+        tau = np.minimum(np.maximum(u, lo), hi)  # Eq. 33
         acc = spd_solve(M, tau - hn).tolist()
         return x[m:] + acc, u.tolist(), tau.tolist(), acc, (qp, vp, j, Mp, hp)
 
