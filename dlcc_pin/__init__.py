@@ -21,10 +21,12 @@ The modules follow the data (paper section in brackets):
 
 The top-level names are imported lazily (PEP 562 ``__getattr__``): ``import dlcc_pin`` loads only
 the error classes; ``dlcc_pin.find_dlcc`` imports its module on first use.
+
+``dlcc_pin.simulate`` is the submodule (``import dlcc_pin.simulate as m`` and ``from dlcc_pin import
+simulate`` both give it, as ``from dlcc_pin import motion`` gives its module); the closed-loop
+function is ``dlcc_pin.simulate.simulate`` (``from dlcc_pin.simulate import simulate``).
 """
 
-import sys
-from types import ModuleType
 from typing import TYPE_CHECKING
 
 from .errors import (
@@ -100,12 +102,12 @@ _LAZY = {  # public name -> module that defines it (imported on first use, PEP 5
     "lqr_gain": "lqr",
     "monomial_basis": "basis",
     "open_loop_bound": "dlcc",
-    "simulate": "simulate",
     "solve_desired_motion": "motion",
     "solve_ghjb": "ghjb",
 }
 
 if TYPE_CHECKING:  # what static analysis sees (the names above, imported eagerly)
+    from . import simulate as simulate  # the submodule (module docstring)
     from .basis import CustomBasis, MonomialBasis, monomial_basis
     from .constraints import ConstraintSet, CoordinatePath, FrameTask, JointCombination, NoSlip
     from .controllers import ComputedTorqueController, Controller, LqrController
@@ -127,41 +129,35 @@ if TYPE_CHECKING:  # what static analysis sees (the names above, imported eagerl
     from .reduced import ReducedModel
     from .robot import RobotModel, load_robot
     from .scenario import Scenario, Study, build_study, check_scenario, load_scenario
-    from .simulate import SimulationOptions, SimulationResult, simulate
+    from .simulate import SimulationOptions, SimulationResult
+
+
+# Submodules reachable as attributes before anyone imported them. ``simulate`` is the one module
+# named like a function it defines: the name is the module (never shadowed by the function), and
+# ``dlcc_pin.simulate`` works right after ``import dlcc_pin`` as it did when it was the function.
+_SUBMODULES = frozenset({"simulate"})
 
 
 def __getattr__(name: str):
     """Import the module behind a public name on first use: ``import dlcc_pin`` stays light
     (no scipy, matplotlib or Meshcat; Pinocchio only when a model is needed)."""
+    from importlib import import_module
+
+    if name in _SUBMODULES:
+        return import_module(f".{name}", __name__)  # the import sets it as the attribute
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'dlcc_pin' has no attribute {name!r}")
-    from importlib import import_module
-
     value = getattr(import_module(f".{module}", __name__), name)
     globals()[name] = value  # later lookups skip __getattr__
     return value
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+    return sorted(set(globals()) | set(_LAZY) | _SUBMODULES)
 
 
-class _Package(ModuleType):
-    """Importing a submodule sets it as an attribute of the package: for a submodule named like
-    the function it exports (``dlcc_pin.simulate``), keep the function there, as the eager
-    imports did."""
-
-    def __setattr__(self, name: str, value) -> None:
-        if isinstance(value, ModuleType) and _LAZY.get(name) == name:
-            value = getattr(value, name)
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package
-
-
-__version__ = "0.1.0"
+from ._version import __version__  # noqa: E402  (a module of its own: the layers)
 
 __all__ = [
     "ComputedTorqueController",
@@ -234,7 +230,6 @@ __all__ = [
     "lqr_gain",
     "monomial_basis",
     "open_loop_bound",
-    "simulate",
     "solve_desired_motion",
     "solve_ghjb",
 ]

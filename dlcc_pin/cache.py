@@ -99,7 +99,7 @@ def versions() -> str:
     """The versions a cached computation depends on (dlcc_pin, Pinocchio, numpy)."""
     import pinocchio as pin
 
-    from . import __version__
+    from ._version import __version__
 
     return f"dlcc_pin {__version__}; pinocchio {pin.__version__}; numpy {np.__version__}"
 

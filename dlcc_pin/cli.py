@@ -1,4 +1,5 @@
-"""Command line: ``dlcc run``, ``dlcc check``, ``dlcc sweep``, ``dlcc replay``, ``dlcc info``.
+"""Command line: ``dlcc run``, ``dlcc check``, ``dlcc sweep``, ``dlcc compare``, ``dlcc replay``,
+``dlcc info``.
 
 Every package error is printed as one line ``error: ...`` (exit status 2); nothing here does
 any computation of its own, it only calls the library.
@@ -12,7 +13,7 @@ import time
 import warnings
 from pathlib import Path
 
-from . import __version__
+from ._version import __version__
 from .errors import DlccError
 from .text import terminal_line
 
@@ -41,6 +42,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command")
     _add_run(sub)
     _add_sweep(sub)
+    _add_compare(sub)
     chk = sub.add_parser("check", help="validate a scenario without searching")
     chk.add_argument("scenario", nargs="?")
     chk.add_argument("--no-cache", action="store_true", help=_NO_CACHE)
@@ -139,6 +141,38 @@ def _add_sweep(sub) -> None:
     swp.add_argument("--no-cache", action="store_true", help=_NO_CACHE)
 
 
+def _add_compare(sub) -> None:
+    cmp = sub.add_parser(
+        "compare",
+        help="the ladder: static, open-loop and closed-loop DLCC of every design mode",
+        description="For one scenario: the static and hold bounds, the exact open-loop bound "
+        "and the closed-loop DLCC designed once (paper), with integral action, with an "
+        "identified payload and payload-aware, for each controller; writes ladder.md, "
+        "ladder.csv, ladder.json, ladder.png and says which figure to quote (docs/compare.md).",
+    )
+    cmp.add_argument("scenario", help="scenario TOML")
+    cmp.add_argument(
+        "--controller",
+        metavar="NAME[,NAME...]",
+        help="controller types to compare, e.g. ghjb,lqr,computed_torque (default: the "
+        "scenario's own)",
+    )
+    cmp.add_argument("--out", default="out_compare", help="output folder (default: out_compare)")
+    engine = cmp.add_mutually_exclusive_group()
+    engine.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="a local Dask cluster of N worker processes (default: the machine's cores); "
+        "0 computes in this process, without Dask",
+    )
+    engine.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask cluster")
+    cmp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    cmp.add_argument("--no-figures", action="store_true", help="skip ladder.png")
+    cmp.add_argument("--no-cache", action="store_true", help=_NO_CACHE)
+
+
 def _add_replay(sub) -> None:
     rep = sub.add_parser("replay", help="replay a run folder in Meshcat")
     rep.add_argument("dir", help="output folder of `dlcc run`")
@@ -209,6 +243,8 @@ def _dispatch_command(args) -> int:
             return _run(args)
         if args.command == "sweep":
             return _sweep(args)
+        if args.command == "compare":
+            return _compare(args)
         if args.command == "check":
             return _check(args)
         if args.command == "replay":
@@ -381,6 +417,42 @@ def _sweep(args) -> int:
     return 0
 
 
+def _compare(args) -> int:
+    from .compare import engine_for, plan_ladder, run_ladder
+    from .outputs import check_output_folder, terminate_as_interrupt
+
+    check_output_folder(args.out, ())  # before any work: an unusable --out is one line now
+    plan = plan_ladder(args.scenario, args.controller)
+    engine = engine_for(args.workers, args.scheduler)
+    n = len(plan.map.points)
+    print(f"scenario {plan.source}: {n} closed-loop search(es) into {args.out}/", file=sys.stderr)
+    for ctrl, rung, _, note in plan.cells:
+        if note:
+            print(f"note: {rung.name} ({ctrl}) {note}", file=sys.stderr)
+    try:
+        with terminate_as_interrupt():  # SIGTERM: close the cluster like Ctrl-C
+            result = run_ladder(
+                plan,
+                args.out,
+                engine,
+                progress=not args.no_progress,
+                figure=not args.no_figures,
+                log=lambda line: print(line, file=sys.stderr),
+            )
+    except KeyboardInterrupt:
+        print(
+            f"interrupted: the finished searches are in {Path(args.out) / 'points'}; run the "
+            "same command again to resume",
+            file=sys.stderr,
+        )
+        return 130
+    from .compare import markdown_text
+
+    print(markdown_text(result), end="")
+    print(f"outputs in {args.out}/: " + ", ".join(sorted(p.name for p in result.paths.values())))
+    return 0
+
+
 def _check(args) -> int:
     from .scenario import check_scenario
 
@@ -408,6 +480,8 @@ INFO_LINE_LIMIT = 100_000
 
 
 def _info(args) -> int:
+    import pinocchio as pin
+
     from .robot import inspect_urdf, load_robot
 
     check = inspect_urdf(args.urdf, allow_outside_meshes=args.allow_outside_meshes, warn=False)
@@ -425,8 +499,15 @@ def _info(args) -> int:
         print(terminal_line(line, limit=INFO_LINE_LIMIT))
     for line in check.listing():
         print(terminal_line(line, limit=INFO_LINE_LIMIT))
-    frames = [f.name for f in robot.model.frames if f.name != "universe"]
-    print(terminal_line(f"frames ({len(frames)}): " + ", ".join(frames), limit=INFO_LINE_LIMIT))
+    frames = [f for f in robot.model.frames if f.name != "universe"]
+    names = [f.name for f in frames]
+    shown = [  # a name a joint and a link share (the Unitree Z1's gripperStator) says which
+        f"{f.name} ({'link' if f.type == pin.FrameType.BODY else 'joint'})"
+        if names.count(f.name) > 1
+        else f.name
+        for f in frames
+    ]
+    print(terminal_line(f"frames ({len(frames)}): " + ", ".join(shown), limit=INFO_LINE_LIMIT))
     return 0
 
 

@@ -14,8 +14,24 @@ Each controller has a *design model* (a :class:`ReducedModel`): the empty robot,
 with the payload (``payload_aware``); by default it is designed once, before the payload search
 (the paper's flow, Fig. 3), so the plant differs from it by the payload.
 
+**Integral action** (:class:`IntegralAction`, ``[controller] integral = true``): the error
+state is augmented with the integral of the non-redundant joints' position errors,
+``z = integral(q_nr - q_nr,d) dt`` [rad s or m s], ``zdot = e_q``; LQR and GHJB are designed on
+the augmented error ``y = [e, z]`` (3m states, the integral states weighted by
+``Q_q / T_i^2`` with T_i the integral time), and computed torque becomes PID
+(``ki = kp / T_i``). Designed once for the empty robot like the rest, the integrator then
+supplies the torque the payload's weight needs, which a feedback without integral action meets
+only with a static error. While a joint's command is clipped by its motor its integrator holds
+(``anti_windup = "clamp"``, conditional integration: the integrator cannot wind up against a
+saturated motor, and comes back as soon as the motor does); ``"none"`` integrates regardless.
+The run starts *settled* by default (``start = "settled"``): z(0) is the integral that makes the
+command at t = 0, at the desired state, equal to the plant's inverse dynamics there (for a start
+at rest: the torque that holds the payload still, as a robot that picked the load and settled
+before it moved); ``"zero"`` starts the integrator empty.
+
 The simulator calls :meth:`Controller.prepare` once with all the times it will ask for, then
-:meth:`Controller.command` with the index of the time, the state and the plant's terms.
+:meth:`Controller.command` with the index of the time, the state (``[q_nr, qdot_nr]``, with
+``z`` appended when the controller has integral action) and the plant's terms.
 """
 
 from __future__ import annotations
@@ -23,10 +39,11 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
-from .errors import ControllerError, ShapeError
+from .errors import ControllerError, ProblemDefinitionError, ShapeError
 from .lqr import central_jacobian, lqr_gain
 from .reduced import ReducedModel, ReducedTerms
 from .registry import Registry
@@ -42,6 +59,101 @@ def _as_matrix(value, n: int, name: str) -> np.ndarray:
     if arr.shape == (n, n):
         return arr.copy()
     raise ShapeError(name, f"(), ({n},) or ({n}, {n})", arr.shape)
+
+
+#: Default integral time T_i [s] of the LQR and GHJB designs: the integral states weigh
+#: Q_qq / T_i^2. Measured on ur5_rail designed once (LQR): 0.2 s -> 2.85 kg, 0.1 -> 4.87,
+#: 0.05 -> 8.65, 0.02 -> 16.67, 0.01 -> 16.76 (the open-loop bound is 16.82 kg): below ~0.02 s
+#: the integrator holds the payload's weight as fast as the motion needs and the figure stops
+#: growing (docs/results.md).
+DEFAULT_INTEGRAL_TIME = 0.02
+
+#: How the integrator starts (see the module docstring).
+INTEGRAL_STARTS = ("settled", "zero")
+#: Anti-windup schemes (see the module docstring).
+ANTI_WINDUP_SCHEMES = ("clamp", "none")
+
+
+@dataclass(frozen=True)
+class IntegralAction:
+    """Integral action on the non-redundant joints' position errors (module docstring).
+
+    Attributes:
+        time: integral time T_i [s] (> 0): the integral states' weight is the position
+            weight over T_i^2 (LQR, GHJB), computed torque's ``ki = kp / T_i`` [1/s^3].
+        start: ``"settled"`` (z(0) holds the plant's torque at t = 0) or ``"zero"``.
+        anti_windup: ``"clamp"`` (a clipped joint's integrator holds) or ``"none"``.
+    """
+
+    time: float = DEFAULT_INTEGRAL_TIME
+    start: Literal["settled", "zero"] = "settled"
+    anti_windup: Literal["clamp", "none"] = "clamp"
+
+    def __post_init__(self) -> None:
+        t = float(self.time)
+        if not (np.isfinite(t) and t > 0):
+            raise ProblemDefinitionError(f"must be > 0 s, found {self.time}", "integral_time", t)
+        object.__setattr__(self, "time", t)
+        if self.start not in INTEGRAL_STARTS:
+            raise ProblemDefinitionError(
+                f"must be one of {', '.join(INTEGRAL_STARTS)}, found {self.start!r}",
+                "integral_start",
+                self.start,
+            )
+        if self.anti_windup not in ANTI_WINDUP_SCHEMES:
+            raise ProblemDefinitionError(
+                f"must be one of {', '.join(ANTI_WINDUP_SCHEMES)}, found {self.anti_windup!r}",
+                "anti_windup",
+                self.anti_windup,
+            )
+
+    @classmethod
+    def from_spec(cls, spec, default_time: float = DEFAULT_INTEGRAL_TIME) -> IntegralAction | None:
+        """The integral action a ``[controller]`` table asks for (None: without), with the
+        controller type's ``default_time`` [s] where the table gives no ``integral_time``."""
+        if not getattr(spec, "integral", False):
+            return None
+        time = getattr(spec, "integral_time", None)
+        return cls(default_time if time is None else time, spec.integral_start, spec.anti_windup)
+
+    def weights(self, Q: np.ndarray, m: int) -> np.ndarray:
+        """The augmented state weight blkdiag(Q, Q_qq / T_i^2) (3m x 3m) of y = [e, z], with
+        Q_qq the position block of the 2m x 2m weight Q of e."""
+        n = Q.shape[0]
+        out = np.zeros((n + m, n + m))
+        out[:n, :n] = Q
+        out[n:, n:] = Q[:m, :m] / self.time**2
+        return out
+
+    def describe(self) -> dict:
+        return {"integral_time_s": self.time, "start": self.start, "anti_windup": self.anti_windup}
+
+
+def augment_linear(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of ``edot = A e + B du`` augmented with ``zdot = e_q`` (the first m error states):
+    ``[[A, 0], [I 0, 0]]`` and ``[B; 0]`` on y = [e, z]."""
+    n, m = B.shape
+    A_aug = np.zeros((n + m, n + m))
+    A_aug[:n, :n] = A
+    A_aug[n:, :m] = np.eye(m)
+    return A_aug, np.vstack([B, np.zeros((m, m))])
+
+
+def augment_batched(f_batch, g_batch, m: int):
+    """Batched ``f(Y), g(Y)`` of the augmented error dynamics on Y = [E, Z] (P, 3m):
+    ``[f_e(E); E_q]`` and ``[g_e(E); 0]``."""
+
+    def f_aug(Y):
+        Y = np.asarray(Y, dtype=float)
+        n = Y.shape[1] - m
+        return np.concatenate([f_batch(Y[:, :n]), Y[:, :m]], axis=1)
+
+    def g_aug(Y):
+        Y = np.asarray(Y, dtype=float)
+        G = g_batch(Y[:, : Y.shape[1] - m])
+        return np.concatenate([G, np.zeros((G.shape[0], m, m))], axis=1)
+
+    return f_aug, g_aug
 
 
 def linearize_error_dynamics(model: ReducedModel, t_star: float) -> tuple[np.ndarray, np.ndarray]:
@@ -69,6 +181,12 @@ class FeedbackLaw:
 
     ``needs`` says which design-model terms at the actual state the law uses: ``""``, ``"M"``
     or ``"Mh"``. Arrays are the controller's own (read-only by convention).
+
+    With integral action (``integral`` set) the gains act on ``y = [e, z]`` (width 3m) and
+    computed torque adds ``- ki z`` to the commanded acceleration. An ``"inertia_gain"`` law
+    evaluated as designed (the GHJB's ``input_matrix = "design"``) gives ``frozen_x``, the
+    design state x_d(t*), and ``frozen_qp``, the design model's Pinocchio q at t*: its M_nn is
+    taken there, at ``frozen_x + e``, instead of at the actual state.
     """
 
     kind: str
@@ -80,6 +198,10 @@ class FeedbackLaw:
     qdd_d: np.ndarray | None = None
     kp: np.ndarray | None = None
     kd: np.ndarray | None = None
+    ki: np.ndarray | None = None
+    integral: IntegralAction | None = None
+    frozen_x: np.ndarray | None = None
+    frozen_qp: np.ndarray | None = None
 
 
 class Controller(ABC):
@@ -96,9 +218,24 @@ class Controller(ABC):
         ``design``. Every registered controller type implements it."""
         raise ControllerError(f"{cls.__name__} cannot be built from a scenario (no from_spec)")
 
-    def __init__(self, design: ReducedModel, feedforward: bool = True):
+    def __init__(
+        self,
+        design: ReducedModel,
+        feedforward: bool = True,
+        integral: IntegralAction | None = None,
+    ):
         self.design = design
         self.feedforward = bool(feedforward)
+        if integral is not None and not isinstance(integral, IntegralAction):
+            raise ProblemDefinitionError(
+                f"must be an IntegralAction or None, found {type(integral).__name__}",
+                "integral",
+                integral,
+            )
+        self.integral = integral
+        #: the model whose inverse dynamics give the feed-forward (the design model unless a
+        #: payload was identified, see :meth:`with_feedforward_model`)
+        self.feedforward_model = design
         self._times: np.ndarray | None = None
         self._u_ff: np.ndarray | None = None
         self._x_d: np.ndarray | None = None
@@ -113,7 +250,7 @@ class Controller(ABC):
         times = np.asarray(times, dtype=float)
         self.design_is_plant = plant is not None and plant.robot is self.design.robot
         self._times = times
-        self._u_ff = self.design.feedforward(times)
+        self._u_ff = self.feedforward_model.feedforward(times)
         if not self.feedforward:  # feedback only: the paper's controller taken literally
             self._u_ff = np.zeros_like(self._u_ff)
         q_d, qd_d, qdd_d = self.design.motion.sample(times)
@@ -138,6 +275,28 @@ class Controller(ABC):
 
     design_is_plant: bool = False
 
+    @property
+    def n_int(self) -> int:
+        """Integral states: m with integral action, else 0 (the state is 2m + n_int long)."""
+        return self.design.m if self.integral is not None else 0
+
+    def _error(self, k: int, x: np.ndarray) -> np.ndarray:
+        """The (augmented) error ``[x - x_d[k]]`` or ``[x[:2m] - x_d[k], z]`` of state x."""
+        n = 2 * self.design.m
+        e = x[:n] - self._x_d[k]
+        return np.concatenate([e, x[n:]]) if self.n_int else e
+
+    def with_feedforward_model(self, model: ReducedModel) -> Controller:
+        """A shallow copy of this (designed) controller whose feed-forward, and computed torque's
+        model terms, come from ``model`` (the same robot with an identified payload); the
+        feedback stays as designed. Unprepared."""
+        import copy
+
+        out = copy.copy(self)
+        out.feedforward_model = model
+        out._times = None
+        return out
+
     @abstractmethod
     def command(self, k: int, x: np.ndarray, plant: ReducedTerms | None = None) -> np.ndarray:
         """Commanded torques u (m,) at time index k and state x (2m,)."""
@@ -149,11 +308,15 @@ class Controller(ABC):
 
     def describe(self) -> dict:
         """What a report needs to say about this controller."""
-        return {
+        out = {
             "name": self.name,
             "payload_aware": self.design_is_plant,
             "feedforward": self.feedforward,
+            "integral": None if self.integral is None else self.integral.describe(),
         }
+        if self.feedforward_model is not self.design:
+            out["feedforward_payload_kg"] = float(self.feedforward_model.robot.payload_mass)
+        return out
 
 
 class LqrController(Controller):
@@ -175,32 +338,41 @@ class LqrController(Controller):
         R,
         design_times: Sequence[float] = (0.0,),
         feedforward: bool = True,
+        integral: IntegralAction | None = None,
     ):
-        super().__init__(design, feedforward)
+        super().__init__(design, feedforward, integral)
         n, m = design.n_x, design.m
         self.Q = _as_matrix(Q, n, "Q")
         self.R = _as_matrix(R, m, "R")
         self.design_times = np.array(sorted(design_times), dtype=float)
+        Q_design = self.Q if integral is None else integral.weights(self.Q, m)
         gains = []
         for ts in self.design_times:
             A, B = linearize_error_dynamics(design, float(ts))
-            gains.append(lqr_gain(A, B, self.Q, self.R)[0])
+            if integral is not None:
+                A, B = augment_linear(A, B)
+            gains.append(lqr_gain(A, B, Q_design, self.R)[0])
         self.gains = np.array(gains)
         self._K = None
 
     @classmethod
     def from_spec(cls, spec, design: ReducedModel) -> LqrController:
-        return cls(design, spec.Q, spec.R, spec.design_times, feedforward=spec.feedforward)
+        return cls(
+            design, spec.Q, spec.R, spec.design_times, feedforward=spec.feedforward,
+            integral=IntegralAction.from_spec(spec),
+        )
 
     def prepare(self, times, plant=None):
         super().prepare(times, plant)
         self._K = _interpolate_schedule(self.design_times, self.gains, np.asarray(times))
 
     def command(self, k, x, plant=None):
-        return self._u_ff[k] - self._K[k] @ (x - self._x_d[k])
+        return self._u_ff[k] - self._K[k] @ self._error(k, x)
 
     def feedback_law(self) -> FeedbackLaw:
-        return FeedbackLaw("gain", "", u_ff=self._u_ff, x_d=self._x_d, gain=self._K)
+        return FeedbackLaw(
+            "gain", "", u_ff=self._u_ff, x_d=self._x_d, gain=self._K, integral=self.integral
+        )
 
     def describe(self):
         return {
@@ -213,20 +385,29 @@ class LqrController(Controller):
 class ComputedTorqueController(Controller):
     """Computed torque with PD: u = M_nn(x)(qddot_d - Kp e_q - Kd e_v) + h_n(x).
 
+    With integral action it is PID: ``- ki z`` is added to the commanded acceleration, with
+    ``ki = kp / T_i`` [1/s^3] (T_i the integral time, default :attr:`default_integral_time`
+    = 0.1 s; the loop ``s^3 + kd s^2 + kp s + ki`` is stable when ``kd > 1 / T_i``, checked:
+    with the default kp = 400, kd = 40 > 10).
+
     Args:
         kp: proportional gains [1/s^2] (scalar or per joint).
         kd: derivative gains [1/s] (scalar or per joint); default 2 sqrt(kp) (critical damping).
+        integral: integral action (None: PD).
     """
 
     name = "computed_torque"
     optional_feedforward = False  # the inverse dynamics are the controller itself
+    #: integral time T_i [s] of the PID when the scenario gives none
+    default_integral_time = 0.1
 
     @classmethod
     def from_spec(cls, spec, design: ReducedModel) -> ComputedTorqueController:
-        return cls(design, spec.kp, spec.kd)
+        integral = IntegralAction.from_spec(spec, cls.default_integral_time)
+        return cls(design, spec.kp, spec.kd, integral=integral)
 
-    def __init__(self, design: ReducedModel, kp=100.0, kd=None):
-        super().__init__(design)
+    def __init__(self, design: ReducedModel, kp=100.0, kd=None, integral=None):
+        super().__init__(design, integral=integral)
         m = design.m
         self.kp = np.broadcast_to(np.asarray(kp, dtype=float), (m,)).copy()
         if kd is None:
@@ -234,21 +415,43 @@ class ComputedTorqueController(Controller):
         self.kd = np.broadcast_to(np.asarray(kd, dtype=float), (m,)).copy()
         if np.any(self.kp <= 0) or np.any(self.kd <= 0):
             raise ControllerError(f"computed-torque gains must be > 0: kp {self.kp}, kd {self.kd}")
+        self.ki = None if integral is None else self.kp / integral.time
+        if integral is not None and np.any(self.kd * integral.time <= 1.0):
+            raise ControllerError(
+                f"PID with integral time {integral.time:g} s is unstable: it needs kd > "
+                f"1 / T_i = {1 / integral.time:g} 1/s, found kd {self.kd.tolist()}; raise kd "
+                "or the integral time"
+            )
+
+    def _design_terms(self, k, x, plant):
+        """M_nn and h_n of the feed-forward model at the actual state (the design model, or
+        the identified payload's: the inverse dynamics are this controller's feed-forward)."""
+        if self.feedforward_model is not self.design:
+            q_d, qd_d, qdd_d = self._q_full
+            x = x[: 2 * self.design.m]
+            return self.feedforward_model.terms_from(x, q_d[k], qd_d[k], qdd_d[k])
+        return super()._design_terms(k, x[: 2 * self.design.m], plant)
 
     def command(self, k, x, plant=None):
         T = self._design_terms(k, x, plant)
         m = self.design.m
-        e = x - self._x_d[k]
+        e = x[: 2 * m] - self._x_d[k]
         a = self._qdd_d[k] - self.kp * e[:m] - self.kd * e[m:]
+        if self.ki is not None:
+            a = a - self.ki * x[2 * m :]
         return T.M_nn @ a + T.h_n
 
     def feedback_law(self) -> FeedbackLaw:
         return FeedbackLaw(
-            "computed_torque", "Mh", x_d=self._x_d, qdd_d=self._qdd_d, kp=self.kp, kd=self.kd
+            "computed_torque", "Mh", x_d=self._x_d, qdd_d=self._qdd_d, kp=self.kp, kd=self.kd,
+            ki=self.ki, integral=self.integral,
         )
 
     def describe(self):
-        return {**super().describe(), "kp": self.kp.tolist(), "kd": self.kd.tolist()}
+        out = {**super().describe(), "kp": self.kp.tolist(), "kd": self.kd.tolist()}
+        if self.ki is not None:
+            out["ki"] = self.ki.tolist()
+        return out
 
 
 def _interpolate_schedule(design_times: np.ndarray, values: np.ndarray, times: np.ndarray):
@@ -271,11 +474,17 @@ CONTROLLERS.register("computed_torque", ComputedTorqueController)
 
 
 __all__ = [
+    "ANTI_WINDUP_SCHEMES",
     "CONTROLLERS",
+    "DEFAULT_INTEGRAL_TIME",
+    "INTEGRAL_STARTS",
     "ComputedTorqueController",
     "Controller",
     "FeedbackLaw",
+    "IntegralAction",
     "LqrController",
+    "augment_batched",
+    "augment_linear",
     "linearize_error_dynamics",
     "lqr_gain",
 ]

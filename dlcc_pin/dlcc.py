@@ -39,7 +39,8 @@ took. On a monotone problem both give the same grid point: the largest feasible 
 
 A payload for which the controller cannot be designed (the successive Galerkin iteration
 diverges, say) is infeasible for the method: its trial records a ``"design"`` violation with the
-reason, and the search goes on.
+reason, and the search goes on. So is a trial whose state goes non-finite (the closed loop blew
+up): a ``"diverged"`` violation at that time, ``detail`` saying the state went non-finite.
 
 Bisection assumes feasibility is monotone in the payload (a heavier payload needs more torque on
 the same motion). It cannot see a feasible island above an infeasible payload; the scan would stop
@@ -52,6 +53,19 @@ payload mass, ``tau(t, m) = tau0(t) + m tau1(t)`` (RNEA is linear in the inertia
 envelope depends only on the desired joint rates; so the largest m with
 ``tau_min(t) <= tau(t, m) <= tau_max(t)`` at every sample follows in one pass. It is what the
 motors could carry with perfect tracking (no feedback effort).
+
+**Rest bounds.** At rest (zero velocity and acceleration) the torques are gravity on the links
+and the payload's weight, affine in the payload too, and a motor gives at most
+min(tau_s, tau_p) at zero speed. :func:`hold_bound` takes the start and end poses q_d(0),
+q_d(T), where the robot waits before the motion and stops after it: a payload above it is
+infeasible whatever the tracking does, so the search records every trial above it as infeasible
+without simulating it (``Violation("hold", time=0 or T, joint=..., detail="start pose" or
+"end pose")``) and brackets below it; the DLCC is never above it. :func:`static_bound` takes every
+sample of the desired path (gravity only: the figure of MoveIt's ``getMaxPayload`` or Robotics
+Toolbox's ``paycap``); its poses include the hold bound's, so it is <= the hold bound. It is
+reported, not enforced. Both include the q_nr joints' motors and the redundant and locked
+joints' ones, and are infinite when gravity does no work on any actuated joint (the paper's
+planar arm).
 """
 
 from __future__ import annotations
@@ -63,10 +77,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .actuators import check_run, open_loop_torques, prismatic_joints
+from .actuators import check_run, drive_summary, open_loop_torques, prismatic_joints
 from .constraints import FrameTask
 from .controllers import Controller
-from .errors import ControllerError, DlccError, NoFeasiblePayloadError
+from .errors import ControllerError, DlccError, NoFeasiblePayloadError, SimulationError
 from .limits import check_search_size
 from .motor import MotorEnvelope
 from .reduced import ReducedModel
@@ -91,6 +105,8 @@ class EnvelopeExcess:
         rate: the joint's desired rate [rad/s or m/s] (0 for a locked joint).
         stall_torque, no_load_speed: the motor's tau_s [N m or N] and omega_nl [rad/s or m/s].
         prismatic: the joint slides (units N and m/s).
+        peak_torque: the motor's peak tau_p [N m or N] capping the envelope (inf: none); when
+            finite the message gives it, since the limit may be the cap rather than Eq. 32.
     """
 
     joint: str
@@ -101,6 +117,7 @@ class EnvelopeExcess:
     stall_torque: float
     no_load_speed: float
     prismatic: bool = False
+    peak_torque: float = math.inf
 
     @property
     def excess(self) -> float:
@@ -114,7 +131,9 @@ class EnvelopeExcess:
             f"{self.joint} at t = {self.time:.3f} s needs {self.torque:.4g} {force}, its motor "
             f"gives {side} {self.limit:.4g} {force} at {self.rate:.4g} {speed} "
             f"({self.excess:.4g} {force} beyond; stall {self.stall_torque:.4g} {force}, "
-            f"no-load {self.no_load_speed:.4g} {speed})"
+            f"no-load {self.no_load_speed:.4g} {speed}"
+            + (f", peak {self.peak_torque:.4g} {force}" if math.isfinite(self.peak_torque) else "")
+            + ")"
         )
 
 
@@ -213,6 +232,7 @@ def open_loop_bound(
         over = np.maximum(a0 - ahi, alo - a0)  # > 0 outside the envelope [N m or N]
         stall = np.hstack([env.stall_torque for env, _ in groups])
         no_load = np.hstack([env.no_load_speed for env, _ in groups])
+        peak = np.hstack([env.peak_torque for env, _ in groups])
         rates = np.hstack([r for _, r in groups])
         slides = prismatic_joints(empty.robot, names)
 
@@ -220,7 +240,7 @@ def open_loop_bound(
             limit = ahi[k, j] if a0[k, j] > ahi[k, j] else alo[k, j]
             return EnvelopeExcess(names[j], float(t[k]), float(a0[k, j]), float(limit),
                                   float(rates[k, j]), float(stall[j]), float(no_load[j]),
-                                  names[j] in slides)
+                                  names[j] in slides, float(peak[j]))
 
         first = at(*np.argwhere(over > 1e-9)[0])
         worst = at(*np.unravel_index(int(np.argmax(over / stall)), over.shape))
@@ -230,6 +250,206 @@ def open_loop_bound(
     if not math.isfinite(m):
         return OpenLoopBound(math.inf, None, None, True, tau0, tau1, t)
     return OpenLoopBound(m, names[j], float(t[k]), True, tau0, tau1, t)
+
+
+#: a torque per kg of payload at rest smaller than this [N m / kg] is taken as zero: gravity does
+#: no work on that joint (the paper's planar arm in the horizontal plane: ~1e-16 from rounding)
+REST_TORQUE_EPS = 1e-9
+
+#: the poses of the hold bound (:func:`hold_bound`), as ``Violation.detail`` names them
+HOLD_POSES = ("start pose", "end pose")
+
+
+@dataclass(frozen=True)
+class RestBound:
+    """Largest payload the motors hold at rest at some poses of the desired motion: the static
+    torque (gravity on the links and the payload's weight, zero velocity and acceleration)
+    within every actuated joint's envelope at zero speed, ``|tau| <= min(tau_s, tau_p)``.
+
+    ``kind`` ``"hold"`` (:func:`hold_bound`): the start and end poses q_d(0), q_d(T), where the
+    robot waits before the motion and stops after it; a payload above it is infeasible however
+    the motion is tracked (``Violation("hold", ...)``). ``"static"`` (:func:`static_bound`):
+    every sample of the desired path, the figure of MoveIt's ``getMaxPayload`` or Robotics
+    Toolbox's ``paycap`` (no dynamics); it is <= the hold bound, whose poses it includes.
+
+    Attributes:
+        kind: ``"hold"`` or ``"static"``.
+        mass_kg: the bound [kg]: ``inf`` when gravity does no work on any actuated joint (no
+            pose limits it), 0 when the empty robot cannot be held (``feasible_at_zero``).
+        joint: the joint whose motor binds (None when unbounded).
+        time: the time of the binding pose on the desired motion [s] (None when unbounded).
+        pose: ``"start pose"`` or ``"end pose"`` for the hold bound, None for the static one.
+        torque0, torque1: that joint's torque at rest there, of the empty robot [N m or N] and
+            per kg of payload [N m / kg or N / kg] (affine: tau = torque0 + m torque1).
+        limit: the envelope's bound it reaches at zero speed, +-min(tau_s, tau_p) [N m or N].
+        stall_torque, peak_torque: that motor's tau_s and tau_p [N m or N] (tau_p inf: none).
+        feasible_at_zero: the empty robot is held at every pose considered; when not, the
+            joint, pose and torques are those of the pose furthest outside (relative to the
+            motor's torque at rest).
+        prismatic: the joint slides (N instead of N m).
+    """
+
+    kind: str
+    mass_kg: float
+    joint: str | None = None
+    time: float | None = None
+    pose: str | None = None
+    torque0: float = 0.0
+    torque1: float = 0.0
+    limit: float = math.inf
+    stall_torque: float = math.inf
+    peak_torque: float = math.inf
+    feasible_at_zero: bool = True
+    prismatic: bool = False
+
+    @property
+    def bounded(self) -> bool:
+        """Whether some pose limits the payload (``mass_kg`` finite)."""
+        return math.isfinite(self.mass_kg)
+
+    def torque(self, mass: float) -> float:
+        """The binding joint's torque at rest with a payload of ``mass`` [kg] [N m or N]."""
+        return self.torque0 + float(mass) * self.torque1
+
+    def where(self) -> str:
+        """The binding joint and pose in words (``"elbow at the start pose, t = 0.000 s"``)."""
+        if self.joint is None:
+            return "no joint"
+        at = f"the {self.pose}, t = {self.time:.3f} s" if self.pose else f"t = {self.time:.3f} s"
+        return f"{self.joint} at {at}"
+
+    def violation(self, mass: float) -> Violation:
+        """The ``"hold"`` violation of a payload of ``mass`` [kg] above the bound: the binding
+        joint's torque at rest against its limit, at the pose's time, ``detail`` the pose."""
+        return Violation("hold", float(self.time), self.torque(mass), float(self.limit),
+                         self.joint, self.pose)
+
+    def to_dict(self) -> dict:
+        """JSON-ready: ``mass_kg`` None when unbounded (gravity does no work)."""
+        return {
+            "mass_kg": self.mass_kg if self.bounded else None,
+            "joint": self.joint,
+            "time_s": self.time,
+            "pose": self.pose,
+            "torque_at_bound": self.torque(self.mass_kg) if self.bounded else None,
+            "limit": self.limit if self.joint is not None else None,
+            "feasible_at_zero": self.feasible_at_zero,
+        }
+
+    def summary(self) -> str:
+        """One line for the printed summary."""
+        if not self.bounded:
+            return "unbounded (gravity does no work on the actuated joints)"
+        unit = "N" if self.prismatic else "N m"
+        what = "start and end poses" if self.kind == "hold" else "gravity only, every path sample"
+        return (
+            f"{self.mass_kg:.3f} kg ({self.where()}, {abs(self.limit):.4g} {unit} at rest; "
+            f"{what})"
+        )
+
+    def infeasible_error(self) -> NoFeasiblePayloadError:
+        """The error when the empty robot cannot be held (not ``feasible_at_zero``)."""
+        unit = "N" if self.prismatic else "N m"
+        peak = f", peak {self.peak_torque:.4g} {unit}" if math.isfinite(self.peak_torque) else ""
+        what = "at the start or end pose" if self.kind == "hold" else "along the desired path"
+        return NoFeasiblePayloadError(
+            f"the empty robot cannot be held at rest {what}: {self.where()} needs "
+            f"{self.torque0:.4g} {unit} at rest, its motor gives at most "
+            f"{abs(self.limit):.4g} {unit} at zero speed (stall {self.stall_torque:.4g} "
+            f"{unit}{peak}): no payload is feasible",
+            reason=self.violation(0.0) if self.kind == "hold" else None,
+        )
+
+
+def _rest_torques(empty: ReducedModel, motors: MotorEnvelope, joint_motors, q: np.ndarray):
+    """Torques at rest at poses ``q`` (K, n) of every actuated joint: ``(names, tau0, tau1,
+    envelopes)`` with tau0, tau1 (K, J) of the empty robot and per kg of payload [N m or N]
+    (static torques are linear in the inertias, so affine in a point payload), the q_nr joints
+    first, then the redundant and locked joints' motors of ``joint_motors``."""
+    zero = np.zeros_like(q)
+    robots = (empty.robot.with_payload(0.0), empty.robot.with_payload(1.0))
+    full = [r.inverse_dynamics_batch(q, zero, zero) for r in robots]
+    cols = [np.asarray(empty.idx_nr)]
+    envs = [motors]
+    parts = [(full[0][:, cols[0]], full[1][:, cols[0]])]
+    if joint_motors is not None:
+        if joint_motors.redundant is not None:
+            idx = np.asarray(empty.idx_r)[list(joint_motors.redundant_columns)]
+            parts.append((full[0][:, idx], full[1][:, idx]))
+            envs.append(joint_motors.redundant)
+        if joint_motors.locked is not None:
+            lc = list(joint_motors.locked_columns)
+            locked = [r.locked_torques(q, zero, zero)[:, lc] for r in robots]
+            parts.append((locked[0], locked[1]))
+            envs.append(joint_motors.locked)
+    tau0 = np.hstack([a for a, _ in parts])
+    tau1 = np.hstack([b for _, b in parts]) - tau0
+    names = [n for env in envs for n in env.names]
+    return names, tau0, tau1, envs
+
+
+def _rest_bound(
+    kind: str,
+    empty: ReducedModel,
+    motors: MotorEnvelope,
+    joint_motors,
+    rows: np.ndarray,
+    poses: tuple[str, ...] | None,
+) -> RestBound:
+    """The bound over the desired motion's samples ``rows`` (indices into ``empty.motion``):
+    the largest m >= 0 with |tau0 + m tau1| <= min(tau_s, tau_p) at each of them, in one pass."""
+    if empty.robot.payload_mass != 0.0:
+        empty = empty.with_robot(empty.robot.with_payload(0.0))
+    motion = empty.motion
+    q = np.asarray(motion.q)[rows]
+    t = np.asarray(motion.t)[rows]
+    names, a0, a1, envs = _rest_torques(empty, motors, joint_motors, q)
+    cap = np.hstack([env.rest_torque for env in envs])
+    stall = np.hstack([env.stall_torque for env in envs])
+    peak = np.hstack([env.peak_torque for env in envs])
+    slides = prismatic_joints(empty.robot, names)
+    a1 = np.where(np.abs(a1) <= REST_TORQUE_EPS, 0.0, a1)
+
+    def at(k: int, j: int, mass: float, ok: bool) -> RestBound:
+        # the side that binds: where the payload pushes the torque (or, for an empty robot not
+        # held, the side it is already beyond)
+        upper = a1[k, j] > 0.0 if ok else a0[k, j] > 0.0
+        return RestBound(kind, mass, names[j], float(t[k]),
+                         None if poses is None else poses[k], float(a0[k, j]), float(a1[k, j]),
+                         float(cap[j] if upper else -cap[j]), float(stall[j]), float(peak[j]),
+                         ok, names[j] in slides)
+
+    over = np.maximum(a0 - cap, -cap - a0)  # > 0: the empty robot is not held [N m or N]
+    if np.any(over > 1e-9):
+        k, j = np.unravel_index(int(np.argmax(over / cap)), over.shape)
+        return at(int(k), int(j), 0.0, False)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        up = np.where(a1 > 0, (cap - a0) / a1, np.where(a1 < 0, (-cap - a0) / a1, np.inf))
+    k, j = np.unravel_index(int(np.argmin(up)), up.shape)
+    mass = float(max(up[k, j], 0.0))
+    if not math.isfinite(mass):
+        return RestBound(kind, math.inf)
+    return at(int(k), int(j), mass, True)
+
+
+def hold_bound(empty: ReducedModel, motors: MotorEnvelope, joint_motors=None) -> RestBound:
+    """Largest payload [kg] every actuated joint's motor holds at rest at the start and the end
+    pose of the desired motion, q_d(0) and q_d(T) (:class:`RestBound`, ``kind="hold"``): the
+    q_nr joints (``motors``) and, with ``joint_motors``
+    (:class:`~dlcc_pin.actuators.JointMotors`), the redundant and locked joints' motors. Exact:
+    torques at rest are affine in the payload mass, so one pass over the two poses."""
+    last = len(empty.motion.t) - 1
+    return _rest_bound("hold", empty, motors, joint_motors, np.array([0, last]), HOLD_POSES)
+
+
+def static_bound(empty: ReducedModel, motors: MotorEnvelope, joint_motors=None) -> RestBound:
+    """Largest payload [kg] every actuated joint's motor holds at rest (gravity only) at every
+    sample of the desired path (:class:`RestBound`, ``kind="static"``; the joints as in
+    :func:`hold_bound`): the figure MoveIt's ``getMaxPayload`` or Robotics Toolbox's ``paycap``
+    give, without the motion's dynamics. Infinite when gravity does no work on the actuated
+    joints (the paper's planar arm in the horizontal plane)."""
+    return _rest_bound("static", empty, motors, joint_motors,
+                       np.arange(len(empty.motion.t)), None)
 
 
 @dataclass(frozen=True)
@@ -277,6 +497,10 @@ class DlccResult:
         fallback: why root finding gave way to bisection, if it did.
         orientation_tolerance_rad: the orientation tolerance [rad] of a task with orientation
             rows (None for a position-only task).
+        hold: the hold bound (:func:`hold_bound`: the start and end poses at rest); the
+            search never reports a payload above it. None: not computed.
+        static: the static bound (:func:`static_bound`: gravity only, at rest, at every sample
+            of the desired path). None: not computed.
     """
 
     dlcc_kg: float
@@ -297,6 +521,8 @@ class DlccResult:
     found_by: str = ""
     fallback: str | None = None
     orientation_tolerance_rad: float | None = None
+    hold: RestBound | None = None
+    static: RestBound | None = None
 
     @property
     def simulations(self) -> int:
@@ -336,10 +562,48 @@ class DlccResult:
             },
             "trials": [t.to_dict() for t in self.trials],
         }
+        for key, bound in (("hold", self.hold), ("static", self.static)):
+            if bound is not None:  # null: unbounded, gravity does no work on the joints
+                out[f"{key}_bound_kg"] = bound.mass_kg if bound.bounded else None
+                out[f"{key}_limit"] = bound.to_dict()
         if self.orientation_tolerance_rad is not None:  # position-only files are unchanged
             out["orientation_tolerance_rad"] = self.orientation_tolerance_rad
             out["full_load"]["max_orientation_error_rad"] = self.full_load.max_orientation_error
+        drive = drive_summary(self.full_load)  # the base's drive, when [base_drive] gives it
+        if drive is not None:
+            out["full_load"]["base_drive"] = drive
         return out
+
+
+#: ``[controller] design``: ``"once"`` (feedback and feed-forward designed once, for the empty
+#: robot or ``design_payload_kg``) or ``"identified"`` (the feedback designed once, the
+#: feed-forward with the payload identified at rest, :func:`identify_payload`)
+DESIGN_MODES = ("once", "identified")
+
+
+def identify_payload(empty: ReducedModel, plant: ReducedModel, error: float = 0.0) -> float:
+    """The payload mass [kg] a robot identifies from its holding torques at the start pose: the
+    plant's static torques on the non-redundant joints at q_d(0) (zero rates and
+    accelerations, what the motors measure while the robot holds the load still) less the
+    empty model's, fitted by least squares to the torque per kilogram of payload (the weight's
+    regressor J' g, from the model with 1 kg), times ``1 + error`` (a relative identification
+    error). Exact on the nominal model. 0 when gravity does no work on those joints at that
+    pose (a horizontal arm): the payload is not identifiable at rest.
+    """
+    q0 = empty.motion.sample(0.0)[0][None, :]
+    zero = np.zeros_like(q0)
+    nr = empty.idx_nr
+
+    def static(robot):
+        return robot.inverse_dynamics_batch(q0, zero, zero)[0, nr]
+
+    tau_e = static(empty.robot)
+    per_kg = static(empty.robot.with_payload(1.0)) - tau_e
+    measured = static(plant.robot) - tau_e
+    scale = float(per_kg @ per_kg)
+    if not scale > 1e-18 * max(1.0, float(tau_e @ tau_e)):
+        return 0.0
+    return max(0.0, float(per_kg @ measured) / scale * (1.0 + error))
 
 
 class DlccProblem:
@@ -358,6 +622,9 @@ class DlccProblem:
             ``orientation_tolerance`` [rad] bounds a task's orientation rows.
         payload_aware: design the controller with each trial payload in its model (False, the
             default: designed once, before the search, for ``design_payload_kg``).
+        design: ``"once"`` or ``"identified"`` (:data:`DESIGN_MODES`: the feedback designed
+            once, the feed-forward with the payload identified at rest,
+            :func:`identify_payload`, with the relative ``identification_error``).
         design_payload_kg: payload [kg] in the model of the designed-once controller (the
             scenario's ``m_min`` when larger than 0, else the empty robot).
         joint_motors: motors of the redundant and locked joints
@@ -376,6 +643,8 @@ class DlccProblem:
         payload_aware: bool = False,
         design_payload_kg: float = 0.0,
         joint_motors=None,
+        design: str = "once",
+        identification_error: float = 0.0,
         **changes,
     ):
         self.options = options_with(SimulationOptions, options, changes)
@@ -387,6 +656,12 @@ class DlccProblem:
         self.motors = motors
         self.controller_factory = controller_factory
         self.payload_aware = bool(payload_aware)
+        if design not in DESIGN_MODES:
+            raise DlccError(f"design must be one of {', '.join(DESIGN_MODES)}, got {design!r}")
+        if design == "identified" and self.payload_aware:
+            raise DlccError("design 'identified' and payload_aware exclude each other")
+        self.design = design
+        self.identification_error = float(identification_error)
         self.design_payload_kg = float(design_payload_kg)
         if not (self.design_payload_kg >= 0.0 and math.isfinite(self.design_payload_kg)):
             raise DlccError(f"design_payload_kg must be >= 0 kg, got {design_payload_kg}")
@@ -422,6 +697,16 @@ class DlccProblem:
         designed once for ``design_payload_kg`` (built on first use, then reused)."""
         if self.payload_aware:
             return self.controller_factory(plant)
+        if self.design == "identified":
+            once = self._designed_once()
+            m_id = identify_payload(self.empty, plant, self.identification_error)
+            return once.with_feedforward_model(
+                self.empty.with_robot(self.empty.robot.with_payload(m_id))
+            )
+        return self._designed_once()
+
+    def _designed_once(self) -> Controller:
+        """The controller designed once for ``design_payload_kg`` (built on first use)."""
         if self._empty_controller is None:
             design = self.empty
             if self.design_payload_kg > 0.0:
@@ -440,6 +725,16 @@ class DlccProblem:
                 "design_payload_kg": None,
                 "design_description": "redesigned for every payload tried, with that payload "
                 "in its model",
+            }
+        if self.design == "identified":
+            return {
+                "payload_aware": False,
+                "design": "identified",
+                "design_payload_kg": self.design_payload_kg,
+                "identification_error": self.identification_error,
+                "design_description": "feedback designed once, before the search, for the "
+                "empty robot; feed-forward with the payload identified from the holding "
+                f"torques at the start pose (relative error {self.identification_error:g})",
             }
         return {
             "payload_aware": False,
@@ -475,6 +770,15 @@ class DlccProblem:
 
     def open_loop_bound(self) -> OpenLoopBound:
         return open_loop_bound(self.empty, self.motors, joint_motors=self.joint_motors)
+
+    def hold_bound(self) -> RestBound:
+        """The payload every motor holds at rest at the start and end poses
+        (:func:`hold_bound`, the redundant and locked joints' motors included)."""
+        return hold_bound(self.empty, self.motors, joint_motors=self.joint_motors)
+
+    def static_bound(self) -> RestBound:
+        """Gravity only, at rest, at every sample of the desired path (:func:`static_bound`)."""
+        return static_bound(self.empty, self.motors, joint_motors=self.joint_motors)
 
 
 def _orientation_tolerance(problem) -> float | None:
@@ -564,9 +868,15 @@ class _Search:
         self.start = time.perf_counter()
         self.problem, self.opts = problem, opts
         self.bound = problem.open_loop_bound()
+        # the rest bounds (a problem without them, as in tests, has none)
+        hold, static = getattr(problem, "hold_bound", None), getattr(problem, "static_bound", None)
+        self.hold: RestBound | None = hold() if callable(hold) else None
+        self.static: RestBound | None = static() if callable(static) else None
+        self.top = self._hold_index()
         self.trials: list[Trial] = []
         self.runs: dict[int, SimulationResult] = {}
         self.failed_designs: dict[int, Violation] = {}
+        self.held: dict[int, Violation] = {}  # trials above the hold bound (not simulated)
         self.bar = _progress(opts.progress, opts.method)
         self.use_margins = opts.root_finding and opts.method == "bisection"
         self.cap = MARGIN_CAP if self.use_margins else None
@@ -576,9 +886,40 @@ class _Search:
         """The payload [kg] of grid index k."""
         return round(self.opts.m_min + k * self.opts.precision, 10)
 
+    def _hold_index(self) -> int | None:
+        """The largest grid index whose payload the hold bound allows (-1: not even m_min;
+        None: no hold bound, or an unbounded one)."""
+        h = self.hold
+        if h is None or not h.bounded:
+            return None
+        if not h.feasible_at_zero:
+            return -1
+        return max(-1, math.floor((h.mass_kg - self.opts.m_min) / self.opts.precision + 1e-9))
+
+    def above_hold(self, k: int) -> bool:
+        """Grid index k's payload exceeds the hold bound: infeasible without a run."""
+        return self.top is not None and k > self.top
+
+    def violation_of(self, k: int) -> Violation | None:
+        """The violation of the infeasible trial at grid index k (None: none recorded)."""
+        if k in self.runs:
+            return self.runs[k].violation
+        return self.failed_designs.get(k, self.held.get(k))
+
+    def hold_trial(self, k: int) -> bool:
+        """Record grid index k as infeasible by the hold bound (no simulation); False."""
+        if k not in self.held:
+            mass = self.grid(k)
+            v = self.hold.violation(mass)
+            self.held[k] = v
+            self.trials.append(Trial(mass, False, v, math.nan, math.nan, 0.0))
+            self._show(f"{mass:.3f} kg above the hold bound")
+        return False
+
     def run_batch(self, ks: list[int]) -> list[bool]:
         """Simulate the grid indices ks (in the pool, when there is one); their verdicts."""
-        todo = [k for k in dict.fromkeys(ks) if k not in self.runs and k not in self.failed_designs]
+        todo = [k for k in dict.fromkeys(ks) if k not in self.runs
+                and k not in self.failed_designs and not self.above_hold(k)]
         if self.pool.size and len(todo) > 1:
             masses = [self.grid(k) for k in todo]
             for k, (res, elapsed) in zip(todo, self.pool.map(masses), strict=True):
@@ -592,10 +933,12 @@ class _Search:
             return self.runs[k].feasible
         if k in self.failed_designs:
             return False
+        if self.above_hold(k):
+            return self.hold_trial(k)
         t0 = time.perf_counter()
         try:
             res = self.problem.simulate(self.grid(k), margin_cap=self.cap if margin else None)
-        except ControllerError as exc:
+        except (ControllerError, SimulationError) as exc:
             res = exc
         return self.record(k, res, time.perf_counter() - t0)
 
@@ -608,6 +951,16 @@ class _Search:
             self.failed_designs[k] = v
             self.trials.append(Trial(mass, False, v, math.nan, math.nan, elapsed))
             self._show(f"{mass:.3f} kg design failed")
+            return False
+        if isinstance(res, SimulationError):
+            # the closed loop blew up before the divergence check saw it: infeasible (a
+            # "diverged" trial without a run, kept with the design failures), not the search's end
+            limit = getattr(getattr(self.problem, "options", None), "divergence_error", math.nan)
+            t = math.nan if res.t is None else float(res.t)
+            v = Violation("diverged", t, math.inf, limit, None, f"the state went non-finite: {res}")
+            self.failed_designs[k] = v
+            self.trials.append(Trial(mass, False, v, math.nan, math.nan, elapsed))
+            self._show(f"{mass:.3f} kg diverged (non-finite state)")
             return False
         self.runs[k] = res
         self.trials.append(
@@ -651,7 +1004,7 @@ class _Search:
         if limiting_run is not None:
             limiting = limiting_run.violation
         else:
-            limiting = self.failed_designs.get(hi) if hi is not None else None
+            limiting = self.violation_of(hi) if hi is not None else None
         return DlccResult(
             dlcc_kg=self.grid(lo),
             precision_kg=float(self.opts.precision),
@@ -671,35 +1024,46 @@ class _Search:
             capped=hi is None,
             found_by=found_by,
             fallback=fallback,
+            hold=self.hold,
+            static=self.static,
         )
 
 
 def _search_grid(s: _Search) -> tuple[int, int | None, str, str | None]:
     """Run the search's method on the grid: ``(lo, hi, found_by, fallback)``, lo the largest
-    feasible index found, hi the infeasible one above it (None: capped at m_max)."""
+    feasible index found, hi the infeasible one above it (None: capped at m_max).
+
+    The hold bound caps the bracket: the methods search up to the last grid index it allows
+    (``k_top``), and the index above, infeasible by the hold bound, is recorded without a run."""
     opts = s.opts
     k_cap = math.floor((opts.m_max - opts.m_min) / opts.precision + 1e-9)
+    k_top = k_cap if s.top is None else min(k_cap, s.top)
     found_by, fallback = opts.method, None
     guess = s.bound.mass_kg if math.isfinite(s.bound.mass_kg) else 1.0
-    first = min(max(1, math.ceil((guess * 1.02 - opts.m_min) / opts.precision)), k_cap)
+    first = min(max(1, math.ceil((guess * 1.02 - opts.m_min) / opts.precision)), max(k_top, 0))
     if s.pool.size:
         s.run_batch([0, first])
     if not s.run(0):
-        v = s.runs[0].violation if 0 in s.runs else s.failed_designs[0]
+        v = s.violation_of(0)
         raise NoFeasiblePayloadError(
             f"infeasible already at the smallest payload {opts.m_min:g} kg: {v}", reason=v
         )
     if opts.method == "scan":
         k = 0
-        while k < k_cap and s.run(k + 1):
+        while k < k_cap and s.run(k + 1):  # above the hold bound: infeasible, no run
             k += 1
         return k, (k + 1 if k < k_cap else None), found_by, fallback
-    if s.use_margins:
+    if k_top == 0:  # the hold bound allows m_min only
+        lo, hi = 0, None
+    elif s.use_margins:
         pair = s.run_batch if s.pool.size else None
-        lo, hi, fallback = _root_search(s.run, s.runs, first, k_cap, pair)
+        lo, hi, fallback = _root_search(s.run, s.runs, first, k_top, pair)
         found_by = "brent" if fallback is None else "bisection"
     else:
-        lo, hi = _bracket(s.run, 0, first, k_cap)
+        lo, hi = _bracket(s.run, 0, first, k_top)
+    if hi is None and k_top < k_cap:  # reached the hold bound: the next index cannot be held
+        hi = lo + 1
+        s.run(hi)
     if hi is not None:
         if s.bar is not None:
             s.bar.total = len(s.trials) + max(1, math.ceil(math.log2(max(hi - lo, 1))))
@@ -759,7 +1123,7 @@ class _Margins:
         ok = self.run(k, not last)
         res = self.runs.get(k)
         if res is None:
-            return ok, None, f"no margin at trial {k} (controller design failed)"
+            return ok, None, f"no margin at trial {k} (design failed or state non-finite)"
         if not ok and not self.searched and res.margins:
             # the constraint this payload exceeds (the largest ratio) is the one whose margin
             # crosses 1 at the answer; others (a joint limit that relaxes with the payload,
@@ -889,12 +1253,12 @@ _WORKER_PROBLEM: list = []  # the problem the forked workers simulate (inherited
 
 
 def _simulate_in_worker(args: tuple[float, float | None]):
-    """A trial in a worker process: (result or ControllerError, elapsed [s])."""
+    """A trial in a worker process: (result, ControllerError or SimulationError, elapsed [s])."""
     mass, cap = args
     t0 = time.perf_counter()
     try:
         res = _WORKER_PROBLEM[0].simulate(mass, margin_cap=cap)
-    except ControllerError as exc:
+    except (ControllerError, SimulationError) as exc:
         res = exc
     return res, time.perf_counter() - t0
 
@@ -945,8 +1309,11 @@ __all__ = [
     "DlccResult",
     "EnvelopeExcess",
     "OpenLoopBound",
+    "RestBound",
     "SearchOptions",
     "Trial",
     "find_dlcc",
+    "hold_bound",
     "open_loop_bound",
+    "static_bound",
 ]

@@ -21,6 +21,11 @@ the path at 0 kg, while the law as designed carries at least the LQR's payload
 coefficients are interpolated linearly in time (V is linear in them). Each design starts from
 the LQR of its own linearisation (the paper's initial controller).
 
+With integral action (:class:`~dlcc_pin.controllers.IntegralAction`) the design runs on the
+augmented error ``y = [e, z]`` (3m states; ``zdot = e_q``, ``g = [0; M_nn^-1; 0]``), V is a
+function of y and the law reads the velocity rows of its gradient as before; the default box of
+the integral states is +-(position half width x integral time) [rad s or m s].
+
 Galerkin domain: a box of *errors*, ``domain`` (default :data:`DEFAULT_ERROR_HALF_WIDTHS` per
 position / velocity error), or with ``domain_frame="absolute"`` a box of absolute states (the
 paper's Eq. 44 literally) turned into errors around the desired state at each design time.
@@ -34,7 +39,14 @@ from typing import Literal
 import numpy as np
 
 from .basis import monomial_basis
-from .controllers import Controller, FeedbackLaw, _as_matrix, _interpolate_schedule
+from .controllers import (
+    Controller,
+    FeedbackLaw,
+    IntegralAction,
+    _as_matrix,
+    _interpolate_schedule,
+    augment_batched,
+)
 from .errors import ControllerError, ProblemDefinitionError
 from .ghjb import GhjbOptions, GhjbProblem, GhjbSolution, solve_ghjb
 from .quadrature import QuadratureSpec
@@ -70,6 +82,8 @@ class GhjbDesignOptions:
         solver: tolerance (the paper's delta), iteration limit and divergence guards of
             :func:`~dlcc_pin.ghjb.solve_ghjb` (:class:`~dlcc_pin.ghjb.GhjbOptions`; the
             controller's default tolerance is 1e-2, the paper's).
+        integral: integral action (None: without); its states extend the box (``domain``
+            then lists 3m pairs when given).
     """
 
     degrees: tuple[int, ...] = (2,)
@@ -80,6 +94,7 @@ class GhjbDesignOptions:
     input_matrix: Literal["actual", "design"] = "actual"
     quadrature: QuadratureSpec = field(default_factory=QuadratureSpec)
     solver: GhjbOptions = field(default_factory=lambda: GhjbOptions(tol=1e-2))
+    integral: IntegralAction | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "degrees", tuple(int(d) for d in self.degrees))
@@ -114,6 +129,18 @@ class GhjbDesignOptions:
                 )
 
 
+def _input_matrix(spec) -> str:
+    """``[controller] input_matrix``: ``"auto"`` (the default) is ``"design"`` for a design
+    with integral action and one design time (the integrator's torque stays the designed one
+    along the motion: on ur5_rail, designed once, 16.68 kg against 6.98 kg with "actual"),
+    else ``"actual"`` (the earlier default, kept for the paper's designed-once flow)."""
+    mode = getattr(spec, "input_matrix", "actual")
+    if mode != "auto":
+        return mode
+    one = len(tuple(spec.design_times)) == 1
+    return "design" if getattr(spec, "integral", False) and one else "actual"
+
+
 class GhjbController(Controller):
     """Successive-Galerkin HJB feedback on the tracking error (see the module docstring).
 
@@ -139,23 +166,32 @@ class GhjbController(Controller):
             raise ProblemDefinitionError(
                 f"must be a GhjbDesignOptions, found {type(opts).__name__}", "options", opts
             )
-        super().__init__(design, opts.feedforward)
+        super().__init__(design, opts.feedforward, opts.integral)
         self.options = opts
         n, m = design.n_x, design.m
         self.Q = _as_matrix(Q, n, "Q")
         self.R = _as_matrix(R, m, "R")
         self.Rinv = np.linalg.inv(self.R)
+        integral = opts.integral
+        #: the weight of the (augmented) design state
+        self.Q_design = self.Q if integral is None else integral.weights(self.Q, m)
+        n += self.n_int
         domain_frame = opts.domain_frame
         if opts.domain is None:
             hp, hv = DEFAULT_ERROR_HALF_WIDTHS
-            domain = np.array([(-hp, hp)] * m + [(-hv, hv)] * m, dtype=float)
+            pairs = [(-hp, hp)] * m + [(-hv, hv)] * m
+            if integral is not None:
+                hz = hp * integral.time
+                pairs += [(-hz, hz)] * m
+            domain = np.array(pairs, dtype=float)
             domain_frame = "error"
         else:
             domain = np.asarray(opts.domain, dtype=float)
         if domain.shape != (n, 2):
+            states = "[q_nr, qdot_nr, z]" if integral is not None else "[q_nr, qdot_nr]"
             raise ControllerError(
                 f"Galerkin domain: expected {n} (low, high) pairs for the "
-                f"states [q_nr, qdot_nr], found shape {domain.shape}"
+                f"states {states}, found shape {domain.shape}"
             )
         self.domain = domain
         self.domain_frame = domain_frame
@@ -181,9 +217,10 @@ class GhjbController(Controller):
             domain_frame=spec.domain_frame,
             design_times=tuple(spec.design_times),
             feedforward=spec.feedforward,
-            input_matrix=getattr(spec, "input_matrix", "actual"),
+            input_matrix=_input_matrix(spec),
             quadrature=QuadratureSpec(kind=spec.quadrature),
             solver=GhjbOptions(tol=spec.tol, max_iter=spec.max_iter),
+            integral=IntegralAction.from_spec(spec),
         )
         return cls(design, spec.Q, spec.R, options)
 
@@ -192,6 +229,8 @@ class GhjbController(Controller):
         if self.domain_frame != "absolute":
             return self.domain
         x_d = self.design.desired_state(ts)[0]
+        if self.n_int:  # the integral states' box is a box of integrals in both frames
+            x_d = np.concatenate([x_d, np.zeros(self.n_int)])
         box = self.domain - x_d[:, None]
         if np.any(box[:, 0] >= 0) or np.any(box[:, 1] <= 0):
             raise ControllerError(
@@ -203,8 +242,18 @@ class GhjbController(Controller):
     def _design_at(self, ts: float) -> GhjbSolution:
         """One design at time ts [s] (paper Fig. 3), from the LQR of its linearisation."""
         f_e, g_e, f_b, g_b = self.design.error_dynamics(ts)
+        if self.n_int:
+            f_b, g_b = augment_batched(f_b, g_b, self.design.m)
+
+            def f_e(y, f=f_b):
+                return f(np.asarray(y, dtype=float)[None])[0]
+
+            def g_e(y, g=g_b):
+                return g(np.asarray(y, dtype=float)[None])[0]
+
         problem = GhjbProblem(
-            f_e, g_e, self.Q, self.R, self.basis, self._box_at(ts), f_batch=f_b, g_batch=g_b
+            f_e, g_e, self.Q_design, self.R, self.basis, self._box_at(ts), f_batch=f_b,
+            g_batch=g_b,
         )
         opts = self.options
         return solve_ghjb(problem, None, quadrature=opts.quadrature, options=opts.solver)
@@ -215,33 +264,40 @@ class GhjbController(Controller):
         self._sched = _interpolate_schedule(self.design_times, values, np.asarray(times))
 
     def command(self, k, x, plant=None):
-        T = None if self._frozen is not None else self._design_terms(k, x, plant)
         m = self.design.m
-        e = x - self._x_d[k]
+        n = 2 * m
+        T = None if self._frozen is not None else self._design_terms(k, x[:n], plant)
+        e = self._error(k, x)  # [e] or [e, z]
         if self._quadratic:
-            grad_v = 2.0 * (self._sched[k][m:] @ e)
+            grad_v = 2.0 * (self._sched[k][m:n] @ e)
         else:
             if len(self.solutions) == 1:
-                grad_v = self.solutions[0].gradient(e)[m:]
+                grad_v = self.solutions[0].gradient(e)[m:n]
             else:
                 grad = self.basis.gradients(e[None, :])[0]  # (N, n)
-                grad_v = (self._sched[k] @ grad)[m:]
+                grad_v = (self._sched[k] @ grad)[m:n]
         if self._frozen is not None:  # g_e(e) of the frozen design model (as designed)
             x_s, q_s, qd_s, qdd_s = self._frozen
-            T = self.design.terms_from(x_s + e, q_s, qd_s, qdd_s)
+            T = self.design.terms_from(x_s + e[:n], q_s, qd_s, qdd_s)
         du = -0.5 * (self.Rinv @ small_solve(T.M_nn, grad_v))
         return self._u_ff[k] + du
 
     def feedback_law(self) -> FeedbackLaw:
-        """Quadratic V with M_nn at the actual state: ``du = -1/2 R^-1 M_nn^-1 (2 P[k][m:] e)``,
-        i.e. ``gain[k] = P[k][m:]``; other laws (a higher-degree V, the frozen design model's
-        input matrix) go through :meth:`command`."""
-        if not self._quadratic or self._frozen is not None:
-            return FeedbackLaw("generic", "M")
+        """Quadratic V: ``du = -1/2 R^-1 M_nn^-1 (2 P[k][m:2m] y)``, i.e. ``gain[k] =
+        P[k][m:2m]``, with M_nn at the actual state or, ``input_matrix = "design"``, of the
+        frozen design model at x_d(t*) + e; a higher-degree V goes through :meth:`command`."""
+        if not self._quadratic:
+            return FeedbackLaw("generic", "M", integral=self.integral)
         m = self.design.m
-        gain = self._sched[:, m:, :]
+        gain = self._sched[:, m : 2 * m, :]
+        frozen_x = frozen_qp = None
+        if self._frozen is not None:  # M_nn of the frozen design model at x_d(t*) + e
+            frozen_x, q_s, qd_s, qdd_s = self._frozen
+            frozen_qp = self.design.robot.to_pinocchio_batch(q_s[None], qd_s[None], qdd_s[None])
+            frozen_qp = frozen_qp[0][0]
         return FeedbackLaw("inertia_gain", "M", u_ff=self._u_ff, x_d=self._x_d, gain=gain,
-                           Rinv=self.Rinv)
+                           Rinv=self.Rinv, integral=self.integral, frozen_x=frozen_x,
+                           frozen_qp=frozen_qp)
 
     def describe(self):
         sols = self.solutions

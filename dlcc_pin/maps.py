@@ -14,8 +14,11 @@ arrives -> :func:`write_map_outputs` (``sweep.json``, ``sweep.md``, ``sweep.csv`
 A worker receives the scenario's *text* and a point's overrides (small, picklable values), never
 heavy objects, and builds its own study with :func:`evaluate_point`. A point is identified by
 :func:`point_key`, a hash of the scenario text, the point's overrides and the package version: a
-rerun into the same folder reuses every stored point with the same key. The key does not read
-the robot files the scenario points to: after editing a URDF, use a new output folder.
+rerun into the same folder reuses every stored point with the same key. The key reads the bytes
+of the one URDF (or xacro) file the scenario's robot is loaded from (:func:`robot_files_digest`;
+an example-robot-data name is resolved to its file), so an edited URDF makes new points; it does
+not read the files that one pulls in (meshes, included xacro files, ``package://`` resources):
+after editing those, use a new output folder.
 
 Error rows: a point whose search fails (no feasible payload, an unreachable motion) is a
 deterministic outcome and is stored and reused (``error_kind = "dlcc"``); a point whose worker
@@ -50,7 +53,7 @@ JSONL_NAME = "sweep.jsonl"
 
 
 def _version() -> str:
-    from . import __version__
+    from ._version import __version__
 
     return __version__
 
@@ -340,12 +343,22 @@ def plan_map(scenario: str | Path, sets: Iterable[str | Axis] = ()) -> MapPlan:
     """The plan for a scenario file and ``--set`` texts (or axes). Every point's overrides are
     applied to the scenario here, so an unknown field or a bad value is reported before any
     computation starts."""
+    from .paths import inspect_path
     from .sweep import apply_variant
+    from .text import quote
 
     path = Path(scenario)
-    if not path.exists():
-        raise ScenarioError(f"scenario file not found: {path}")
-    text = path.read_text()
+    src = quote(str(path), 200)[1:-1]
+    kind, why = inspect_path(path)  # a symlink loop, a name too long: no traceback
+    if kind == "missing" and why == "not found":
+        raise ScenarioError(f"scenario file not found: {src}")
+    if kind != "file" and not (kind == "other" and why and "FIFO" in why):
+        raise ScenarioError(why or "is no scenario file", source=src)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"cannot be read: {getattr(exc, 'strerror', None) or exc}",
+                            source=src) from exc
     source, base_dir = str(path), str(path.resolve().parent)
     sc = scenario_from_text(text, source, base_dir)
     axes = tuple(a if isinstance(a, Axis) else parse_axis(a) for a in sets)
@@ -379,6 +392,12 @@ class PointResult:
         simulations, elapsed_s: the search's closed-loop runs and the point's wall time.
         error, error_kind: why there is no DLCC (see :data:`ERROR_KINDS`).
         version: the package version that computed it; worker: ``host:pid``.
+        limiting_constraint, limiting_time_s: the constraint and time [s] of ``limiting``;
+            open_loop_time_s: when the open-loop bound binds [s].
+        static_bound_kg, static_joint, static_time_s: the static bound (gravity only, at rest,
+            every sample of the path; ``inf``: unbounded), its joint and time [s];
+            hold_bound_kg, hold_joint, hold_time_s: the hold bound (start and end poses at
+            rest), its joint and time [s]. None: not computed (rows of older versions).
     """
 
     key: str
@@ -399,6 +418,15 @@ class PointResult:
     error_kind: str | None = None
     version: str | None = None
     worker: str | None = None
+    limiting_constraint: str | None = None
+    limiting_time_s: float | None = None
+    open_loop_time_s: float | None = None
+    static_bound_kg: float | None = None
+    static_joint: str | None = None
+    static_time_s: float | None = None
+    hold_bound_kg: float | None = None
+    hold_joint: str | None = None
+    hold_time_s: float | None = None
 
     def to_dict(self) -> dict:
         from .report import jsonable
@@ -411,7 +439,7 @@ class PointResult:
         ignored so that older and newer rows read alike)."""
         known = {f.name for f in fields(cls)}
         kw = {k: v for k, v in data.items() if k in known}
-        for k in ("dlcc_kg", "next_infeasible_kg", "open_loop_bound_kg"):
+        for k in (*_MASS_FIELDS, "static_bound_kg", "hold_bound_kg"):
             if isinstance(kw.get(k), str):
                 kw[k] = float(kw[k])
         return cls(**kw)
@@ -424,6 +452,27 @@ class PointResult:
     def reusable(self) -> bool:
         """Reused by a rerun: a result, or an error that computing again would repeat."""
         return self.error is None or self.error_kind in REUSED_ERROR_KINDS
+
+
+_MASS_FIELDS = ("dlcc_kg", "next_infeasible_kg", "open_loop_bound_kg")
+
+
+def _rest_bounds(res) -> dict:
+    """The static and hold bounds of a search (:attr:`~dlcc_pin.dlcc.DlccResult.static`,
+    ``hold``) as :class:`PointResult` fields; none where the search did not compute them."""
+    out: dict = {}
+    static, hold = getattr(res, "static", None), getattr(res, "hold", None)
+    if static is not None:
+        out.update(
+            static_bound_kg=float(static.mass_kg),
+            static_joint=static.joint,
+            static_time_s=static.time,
+        )
+    if hold is not None:
+        out.update(
+            hold_bound_kg=float(hold.mass_kg), hold_joint=hold.joint, hold_time_s=hold.time
+        )
+    return out
 
 
 def _worker_id() -> str:
@@ -503,6 +552,10 @@ def evaluate_point(
         capped=res.capped,
         version=mine,
         worker=_worker_id(),
+        limiting_constraint=None if lim is None else lim.constraint,
+        limiting_time_s=None if lim is None else lim.time,
+        open_loop_time_s=res.open_loop.time,
+        **_rest_bounds(res),
     )
 
 

@@ -24,6 +24,7 @@ import numpy as np
 from .constraints import ConstraintSet
 from .errors import (
     ConstraintError,
+    DlccError,
     JointLimitError,
     ShapeError,
     SingularJacobianError,
@@ -270,7 +271,9 @@ def _arm_coordinates(cset: ConstraintSet) -> list[int]:
     return list(cset.free_coordinates())
 
 
-def reach_diagnosis(cset: ConstraintSet, times, q: np.ndarray) -> str | None:
+def reach_diagnosis(
+    cset: ConstraintSet, times, q: np.ndarray, *, inner: bool = False
+) -> str | None:
     """Say whether a task target lies beyond the arm's reach at some of ``times`` [s].
 
     The *anchor* is the last joint on the chain to the task frame whose origin the arm
@@ -279,6 +282,11 @@ def reach_diagnosis(cset: ConstraintSet, times, q: np.ndarray) -> str | None:
     Prescribed coordinates take their values at each time; other coordinates (a heading, the arm)
     keep those of ``q``; coordinates outside the task rows take the current frame position.
     Returns a message naming the first time out of reach, the distance and the reach, or None.
+
+    ``inner``: also say when the target comes closer to the anchor than the chain can fold (the
+    inner workspace boundary: the longest segment less the others). Only for a motion that
+    already broke down: rows outside the task keep the frame's current position, so the check
+    is a diagnosis there, not a proof.
     """
     import pinocchio as pin
 
@@ -312,11 +320,21 @@ def reach_diagnosis(cset: ConstraintSet, times, q: np.ndarray) -> str | None:
                 J = J @ robot.velocity_map(qt) if robot.base.kind == "planar" else J
                 if np.max(np.abs(J[:, arm]), initial=0.0) < 1e-9:
                     anchor = i
-            reach = sum(
+            segments = [
                 float(np.linalg.norm(origins[k + 1] - origins[k]))
                 for k in range(anchor, len(chain))
-            )
+            ]
+            reach = sum(segments)
+            fold = max(0.0, 2.0 * max(segments, default=0.0) - reach)
             dist = float(np.linalg.norm(target - origins[anchor]))
+            if inner and dist < fold - 1e-9 and first is None:
+                return (
+                    f"the target of {c.name!r} comes inside the inner workspace boundary at "
+                    f"t = {float(t):.4f} s: {one_line(target, 3)} m is {dist:.3f} m from joint "
+                    f"{robot.model.names[chain[anchor]]!r}, closer than the arm can fold (at "
+                    f"least {fold:.3f} m: its longest segment less the others); the arm folds "
+                    f"up there, q = {_named(robot, q)}"
+                )
             if dist > reach + 1e-9:
                 info = (float(t), dist, reach, robot.model.names[chain[anchor]], c.name, target)
                 first = first or info
@@ -348,7 +366,52 @@ def diagnose_failure(cset: ConstraintSet, t: float, q: np.ndarray, t_end: float,
     if message is not None:
         message += f" (the desired motion breaks down at t = {t:.4f} s as the arm stretches)"
         raise UnreachableTargetError(message, t=t, q=np.array(q))
+    message = reach_diagnosis(cset, np.arange(t, min(t_end, t + 10 * dt) + 0.5 * dt, dt), q,
+                              inner=True)
+    if message is not None:
+        message += f" (the desired motion breaks down at t = {t:.4f} s)"
+        raise UnreachableTargetError(message, t=t, q=np.array(q))
     cset.check_condition(cset.jacobian(q), q, t)
+
+
+def _named(robot, q) -> str:
+    """``name = value`` for every paper coordinate of q (rounded)."""
+    return ", ".join(
+        f"{n} = {float(v):.4g}" for n, v in zip(robot.coordinate_names, q, strict=True)
+    )
+
+
+def _breakdown_message(cset: ConstraintSet, t: float, q, scipy_message: str) -> str:
+    """The error of an integration that stopped at t [s] without a clearer diagnosis: when, the
+    configuration, where the task frame and its target are, and the usual causes."""
+    try:
+        J = cset.jacobian(q)
+        s = np.linalg.svd(J, compute_uv=False)
+        cond = math.inf if s[-1] <= 0.0 else float(s[0] / s[-1])
+        cond_text = f"condition {cond:.3g}, refused above {cset.max_condition:.3g}"
+    except (np.linalg.LinAlgError, ValueError, DlccError):
+        cond_text = "its condition not computable"
+    where = ""
+    task = next((c for c in cset.constraints if c.kind == "task" and c.rows), None)
+    if task is not None:
+        try:
+            frame = cset.robot.frame_placement(q, getattr(task, "frame", None)).translation
+            goal = np.array(frame, dtype=float)
+            goal[list(task.rows)] = task.position_target(float(t))[0]
+            where = (
+                f"; the task frame is at {one_line(frame, 4)} m, its target "
+                f"{one_line(goal, 4)} m"
+            )
+        except (np.linalg.LinAlgError, ValueError, DlccError):
+            where = ""
+    why = f" (scipy: {scipy_message.strip()})" if scipy_message else ""
+    return (
+        f"integration of the desired motion stopped at t = {t:.4f} s{why}: the augmented "
+        f"Jacobian J_a is (near) singular there ({cond_text}) or the target sits at the edge "
+        f"of the arm's reach (stretched out or folded up); q = {_named(cset.robot, q)}{where}. "
+        "Move the path away from the workspace boundary (or slow it there), or start on "
+        "another branch (initial configuration)"
+    )
 
 
 def start_offsets(cset: ConstraintSet, q: np.ndarray) -> tuple[float, float]:
@@ -535,6 +598,15 @@ def _integrate(cset: ConstraintSet, q_start, times, duration: float, opts: Motio
     except np.linalg.LinAlgError:
         sol = None
     except _OverBudget as stop:
+        for inner in (False, True):  # an arm stretched or folded past its workspace, first
+            span = np.arange(stop.t, min(times[-1], stop.t + 10 * dt) + 0.5 * dt, dt)
+            message = reach_diagnosis(cset, span, stop.q, inner=inner)
+            if message is not None:
+                raise UnreachableTargetError(
+                    message + f" (the desired motion breaks down at t = {stop.t:.4f} s)",
+                    t=float(stop.t),
+                    q=np.array(stop.q),
+                ) from None
         raise ConstraintError(
             f"the desired motion took {stop.evaluations} integration steps to reach "
             f"t = {stop.t:.6g} s of {duration:g} s, more than {RHS_EVALUATIONS_PER_SAMPLE} per "
@@ -551,8 +623,7 @@ def _integrate(cset: ConstraintSet, q_start, times, duration: float, opts: Motio
             t_bad, q_bad = 0.0, q_start
         diagnose_failure(cset, t_bad, q_bad, float(times[-1]), dt)
         raise SingularJacobianError(
-            f"integration of the desired motion stopped at t = {t_bad:.4f} s "
-            f"({'' if sol is None else sol.message})",
+            _breakdown_message(cset, t_bad, q_bad, "" if sol is None else str(sol.message)),
             t=t_bad,
             q=q_bad,
         )

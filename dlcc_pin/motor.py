@@ -19,10 +19,18 @@ two caps can cross (``tau_max < -tau_p``); :meth:`MotorEnvelope.clip` then gives
 From a URDF (:meth:`MotorEnvelope.from_urdf`): a joint's ``<limit effort>`` is read as its stall
 torque tau_s (the torque available at rest) and its ``<limit velocity>`` as its no-load speed
 omega_nl, so the available torque falls linearly with the joint rate and reaches zero at the URDF
-velocity limit: tau_max(qdot) = effort (1 - qdot / velocity). A URDF velocity limit is usually a
-rated speed rather than a no-load speed, so this reading is conservative near that speed; give
-``[motors]`` data when the motors are known. :func:`placeholder_limits` flags URDFs whose
-limits are obviously placeholders (the same effort and velocity on every joint).
+velocity limit: tau_max(qdot) = effort (1 - qdot / velocity). The URDF's effort is a *maximum*
+(the largest |torque| the joint may be given), so it is also the peak torque: a motor read from a
+URDF never delivers more than its effort, in the braking quadrant either (tau_p = tau_s =
+effort x gear ratio). A URDF velocity limit is usually a rated speed rather than a no-load speed,
+so this reading is conservative near that speed; give ``[motors]`` data when the motors are
+known. :func:`placeholder_limits` flags URDFs whose limits are obviously placeholders (the same
+effort and velocity on every joint).
+
+A rated (safety) figure below the motor's: :meth:`MotorEnvelope.scaled` multiplies the whole
+envelope by a fraction f in (0, 1] (``[motors] torque_fraction``): stall and peak torque both
+times f, the no-load speed unchanged, so tau_min and tau_max are f times the full motor's at every
+rate. At rest a motor gives at most :attr:`MotorEnvelope.rest_torque` = min(tau_s, tau_p).
 """
 
 from __future__ import annotations
@@ -83,23 +91,31 @@ class MotorEnvelope:
         gear_ratio: Sequence[float] | float = 1.0,
         efficiency: float = 1.0,
         names: Sequence[str] = (),
+        peak_torque: Sequence[float] | float | None = None,
     ) -> MotorEnvelope:
-        """Envelope at the joints from motor-side data through gears of ratio N (>= 1)."""
+        """Envelope at the joints from motor-side data through gears of ratio N (>= 1): stall
+        torque tau_s N eta [N m], no-load speed omega_nl / N [rad/s] and, when given, peak torque
+        ``peak_torque`` N eta [N m] (motor side like the stall torque; None: no cap)."""
         N = np.broadcast_to(np.asarray(gear_ratio, dtype=float), np.shape(motor_stall_torque))
         if np.any(N <= 0) or not 0 < efficiency <= 1:
             raise ModelError(
                 f"gear ratio must be > 0 and efficiency in (0, 1], got {N}, {efficiency}"
             )
+        peak = None
+        if peak_torque is not None:
+            peak = np.broadcast_to(np.asarray(peak_torque, dtype=float), N.shape) * N * efficiency
         return cls(
             np.asarray(motor_stall_torque, float) * N * efficiency,
             np.asarray(motor_no_load_speed, float) / N,
             tuple(names),
+            peak,
         )
 
     @classmethod
     def from_urdf(cls, robot, names: Sequence[str], gear_ratio: float = 1.0) -> MotorEnvelope:
         """Envelope of joints ``names`` from the URDF limits of ``robot`` (module docstring):
-        stall torque = effort x gear_ratio [N m], no-load speed = velocity / gear_ratio [rad/s].
+        stall torque = peak torque = effort x gear_ratio [N m] (the effort is a maximum, braking
+        included), no-load speed = velocity / gear_ratio [rad/s].
 
         Raises:
             ModelError: a joint without a usable (finite, > 0) effort or velocity limit.
@@ -113,7 +129,7 @@ class MotorEnvelope:
                     f"joint {n!r} has no usable URDF limits (effort {e}, velocity {v}); give "
                     "[motors] stall_torque and no_load_speed"
                 )
-        return cls.from_gear(eff, vel, gear_ratio, names=names)
+        return cls.from_gear(eff, vel, gear_ratio, names=names, peak_torque=eff)
 
     @property
     def slope(self) -> np.ndarray:
@@ -123,6 +139,28 @@ class MotorEnvelope:
     @property
     def size(self) -> int:
         return int(self.stall_torque.size)
+
+    @property
+    def rest_torque(self) -> np.ndarray:
+        """The largest |torque| [N m] each motor gives at zero speed: min(tau_s, tau_p)."""
+        return np.minimum(self.stall_torque, self.peak_torque)
+
+    def scaled(self, fraction: Sequence[float] | float) -> MotorEnvelope:
+        """The envelope times ``fraction`` f in (0, 1] per joint (or one for all): stall and
+        peak torque times f, the no-load speed kept, so tau_min and tau_max are f times these at
+        every rate (a rated or safety figure below the motor's, module docstring).
+
+        Raises:
+            ModelError: a fraction outside (0, 1] or of the wrong length.
+        """
+        f = np.asarray(fraction, dtype=float)
+        if f.ndim > 1 or (f.ndim == 1 and f.size != self.size):
+            raise ModelError(f"motor data: {f.size} torque fractions for {self.size} motors")
+        if not (np.all(np.isfinite(f)) and np.all(f > 0) and np.all(f <= 1)):
+            raise ModelError(f"motor data: torque fraction must be in (0, 1], got {f}")
+        f = np.broadcast_to(f, self.stall_torque.shape)
+        return MotorEnvelope(self.stall_torque * f, self.no_load_speed.copy(), self.names,
+                             self.peak_torque * f)
 
     @property
     def has_peak(self) -> bool:

@@ -186,7 +186,14 @@ class OutputFolder:
                 raise OutputError(f"{self.out / name} is a folder; the run is not saved", self.out)
         with _signals_held():
             for name in names:
-                os.replace(self.staging / name, self.out / name)
+                try:
+                    os.replace(self.staging / name, self.out / name)
+                except IsADirectoryError as exc:  # a folder of that name appeared meanwhile
+                    raise OutputError(
+                        f"{self.out / name} is a folder (made while the run was being saved): "
+                        f"the run is not saved whole, {self.out} holds files of both runs",
+                        self.out,
+                    ) from exc
                 self.committed[name] = self.out / name
             for name in sorted(old - set(names)):
                 with contextlib.suppress(FileNotFoundError, IsADirectoryError):

@@ -8,6 +8,12 @@ A task with orientation rows adds ``orientation_error`` [rad] (the angle of the 
 orientation error at each sample) and its limit ``orientation_tolerance_rad``.
 The desired motion itself (``q_des``, ``v_des``, ``ee_des`` on its own grid) is in
 ``desired_motion.npz``.
+
+``result.json`` gives, beside the exact open-loop bound, the hold bound (``hold_bound_kg``,
+``hold_limit``: joint, pose, torque and limit; the payload the motors hold at rest at the start
+and end poses, above which the search reports ``"hold"``) and the static bound
+(``static_bound_kg``, ``static_limit``: gravity only, at rest, at every sample of the path);
+``null`` for an unbounded one (gravity does no work on the actuated joints, the planar case).
 """
 
 from __future__ import annotations
@@ -194,6 +200,18 @@ def _orientation_rows(result: DlccResult) -> list[tuple[str, str]]:
     ]
 
 
+def _rest_rows(result: DlccResult) -> list[tuple[str, str]]:
+    """The summary's rest-bound lines: the hold bound (start and end poses at rest; the DLCC
+    never exceeds it) and the static bound (gravity only, at rest, every sample of the path),
+    when the search computed them."""
+    rows = []
+    if result.hold is not None:
+        rows.append(("hold bound", result.hold.summary()))
+    if result.static is not None:
+        rows.append(("static bound", result.static.summary()))
+    return rows
+
+
 def _found_by(result: DlccResult) -> str:
     """How the search found its answer, in words (``[dlcc] method`` and what answered)."""
     if result.answered_by == "brent":
@@ -227,6 +245,7 @@ def summary_table(result: DlccResult, *, name: str = "", paper_kg: float | None 
             if ol.joint is not None
             else f"{ol.mass_kg} kg",
         ),
+        *_rest_rows(result),
         ("tracking tolerance", f"{result.tracking_tolerance_m:g} m"),
         ("full-load max error", f"{result.full_load.max_tracking_error:.4g} m"),
         *_orientation_rows(result),

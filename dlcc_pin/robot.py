@@ -36,6 +36,7 @@ from .errors import (
     UnknownNameError,
     UrdfError,
 )
+from .paths import inspect_path
 from .text import quote, terminal_line
 from .urdf_check import UrdfCheck, check_bodies, check_urdf
 
@@ -111,11 +112,24 @@ def resolve_robot_source(source: str | Path) -> tuple[Path, list[str]]:
     """
     text = str(source)
     erd_name = text[4:] if text.startswith("erd:") else None
-    path = Path(text).expanduser()
-    if erd_name is None and path.exists():
-        if not path.is_file():
-            raise RobotFileNotFoundError(f"robot source {text!r} is a folder, not a URDF file")
-        return path.resolve(), [str(path.resolve().parent)]
+    why = "not found"
+    if erd_name is None:
+        if not text.strip():
+            raise RobotFileNotFoundError(
+                f"robot source {text!r} is empty: give a URDF or xacro file, or the name of an "
+                "example-robot-data robot"
+            )
+        path = Path(text).expanduser()
+        kind, why = inspect_path(path)
+        shown = quote(text, 200)
+        if kind == "file":
+            return path.resolve(), [str(path.resolve().parent)]
+        if kind == "folder":
+            raise RobotFileNotFoundError(f"robot source {shown} is a folder, not a URDF file")
+        if kind == "other":
+            raise RobotFileNotFoundError(f"robot source {shown} {why}: give a URDF or xacro file")
+        if kind == "unusable":
+            raise RobotFileNotFoundError(f"robot source {shown} {why}")
     looks_like_name = erd_name is not None or ("/" not in text and "." not in text)
     if looks_like_name:
         name = erd_name if erd_name is not None else text
@@ -125,6 +139,8 @@ def resolve_robot_source(source: str | Path) -> tuple[Path, list[str]]:
         raise RobotFileNotFoundError(
             f"no example-robot-data robot named {name!r}; available: {', '.join(sorted(names))}"
         )
+    if why != "not found":  # a dangling symlink, a path through a file
+        raise RobotFileNotFoundError(f"robot file {quote(text, 200)} {why}")
     raise RobotFileNotFoundError(f"robot file not found: {text}")
 
 
@@ -171,6 +187,34 @@ def _check_mass_matrix(model: pin.Model, path: Path) -> None:
 
 
 # --- the model ------------------------------------------------------------------------------------
+
+
+def find_frame(model: pin.Model, name: str) -> int:
+    """The id of the frame called ``name`` in ``model``.
+
+    A URDF's links and joints share Pinocchio's one list of frames, so a joint and a link may
+    carry the same name (the Unitree Z1's ``gripperStator``, where Pinocchio's ``getFrameId``
+    raises "Several frames match the filter"): the link's (``BODY``) frame is taken then. Raises
+    :class:`UnknownNameError` (the valid names listed) when no frame has the name, and
+    :class:`ModelError` naming every match when several remain (two frames of the same type).
+    """
+    ids = [i for i, f in enumerate(model.frames) if f.name == name]
+    if len(ids) == 1:
+        return ids[0]
+    if not ids:
+        raise UnknownNameError("frame", name, sorted({f.name for f in model.frames}))
+    bodies = [i for i in ids if model.frames[i].type == pin.FrameType.BODY]
+    if len(bodies) == 1:
+        return bodies[0]
+    found = ", ".join(
+        f"frame {i} ({str(model.frames[i].type).rsplit('.', 1)[-1]}, on joint "
+        f"{model.names[model.frames[i].parentJoint]!r})"
+        for i in ids
+    )
+    raise ModelError(
+        f"{len(ids)} frames are named {name!r}: {found}; no single link (BODY) frame among them "
+        "to take, rename one of them in the URDF"
+    )
 
 
 @dataclass(frozen=True)
@@ -251,10 +295,8 @@ class RobotModel:
         self.payload_mass = float(payload_mass)
         self._empty_model = empty_model if empty_model is not None else model
         self.data = model.createData()
-        if not model.existFrame(ee_frame):
-            raise UnknownNameError("frame", ee_frame, [f.name for f in model.frames])
         self.ee_frame = ee_frame
-        self.ee_frame_id = model.getFrameId(ee_frame)
+        self.ee_frame_id = find_frame(model, ee_frame)
         self._layout()
 
     @property
@@ -328,9 +370,7 @@ class RobotModel:
         """Pinocchio frame id; ``None`` means the end-effector frame."""
         if frame is None:
             return self.ee_frame_id
-        if not self.model.existFrame(frame):
-            raise UnknownNameError("frame", frame, [f.name for f in self.model.frames])
-        return self.model.getFrameId(frame)
+        return find_frame(self.model, frame)
 
     # -- coordinate conversion ------------------------------------------------------------
 
@@ -843,7 +883,7 @@ class RobotModel:
             return cached
         full = self.full_model.copy()
         if self.payload_mass > 0.0:
-            frame = full.frames[full.getFrameId(self.ee_frame)]
+            frame = full.frames[find_frame(full, self.ee_frame)]
             point = pin.Inertia(self.payload_mass, np.zeros(3), np.zeros((3, 3)))
             full.inertias[frame.parentJoint] = full.inertias[
                 frame.parentJoint

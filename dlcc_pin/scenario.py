@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import sys
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +37,7 @@ from .limits import check_motion_size, check_step_count
 from .motion import DesiredMotion, cached_motion, solve_desired_motion
 from .motor import MotorEnvelope, placeholder_limits
 from .orientation import expand_axes, orientation_trajectory, rotation_matrix
+from .paths import inspect_path
 from .reduced import ReducedModel
 from .robot import RobotModel
 from .spec import (
@@ -128,7 +129,17 @@ class Scenario:
         cls, data: Mapping, *, source: str | None = None, base_dir: str | Path | None = None
     ) -> Scenario:
         """Validate a scenario given as a dictionary (the TOML's content)."""
-        return cls(ScenarioSpec.from_table(data, source, base_dir), source)
+        try:
+            spec = ScenarioSpec.from_table(data, source, base_dir)
+        except OSError as exc:  # the spec's one file-system look: is [robot] urdf a file here?
+            name = exc.filename if isinstance(exc.filename, str) else ""
+            why = inspect_path(name)[1] if name else None
+            raise ScenarioError(
+                f"robot source {quote(name, 200)} {why or exc.strerror or exc}",
+                field="robot.urdf",
+                source=source,
+            ) from exc
+        return cls(spec, source)
 
     @property
     def paper(self) -> Mapping[str, Any]:
@@ -205,10 +216,15 @@ def load_scenario(path: str | Path) -> Scenario:
     encoding) without NUL characters."""
     path = Path(path)
     src = quote(str(path))[1:-1]
-    try:
-        if not path.exists():
+    kind, why = inspect_path(path)  # a symlink loop is not "not found", a long name no OSError
+    if kind == "missing":
+        if why == "not found":
             raise ScenarioError(f"scenario file not found: {src}")
-        if path.is_dir():
+        raise ScenarioError(f"scenario file {why}", source=src)
+    if kind == "unusable":
+        raise ScenarioError(why, source=src)
+    try:
+        if kind == "folder":
             raise ScenarioError("is a folder, not a scenario file", source=src)
         size = path.stat().st_size
         if size > MAX_SCENARIO_BYTES:
@@ -507,6 +523,8 @@ def _build(sc: Scenario, robot: RobotModel, motion: DesiredMotion | None) -> Stu
         tolerance=dl.tolerance,
         orientation_tolerance=dl.orientation_tolerance_rad,
         payload_aware=sc.spec.controller.payload_aware,
+        design=sc.spec.controller.design,
+        identification_error=sc.spec.controller.identification_error,
         design_payload_kg=dl.m_min,
         strict_torque=dl.strict_torque,
         dt=dl.dt,
@@ -528,16 +546,28 @@ def _joint_motors(sc: Scenario, robot: RobotModel, empty: ReducedModel) -> Joint
     """The motors of the redundant and locked joints: URDF data unless ``[motors]
     joint_motors`` gives them; ``unactuated`` ones are not checked."""
     mot = sc.spec.motors
+    drive = sc.spec.base_drive  # the base's own drive ([base_drive]); None: assumed strong
     try:
-        return JointMotors.build(
+        base_drive = None if drive is None else drive.build(sc.spec.redundancy.L0)
+        jm = JointMotors.build(
             robot,
             empty.redundant,
             motors={k: tuple(v) for k, v in mot.joint_motors.items()},
             unactuated=mot.unactuated,
             gear_ratio=mot.gear_ratio,
+            base_drive=base_drive,
         )
     except ModelError as exc:
-        raise ScenarioError(str(exc), "motors", sc.source) from exc
+        where = "base_drive" if str(exc).startswith("base drive") else "motors"
+        raise ScenarioError(str(exc), where, sc.source) from exc
+    fraction = mot.torque_fraction
+    if isinstance(fraction, float) and fraction != 1.0:  # one number: every checked motor
+        jm = replace(
+            jm,
+            redundant=None if jm.redundant is None else jm.redundant.scaled(fraction),
+            locked=None if jm.locked is None else jm.locked.scaled(fraction),
+        )
+    return jm
 
 
 def _check_given_motion(motion: DesiredMotion, robot: RobotModel, duration: float, dt: float):
@@ -567,20 +597,34 @@ def _check_names(robot: RobotModel, names, field_name: str, source) -> None:
 
 def _motors(sc: Scenario, robot: RobotModel, empty: ReducedModel) -> MotorEnvelope:
     """The motor envelope of the q_nr joints: the [motors] data or the URDF limits, through
-    the gear ratio (paper Eq. 32)."""
+    the gear ratio (paper Eq. 32); capped at ``peak_torque`` when given (the URDF's effort for
+    URDF motors: a maximum, braking included) and scaled by ``torque_fraction``."""
     names, mot = empty.nonredundant, sc.spec.motors
+    fraction = mot.torque_fraction
+    if isinstance(fraction, tuple) and len(fraction) != len(names):
+        raise ScenarioError(
+            f"{len(fraction)} torque fractions given for {len(names)} joints "
+            f"({', '.join(names)}): give one number, or one per q_nr joint",
+            "motors.torque_fraction",
+            sc.source,
+        )
     if mot.stall_torque is None:
         try:
-            return MotorEnvelope.from_urdf(robot, names, mot.gear_ratio)
+            env = MotorEnvelope.from_urdf(robot, names, mot.gear_ratio)
         except ModelError as exc:
             raise ScenarioError(str(exc), "motors", sc.source) from exc
-    if len(mot.stall_torque) != len(names):
+    elif len(mot.stall_torque) != len(names):
         raise ScenarioError(
             f"{len(mot.stall_torque)} motors given for {len(names)} joints ({', '.join(names)})",
             "motors.stall_torque",
             sc.source,
         )
-    return MotorEnvelope.from_gear(mot.stall_torque, mot.no_load_speed, mot.gear_ratio, names=names)
+    else:
+        env = MotorEnvelope.from_gear(
+            mot.stall_torque, mot.no_load_speed, mot.gear_ratio, names=names,
+            peak_torque=mot.peak_torque,
+        )
+    return env if fraction is None else env.scaled(fraction)
 
 
 def _tracked_line(sc: Scenario, task) -> str:
@@ -709,6 +753,11 @@ def check_scenario(sc: Scenario) -> CheckReport:
             else " (no torque limit binds along the motion)"
         )
         lines.append(f"ok  open-loop bound {ol.mass_kg:.3f} kg{where}")
+        hold = study.problem.hold_bound()
+        if not hold.feasible_at_zero:
+            raise hold.infeasible_error()
+        lines.append(f"ok  hold bound {hold.summary()}")
+        lines.append(f"ok  static bound {study.problem.static_bound().summary()}")
         ctrl = study.controller_factory(study.empty)
         lines.append(f"ok  controller {ctrl.name} designed on the empty robot")
         from .simulate import step_choice

@@ -123,6 +123,11 @@ class SimulationResult:
         orientation_error: the orientation error over the task's orientation rows [rad], (K,)
             (the angle |log3(R_d' R)| with all three rows), or None for a position-only task.
         orientation_tolerance_rad: its limit [rad] (nan for a position-only task).
+        integral: the controller's integral states z = integral(q_nr - q_nr,d) dt [rad s or
+            m s], (K, m), or None without integral action.
+        base_drive: the base drive's arrays (wheel or rail torques, speeds and envelopes,
+            the no-slip reaction; :func:`dlcc_pin.actuators.drive_arrays`), or None without
+            ``[base_drive]``.
         base_forces: U_r, forces on the redundant coordinates [N, N m], (K, n_r); with the
             joints' motors checked (:func:`dlcc_pin.actuators.check_run`) only the root base
             joint's coordinates (``base_coordinate_names``), the redundant joints' torques
@@ -176,6 +181,8 @@ class SimulationResult:
     margins: dict = field(default_factory=dict)
     orientation_error: np.ndarray | None = None
     orientation_tolerance_rad: float = float("nan")
+    integral: np.ndarray | None = None
+    base_drive: dict | None = None
 
     @property
     def margin(self) -> float:
@@ -214,6 +221,8 @@ class SimulationResult:
             "tracking_error": self.tracking_error,
             "base_forces": self.base_forces,
             "x": self.x,
+            **({} if self.integral is None else {"integral": self.integral}),
+            **(self.base_drive or {}),
             **self._joint_arrays(),
             **({} if self.orientation_error is None else
                {"orientation_error": self.orientation_error}),
@@ -414,17 +423,19 @@ def _prepare(
         controller.prepare(grid.stage_times, plant)
     targets = grid.task_targets(task)
 
+    law = controller.feedback_law()
+    n_int = plant.m if law.integral is not None else 0
     if x0 is None:
         x = grid.x_d0.copy()
     else:
         x0 = np.array(x0, dtype=float)
-        if x0.shape != (2 * m,):
-            raise ShapeError("x0", (2 * m,), x0.shape)
+        if x0.shape not in ((2 * m,), (2 * m + n_int,)):
+            raise ShapeError("x0", (2 * m + n_int,), x0.shape)
         x = x0.tolist()
-
-    law = controller.feedback_law()
     fast = grid.fast and law.kind != "generic"
     stage = _stage_function(plant, controller, law, motors, grid, fast)
+    if len(x) < 2 * m + n_int:  # the integrator's start (IntegralAction.start)
+        x += _integral_start(plant, law, stage, grid, x)
     step_record = _step_recorder(plant, task, grid, targets, fast)
     return _Run(plant, controller, motors, grid, targets, fast, stage, step_record, x, opts)
 
@@ -480,7 +491,7 @@ def _integrate(run: _Run) -> _Recording:
                 )
             elif strict_torque and clipped:
                 violation = _torque_violation(
-                    motors, np.array(u), np.array(tau), x[m:], float(t)
+                    motors, np.array(u), np.array(tau), x[m : 2 * m], float(t)
                 )
             if violation is not None:
                 k_cut = k + 1
@@ -509,7 +520,7 @@ def _integrate(run: _Run) -> _Recording:
             if violation is None and u_l != tau_l:
                 if max(abs(a - b) for a, b in zip(u_l, tau_l, strict=True)) > _CLIP_TOL:
                     violation = _torque_violation(
-                        motors, np.array(u_l), np.array(tau_l), x[m:], float(half[j + 2])
+                        motors, np.array(u_l), np.array(tau_l), x[m : 2 * m], float(half[j + 2])
                     )
                     k_cut = k + 1
                     if stop_on_violation and (1.0 + max_torque >= cap or cap == math.inf):
@@ -590,7 +601,8 @@ def _result(run: _Run, rec: _Recording) -> SimulationResult:
     K = len(rec.xs)
     idx_nr = plant.idx_nr
     robot = plant.robot
-    X = np.array(rec.xs, dtype=float).reshape(K, 2 * m)
+    XZ = np.array(rec.xs, dtype=float).reshape(K, -1)
+    X = XZ[:, : 2 * m]
     steps = slice(0, 2 * K, 2)
     q_des, v_des = grid.q_d[steps].copy(), grid.qd_d[steps].copy()
     q, v = q_des.copy(), v_des.copy()
@@ -627,7 +639,38 @@ def _result(run: _Run, rec: _Recording) -> SimulationResult:
         margins=rec.margins,
         orientation_error=None if rec.angs is None else np.array(rec.angs, dtype=float),
         orientation_tolerance_rad=math.nan if rec.angs is None else run.opts.orientation_tolerance,
+        integral=XZ[:, 2 * m :].copy() if XZ.shape[1] > 2 * m else None,
     )
+
+
+def _integral_start(plant: ReducedModel, law: FeedbackLaw, stage, grid, x: list) -> list:
+    """z(0) of a law with integral action: zeros (``start = "zero"``), or ``"settled"``: the
+    integral at which the command at t = 0, at the state x (the desired one by default), equals
+    the plant's inverse dynamics there, ``M_nn qddot_nr,d(0) + h_n``. The command is affine in z
+    there (every law's integral term is), so z(0) solves ``u(0) + J_z z = u_req`` with J_z's
+    columns from the stage itself at unit integrals (no clipping enters: the command is read
+    before the envelope)."""
+    m = plant.m
+    if law.integral.start == "zero":
+        return [0.0] * m
+    q_d, qd_d, qdd_d = grid.q_d[0], grid.qd_d[0], grid.qdd_d[0]
+    T = plant.terms_from(np.array(x), q_d, qd_d, qdd_d)
+    u_req = T.M_nn @ grid.qdd_nr_array[0] + T.h_n
+    u0 = np.array(stage(0, x + [0.0] * m)[1])
+    J = np.empty((m, m))
+    for i in range(m):
+        unit = [0.0] * m
+        unit[i] = 1.0
+        J[:, i] = np.array(stage(0, x + unit)[1]) - u0
+    try:
+        return np.linalg.solve(J, u_req - u0).tolist()
+    except np.linalg.LinAlgError as exc:
+        raise SimulationError(
+            f"the integral action cannot settle at t = 0: its gain on the integral states is "
+            f"singular ({exc}); start it with integral_start = 'zero'",
+            t=0.0,
+            state=np.array(x),
+        ) from exc
 
 # --- what does not depend on the payload or the state, once per motion and step -----------------
 
@@ -838,7 +881,13 @@ def _stage_function(
     cos, sin = math.cos, math.sin
 
     kind = law.kind
-    if m not in (2, 3) or angle:  # numpy on the law's own arrays
+    if kind == "computed_torque":  # its model terms: the feed-forward model's (identified)
+        shared = controller.feedforward_model.robot is plant.robot
+        needs = "" if shared else law.needs
+        dmodel = controller.feedforward_model.robot.model
+        ddata = controller.feedforward_model.robot.data
+    if m not in (2, 3) or angle or law.integral is not None or law.frozen_qp is not None:
+        # numpy on the law's own arrays
         return _stage_many(locals())
     XD = grid.x_d  # the controller's desired state: the same motion at the same times
     if kind in ("gain", "inertia_gain"):
@@ -947,17 +996,25 @@ def _generic_stage(plant, controller, motors, grid):
     """The stage through :meth:`ReducedModel.terms_from` and :meth:`Controller.command` (numpy):
     for non-redundant coordinates inside a planar joint and for laws with no explicit form."""
     m = plant.m
+    n = 2 * m
     q_d, qd_d, qdd_d = grid.q_d, grid.qd_d, grid.qdd_d
+    integral = controller.integral
+    clamp = integral is not None and integral.anti_windup == "clamp"
+    XD = grid.x_d_array
 
     def stage(j, x, h=0.0, d=None):
         if d is not None:
             x = [a + h * b for a, b in zip(x, d, strict=True)]
         xs = np.array(x)
-        terms = plant.terms_from(xs, q_d[j], qd_d[j], qdd_d[j])
+        terms = plant.terms_from(xs[:n], q_d[j], qd_d[j], qdd_d[j])
         u = controller.command(j, xs, terms)
-        tau = u if motors is None else motors.clip(u, xs[m:])
+        tau = u if motors is None else motors.clip(u, xs[m:n])
         acc = terms.acceleration(tau)
-        return x[m:] + acc.tolist(), u.tolist(), tau.tolist(), acc, terms
+        xdot = x[m:n] + acc.tolist()
+        if integral is not None:  # as _stage_many
+            e_q = xs[:m] - XD[j][:m]
+            xdot += (np.where(u != tau, 0.0, e_q) if clamp else e_q).tolist()
+        return xdot, u.tolist(), tau.tolist(), acc, terms
 
     return stage
 
@@ -1066,10 +1123,18 @@ def _stage_many(env: dict):
     ones): the state stays a list (the loop's), the products run in numpy on the controller's
     prepared arrays and the two solves (M_nn of the design model and of the plant) by LAPACK's
     Cholesky (M_nn is a principal block of the mass matrix: symmetric positive definite); above
-    three joints that beats scalar loops."""
+    three joints that beats scalar loops.
+
+    With integral action (``law.integral``) it is the stage of every m: the state is
+    ``[q_nr, qdot_nr, z]``, the gains act on ``y = [e, z]`` (computed torque adds ``- ki z`` to
+    its acceleration) and ``zdot = e_q``, held at 0 for a clipped joint under
+    ``anti_windup = "clamp"``."""
     from scipy.linalg.lapack import dposv
 
     m, law, grid = env["m"], env["law"], env["grid"]
+    n = 2 * m
+    integral = law.integral
+    clamp = integral is not None and integral.anti_windup == "clamp"
     QP, VP, W = env["QP"], env["VP"], env["W"]
     model, data, dmodel, ddata = env["model"], env["data"], env["dmodel"], env["ddata"]
     crba, rnea, cos, sin = env["crba"], env["rnea"], env["cos"], env["sin"]
@@ -1081,9 +1146,13 @@ def _stage_many(env: dict):
         UFF, gain = law.u_ff, law.gain
         G0 = gain[0] if np.all(gain == gain[:1]) else None  # a constant gain: one matrix
         Rinv = np.asarray(law.Rinv) if kind == "inertia_gain" else None
+        frozen = law.frozen_qp is not None
+        if frozen:  # the frozen design model's q (a scratch copy) and state at t*
+            qf, xf = law.frozen_qp.copy(), law.frozen_x
     else:
         QDD = grid.qdd_nr_array  # the same accelerations as the lists of the other stages
         kp, kd = np.asarray(law.kp), np.asarray(law.kd)
+        ki = None if integral is None else np.asarray(law.ki)
 
     def stage(j, x, h=0.0, d=None):
         if d is not None:
@@ -1101,26 +1170,41 @@ def _stage_many(env: dict):
         M = Mp.take(flat).reshape(m, m)
         hn = hp.take(pv)
         xa = np.array(x)
-        e = xa - XD[j]
+        e = xa[:n] - XD[j]
         if kind == "computed_torque":
             if needs:
                 Md = crba(dmodel, ddata, qp).take(flat).reshape(m, m)
                 hd = rnea(dmodel, ddata, qp, vp, W[j]).take(pv)
             else:
                 Md, hd = M, hn
-            u = Md @ (QDD[j] - kp * e[:m] - kd * e[m:]) + hd
+            a = QDD[j] - kp * e[:m] - kd * e[m:]
+            if integral is not None:
+                a = a - ki * xa[n:]
+            u = Md @ a + hd
         else:
-            c = (gain[j] if G0 is None else G0) @ e
+            y = e if integral is None else np.concatenate((e, xa[n:]))
+            c = (gain[j] if G0 is None else G0) @ y
             if kind == "gain":
                 u = UFF[j] - c
+            elif frozen:  # M_nn of the frozen design model at x_d(t*) + e
+                for i, iq in same:
+                    qf[iq] = xf[i] + e[i]
+                for i, iq in angle:
+                    qf[iq], qf[iq + 1] = cos(xf[i] + e[i]), sin(xf[i] + e[i])
+                Md = crba(dmodel, ddata, qf).take(flat).reshape(m, m)
+                u = UFF[j] - Rinv @ spd_solve(Md, c)
             else:
                 Md = crba(dmodel, ddata, qp).take(flat).reshape(m, m) if needs else M
                 u = UFF[j] - Rinv @ spd_solve(Md, c)
-        shift = slope * xa[m:]
+        shift = slope * xa[m:n]
         lo, hi = np.maximum(-ts - shift, -pk), np.minimum(ts - shift, pk)  # Eq. 32, the peak
         tau = np.minimum(np.maximum(u, lo), hi)  # Eq. 33
         acc = spd_solve(M, tau - hn).tolist()
-        return x[m:] + acc, u.tolist(), tau.tolist(), acc, (qp, vp, j, Mp, hp)
+        xdot = x[m:n] + acc
+        if integral is not None:
+            zdot = np.where(u != tau, 0.0, e[:m]) if clamp else e[:m]
+            xdot += zdot.tolist()
+        return xdot, u.tolist(), tau.tolist(), acc, (qp, vp, j, Mp, hp)
 
     def spd_solve(A, b):  # numpy's general solve (and its error) if not positive definite
         _, y, info = dposv(A, b)
@@ -1251,13 +1335,23 @@ def closed_loop_eigenvalues(plant: ReducedModel, controller: Controller, times) 
         plant, controller, law, None, samples, samples.fast and law.kind != "generic"
     )
     m = plant.m
-    out = np.empty((len(times), 2 * m), dtype=complex)
+    n_int = m if law.integral is not None else 0
+    out = np.empty((len(times), 2 * m + n_int), dtype=complex)
     for j in range(len(times)):
 
         def rhs(X, j=j):
             return np.array([stage(j, x)[0] for x in X.tolist()])
 
-        out[j] = np.linalg.eigvals(central_jacobian(rhs, np.array(samples.x_d[j])))
+        jac = central_jacobian(rhs, np.concatenate([samples.x_d[j], np.zeros(n_int)]))
+        if not np.isfinite(jac).all():  # eigvals would raise numpy's LinAlgError
+            raise SimulationError(
+                f"non-finite state derivative at t = {times[j]:.4f} s on the desired state "
+                f"x_d = {np.array(samples.x_d[j])}: the controller's law or the dynamics "
+                "returned a non-finite value (the closed loop's linearisation is not finite)",
+                t=float(times[j]),
+                state=np.array(samples.x_d[j]),
+            )
+        out[j] = np.linalg.eigvals(jac)
     return out
 
 
@@ -1279,13 +1373,57 @@ def stable_step(
     at one configuration can make RK4 diverge (or, with torque clipping, chatter) at another.
     """
     fastest = _fastest_pole(plant, controller, duration, probes)
-    return _auto_step(plant, duration, fastest, dt_max, safety)[0]
+    dt, by = _auto_step(plant, duration, fastest, dt_max, safety)
+    if by == "pole":
+        _check_pole_steps(controller, duration, dt, fastest, safety)
+    return dt
 
 
 def _fastest_pole(plant, controller, duration: float, probes: int = 49) -> float:
     """max |lambda| [1/s] of the closed loop at ``probes`` times along [0, duration]."""
     lam = closed_loop_eigenvalues(plant, controller, np.linspace(0.0, duration, probes))
     return float(np.max(np.abs(lam)))
+
+
+def _levers(controller: Controller) -> tuple[str, str]:
+    """(the setting, what slows the closed loop's fastest pole): named after the controller's
+    own gains or weights."""
+    name = getattr(controller, "name", "")
+    if name == "computed_torque":
+        kp, kd = float(np.max(controller.kp)), float(np.max(controller.kd))
+        return "kp", (
+            f"lower [controller] kp (now {kp:g} 1/s^2: the error poles sit near sqrt(kp) = "
+            f"{math.sqrt(kp):.3g} 1/s) and kd (now {kd:g} 1/s)"
+        )
+    weights = (
+        "a larger [controller] R or smaller position weights in Q (the gains grow as sqrt(Q / R))"
+    )
+    if name == "lqr":
+        return "R", weights
+    if name == "ghjb":
+        return "R", weights + " or a narrower [controller] domain"
+    return "dt_max", f"lower the feedback gains of the controller {name!r}"
+
+
+def _check_pole_steps(controller, duration: float, dt: float, fastest: float, safety: float):
+    """Refuse (:class:`SizeLimitError`, named after the controller's lever) a step set by the
+    fastest pole that takes more RK4 steps than :data:`~dlcc_pin.limits.MAX_RK4_STEPS`."""
+    from .errors import SizeLimitError
+    from .limits import MAX_RK4_STEPS
+
+    steps = duration / dt
+    if steps <= MAX_RK4_STEPS:
+        return
+    key, lever = _levers(controller)
+    raise SizeLimitError(
+        f"the closed loop's fastest pole is {fastest:.3g} 1/s: RK4 stays stable only with "
+        f"|lambda| dt <= {safety:g}, dt = {dt:.3g} s, {steps:.3g} steps per {duration:g} s "
+        f"simulation, beyond the limit of {MAX_RK4_STEPS:,} (a pole up to "
+        f"{safety * MAX_RK4_STEPS / duration:.3g} 1/s fits); {lever}",
+        key,
+        steps,
+        MAX_RK4_STEPS,
+    )
 
 
 def _auto_step(plant, duration: float, fastest: float, dt_max: float, safety: float):
@@ -1316,6 +1454,8 @@ class StepChoice:
         set_by: ``"pole"`` (dt = safety / fastest_pole, rounded down to divide the motion's
             grid step), ``"dt_max"`` (the pole allows more) or ``"dt"`` (a fixed step).
         safety: the bound on |lambda| dt [-]; dt_max: the largest automatic step [s].
+        lever: what slows the fastest pole, in the controller's own settings (``kp`` for
+            computed torque, ``R`` and ``Q`` for LQR and GHJB).
     """
 
     dt: float
@@ -1325,6 +1465,7 @@ class StepChoice:
     set_by: str
     safety: float
     dt_max: float
+    lever: str = ""
 
     #: a loop is stiff when a pole set a step this many times finer than dt_max ...
     STIFF_RATIO = 10.0
@@ -1345,9 +1486,10 @@ class StepChoice:
             f"the closed loop is stiff: its fastest pole, {self.fastest_pole:.3g} 1/s, needs RK4 "
             f"steps of {self.dt:.3g} s, {self.dt_max / self.dt:.0f} times finer than dt_max = "
             f"{self.dt_max:g} s, so every simulation of the search takes {self.steps} steps; "
-            "the usual cause is a high feedback gain on a light joint (the gains grow as "
-            "sqrt(Q / R)): a larger [controller] R, smaller position weights in Q or, for the "
-            "GHJB, a narrower domain slow it (docs/scenario.md, \"Recipes: more robots\")"
+            "the usual cause is a high feedback gain on a light joint: "
+            + (self.lever or "a larger [controller] R, smaller position weights in Q or, for "
+               "the GHJB, a narrower domain")
+            + " slows it (docs/scenario.md, \"Recipes: more robots\")"
         )
 
     def describe(self) -> str:
@@ -1372,10 +1514,14 @@ def step_choice(
     fastest = _fastest_pole(plant, controller, duration)
     if options.dt == "auto":
         dt, by = _auto_step(plant, duration, fastest, options.dt_max, options.safety)
+        if by == "pole":
+            _check_pole_steps(controller, duration, dt, fastest, options.safety)
     else:
         dt, by = float(options.dt), "dt"
     steps = max(1, math.ceil(duration / dt - 1e-9))
-    return StepChoice(dt, steps, duration, fastest, by, options.safety, options.dt_max)
+    return StepChoice(
+        dt, steps, duration, fastest, by, options.safety, options.dt_max, _levers(controller)[1]
+    )
 
 
 __all__ = [

@@ -3,11 +3,12 @@
 ``[scenario]`` -> :class:`MetaSpec`, ``[robot]`` -> :class:`RobotSpec`, ``[task]`` (with
 ``[task.trajectory]``) -> :class:`TaskSpec`, ``[redundancy]`` (with ``base_path``) ->
 :class:`RedundancySpec`, ``[motors]`` -> :class:`MotorsSpec`, ``[controller]`` ->
-:class:`ControllerSpec`, ``[dlcc]`` -> :class:`DlccSpec`, ``[paper]`` -> a :class:`Table`; the
-whole file -> :class:`ScenarioSpec`. Each spec reads and validates its own table in
-``from_table`` (every error names the field: ``[dlcc.tolerance] must be > 0 [m], found -1``), so
-each rule lives once, and :meth:`Spec.to_table` writes it back (overrides are applied to that
-table and parsed again, with the same rules and messages).
+:class:`ControllerSpec`, ``[dlcc]`` -> :class:`DlccSpec`, ``[paper]`` -> a :class:`Table`,
+the optional ``[base_drive]`` -> :class:`BaseDriveSpec`; the whole file ->
+:class:`ScenarioSpec`. Each spec reads and validates its own table in ``from_table`` (every
+error names the field: ``[dlcc.tolerance] must be > 0 [m], found -1``), so each rule lives
+once, and :meth:`Spec.to_table` writes it back (overrides are applied to that table and parsed
+again, with the same rules and messages).
 
 Specs compare by value and hash; :meth:`Spec.content_hash` is the sha256 of a canonical JSON of
 the table (keys sorted, integers written as floats), stable across runs and machines.
@@ -20,15 +21,15 @@ import hashlib
 import json
 import math
 from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .constraints import nonholonomic_kinds
-from .controllers import CONTROLLERS
-from .dlcc import SEARCH_METHODS
+from .controllers import ANTI_WINDUP_SCHEMES, CONTROLLERS, INTEGRAL_STARTS
+from .dlcc import DESIGN_MODES, SEARCH_METHODS
 from .errors import DlccError, ScenarioError, ShapeError, SizeLimitError
 from .ghjb_controller import INPUT_MATRIX_MODES
 from .limits import check_search_size
@@ -611,18 +612,29 @@ class RedundancySpec(Spec):
 @dataclass(frozen=True)
 class MotorsSpec(Spec):
     """``[motors]``: DC-motor data of the ``q_nr`` joints (paper Eq. 32), or none (the URDF's
-    limits); ``gear_ratio`` N turns motor-side data into joint-side ones."""
+    limits); ``gear_ratio`` N turns motor-side data into joint-side ones.
+
+    ``peak_torque`` (optional, with ``stall_torque``): tau_p per ``q_nr`` joint [N m], motor side
+    like the stall torque, > 0; it caps the envelope at +-tau_p (None: the paper's Eq. 32 alone;
+    URDF motors take their effort as the peak). ``torque_fraction`` (optional): f in (0, 1], one
+    number for every checked motor or a list with one per ``q_nr`` joint; the envelope's stall
+    and peak torques are multiplied by f (the no-load speed kept), None meaning 1.
+    """
 
     stall_torque: tuple[float, ...] | None = None
     no_load_speed: tuple[float, ...] | None = None
     gear_ratio: float = 1.0
     joint_motors: Table = field(default_factory=Table)
     unactuated: tuple[str, ...] = ()
+    peak_torque: tuple[float, ...] | None = None
+    torque_fraction: float | tuple[float, ...] | None = None
 
     @classmethod
     def from_table(cls, t: TableReader) -> MotorsSpec:
         stall = t.numbers("stall_torque", positive=True)
         speed = t.numbers("no_load_speed", positive=True)
+        peak = t.numbers("peak_torque", positive=True)
+        fraction = _torque_fraction(t)
         gear = t.number("gear_ratio", 1.0, positive=True)
         sub = t.table("joint_motors")
         joint_motors = Table({
@@ -643,7 +655,40 @@ class MotorsSpec(Spec):
                 t.path,
                 t.source,
             )
-        return cls(stall, speed, gear, joint_motors, unactuated)
+        if peak is not None and stall is None:
+            raise t.error(
+                "peak_torque",
+                "needs stall_torque and no_load_speed: with the URDF limits the peak torque is "
+                "the URDF effort (a maximum); lower it with torque_fraction",
+            )
+        if peak is not None and len(peak) != len(stall):
+            raise t.error(
+                "peak_torque",
+                f"must have one entry per motor, as stall_torque ({len(stall)}), found "
+                f"{len(peak)}",
+            )
+        return cls(stall, speed, gear, joint_motors, unactuated, peak, fraction)
+
+
+def _torque_fraction(t: TableReader) -> float | tuple[float, ...] | None:
+    """``[motors] torque_fraction``: a number in (0, 1] or a list of them (one per ``q_nr``
+    joint, its length checked where the joints are known); None when absent."""
+    key = "torque_fraction"
+    if not t.has(key):
+        t.used.add(key)
+        return None
+    raw = t.raw(key)
+    listed = isinstance(raw, (list, tuple))
+    values = t.numbers(key) if listed else (t.number(key),)
+    if listed and not values:
+        raise t.error(key, "must be a number in (0, 1] or a non-empty list of them, found []")
+    bad = [v for v in values if not 0.0 < v <= 1.0]
+    if bad:
+        raise t.error(
+            key,
+            f"must be in (0, 1] (a fraction of the motor's torque), found {bad[0]:g}",
+        )
+    return values if listed else values[0]
 
 
 #: range of a weight Q or R given as a number, and largest entry of a list or matrix (beyond it
@@ -729,9 +774,15 @@ class ControllerSpec(Spec):
     design_times: tuple[float, ...] = (0.0,)
     payload_aware: bool = False
     feedforward: bool = True
-    input_matrix: str = "actual"
+    input_matrix: str = "auto"
     kp: float = 400.0
     kd: float | None = None
+    integral: bool = True
+    integral_time: float | None = None
+    integral_start: str = "settled"
+    anti_windup: str = "clamp"
+    design: str = "once"
+    identification_error: float = 0.0
 
     @classmethod
     def from_table(cls, t: TableReader) -> ControllerSpec:
@@ -756,9 +807,15 @@ class ControllerSpec(Spec):
             t.numbers("design_times", (0.0,)),
             t.boolean("payload_aware", False),
             t.boolean("feedforward", True),
-            t.string("input_matrix", "actual", choices=INPUT_MATRIX_MODES),
+            t.string("input_matrix", "auto", choices=("auto", *INPUT_MATRIX_MODES)),
             t.number("kp", 400.0, positive=True, unit="1/s^2"),
             t.number("kd", None, positive=True, unit="1/s"),
+            t.boolean("integral", True),
+            t.number("integral_time", None, positive=True, unit="s"),
+            t.string("integral_start", "settled", choices=INTEGRAL_STARTS),
+            t.string("anti_windup", "clamp", choices=ANTI_WINDUP_SCHEMES),
+            t.string("design", "once", choices=DESIGN_MODES),
+            t.number("identification_error", 0.0),
         )
         t.finish(optional=("domain",))
         out._check(t)
@@ -766,6 +823,20 @@ class ControllerSpec(Spec):
 
     def _check(self, t: TableReader) -> None:
         """The rules between keys of the table."""
+        if self.design == "identified" and self.payload_aware:
+            raise t.error(
+                "design",
+                "'identified' designs the feedback once and identifies the payload for the "
+                "feed-forward; payload_aware = true redesigns everything for the exact payload: "
+                "choose one",
+            )
+        if not -1.0 < self.identification_error <= 10.0 or not math.isfinite(
+            self.identification_error
+        ):
+            raise t.error(
+                "identification_error",
+                f"must be a relative error in (-1, 10], found {self.identification_error}",
+            )
         if not self.design_times:
             raise t.error("design_times", "must list at least one time [s]")
         if not self.feedforward and not CONTROLLERS.get(self.type).optional_feedforward:
@@ -877,6 +948,122 @@ def _paper(top: TableReader) -> Table:
     return Table(paper)
 
 
+#: the keys of ``[base_drive]`` by base: a differential drive's wheels, a rail's drive
+_WHEEL_MOTOR_KEYS = ("stall_torque", "no_load_speed", "gear_ratio", "peak_torque")
+_WHEEL_KEYS = ("wheel_radius", "track_width", *_WHEEL_MOTOR_KEYS, "wheel_left", "wheel_right")
+_RAIL_KEYS = ("force_limit", "stall_force", "no_load_speed")
+
+
+@dataclass(frozen=True)
+class BaseDriveSpec(Spec):
+    """``[base_drive]``: the base's own drive (:class:`~dlcc_pin.actuators.BaseDrive`).
+
+    A differential drive (``[robot] base = "planar"`` with ``[redundancy] nonholonomic =
+    "differential_drive"``): ``wheel_radius`` and ``track_width`` [m] and the wheel motors'
+    motor-side ``stall_torque`` [N m], ``no_load_speed`` [rad/s], ``gear_ratio`` (default 1) and
+    optional ``peak_torque`` [N m], for both wheels, overridden per wheel by the tables
+    ``wheel_left`` / ``wheel_right`` (the same four keys). A rail (``base = "prismatic"``):
+    ``force_limit`` [N], and/or the force-speed line ``stall_force`` [N], ``no_load_speed``
+    [m/s]. The table is named ``base_drive`` because ``[robot] base`` is already the base's
+    type. Absent keys are None (left out of the table and its hash).
+    """
+
+    wheel_radius: float | None = None
+    track_width: float | None = None
+    stall_torque: float | None = None
+    no_load_speed: float | None = None
+    gear_ratio: float | None = None
+    peak_torque: float | None = None
+    wheel_left: Table | None = None
+    wheel_right: Table | None = None
+    force_limit: float | None = None
+    stall_force: float | None = None
+
+    @classmethod
+    def from_table(cls, t: TableReader, base: str, nonholonomic: str) -> BaseDriveSpec:
+        """Read ``[base_drive]`` for a robot with base ``base`` and nonholonomic kind
+        ``nonholonomic`` (the keys of the other base kind are refused with the reason)."""
+        if base == "fixed":
+            raise ScenarioError(
+                "a fixed base has no drive: [base_drive] needs base = 'planar' (a differential "
+                "drive) or 'prismatic' (a rail)", t.path, t.source)
+        wheels = base == "planar"
+        mine, other = (_WHEEL_KEYS, _RAIL_KEYS) if wheels else (_RAIL_KEYS, _WHEEL_KEYS)
+        for key in t.data:
+            if key in other and key not in mine:
+                what = ("a rail's key (base = 'prismatic')" if wheels else
+                        "a differential drive's key (base = 'planar')")
+                raise t.error(key, f"is {what}; this {base} base takes {', '.join(mine)}")
+        if wheels:
+            values = {k: t.number(k, positive=True, unit=u) for k, u in (
+                ("wheel_radius", "m"), ("track_width", "m"), ("stall_torque", "N m"),
+                ("no_load_speed", "rad/s"), ("gear_ratio", ""), ("peak_torque", "N m"))}
+            for w in ("wheel_left", "wheel_right"):
+                values[w] = _wheel_motor(t, w) if t.has(w) else None
+            t.finish(optional=("wheel_left", "wheel_right"))
+            out = cls(**values)
+            out._check_wheels(t, nonholonomic)
+        else:
+            values = {k: t.number(k, positive=True, unit=u) for k, u in (
+                ("force_limit", "N"), ("stall_force", "N"), ("no_load_speed", "m/s"))}
+            t.finish()
+            out = cls(**values)
+            if (out.stall_force is None) != (out.no_load_speed is None):
+                key = "no_load_speed" if out.no_load_speed is None else "stall_force"
+                raise t.error(key, "missing: a rail's force-speed line needs both stall_force "
+                              "[N] and no_load_speed [m/s]")
+            if out.force_limit is None and out.stall_force is None:
+                raise t.error("force_limit", "missing: a rail's drive needs force_limit [N] "
+                              "(or stall_force [N] and no_load_speed [m/s])")
+        return out
+
+    def _check_wheels(self, t: TableReader, nonholonomic: str) -> None:
+        if nonholonomic != "differential_drive":
+            raise ScenarioError(
+                "wheels need [redundancy] nonholonomic = 'differential_drive' (the no-slip "
+                "constraint with L0): without it the planar base has no wheels to carry its "
+                "forces", t.path, t.source)
+        for key, unit in (("wheel_radius", "m"), ("track_width", "m")):
+            if getattr(self, key) is None:
+                raise t.error(key, f"missing (a number [{unit}])")
+        for w in ("wheel_left", "wheel_right"):
+            motor = self.wheel_motor(w)
+            for key, unit in (("stall_torque", "N m"), ("no_load_speed", "rad/s")):
+                if motor[key] is None:
+                    raise t.error(key, f"missing: the wheel motors' {key} [{unit}] (motor side; "
+                                  f"here for both wheels, or in [{t.path}.{w}])")
+
+    def wheel_motor(self, wheel: str) -> dict[str, float | None]:
+        """A wheel's motor-side data (``wheel_left`` / ``wheel_right`` over the shared keys;
+        ``gear_ratio`` 1 when not given)."""
+        own = getattr(self, wheel) or {}
+        out = {k: own.get(k, getattr(self, k)) for k in _WHEEL_MOTOR_KEYS}
+        out["gear_ratio"] = 1.0 if out["gear_ratio"] is None else out["gear_ratio"]
+        return out
+
+    def build(self, L0: float):
+        """The :class:`~dlcc_pin.actuators.BaseDrive` (``L0`` [m]: ``[redundancy] L0``)."""
+        from .actuators import WHEELS, BaseDrive
+
+        if self.wheel_radius is None:
+            return BaseDrive.rail(self.force_limit, self.stall_force, self.no_load_speed)
+        motors = {}
+        for w in WHEELS:
+            m = self.wheel_motor(w)
+            motors[w] = tuple(m[k] for k in _WHEEL_MOTOR_KEYS)
+        return BaseDrive.differential(self.wheel_radius, self.track_width, L0, motors)
+
+
+def _wheel_motor(t: TableReader, wheel: str) -> Table:
+    """``[base_drive.wheel_left]`` / ``wheel_right``: one wheel's motor keys."""
+    sub = t.table(wheel)
+    out = {k: sub.number(k, positive=True, unit=u) for k, u in (
+        ("stall_torque", "N m"), ("no_load_speed", "rad/s"), ("gear_ratio", ""),
+        ("peak_torque", "N m"))}
+    sub.finish()
+    return Table({k: v for k, v in out.items() if v is not None})
+
+
 @dataclass(frozen=True)
 class MotionSpec(Spec):
     """Everything that shapes the desired motion (paper Eq. 3-8): the robot table (model,
@@ -903,6 +1090,7 @@ class ScenarioSpec(Spec):
     controller: ControllerSpec
     dlcc: DlccSpec
     paper: Table = field(default_factory=Table)
+    base_drive: BaseDriveSpec | None = None
 
     @classmethod
     def from_table(
@@ -922,7 +1110,11 @@ class ScenarioSpec(Spec):
             DlccSpec.from_table(top.table("dlcc")),
             _paper(top),
         )
-        top.finish()
+        if top.has("base_drive"):  # after [robot] and [redundancy]: its keys depend on them
+            drive = BaseDriveSpec.from_table(
+                top.table("base_drive"), out.robot.base, out.redundancy.nonholonomic)
+            out = replace(out, base_drive=drive)
+        top.finish(optional=("base_drive",))
         return out
 
     def motion_spec(self) -> MotionSpec:
@@ -1003,6 +1195,7 @@ def _trajectory_error(exc: DlccError, spec: TrajectorySpec, keys: dict, source) 
 
 __all__ = [
     "POSITION_AXES",
+    "BaseDriveSpec",
     "ControllerSpec",
     "DlccSpec",
     "MetaSpec",

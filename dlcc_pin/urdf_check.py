@@ -604,7 +604,7 @@ def _outcome_key(
         _, _, looked = _visual_text(path, root, resolver)
     except Exception:  # a refused mesh (MeshOutsideError) or a path the OS rejects
         return None
-    from . import __version__
+    from ._version import __version__
 
     try:  # the installed version, without importing it
         checker = importlib.metadata.version("yourdfpy")

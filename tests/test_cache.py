@@ -135,7 +135,7 @@ def test_every_input_changes_the_key(tmp_path, planar_scenario, planar_study, mo
         Path(meshes[0]).write_bytes(Path(meshes[0]).read_bytes() + b" ")
         assert cache.motion_key(spec, r1, q0) != k1
     assert cache.files_digest([copy / "nope.stl"]) != cache.files_digest([copy / "nope2.stl"])
-    monkeypatch.setattr(dlcc_pin, "__version__", "99.0")
+    monkeypatch.setattr(dlcc_pin._version, "__version__", "99.0")
     assert cache.motion_key(spec, robot, q0) != base
 
 

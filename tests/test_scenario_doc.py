@@ -34,6 +34,9 @@ MINIMAL = {
 
 LINE = {"type": "straight_line", "start": [0.0], "end": [1.0], "duration": 1.0}
 
+_WHEELS = {"wheel_radius": 0.075, "track_width": 0.342, "stall_torque": 0.5,
+           "no_load_speed": 500.0}
+
 # For each documented key: the entries to add to its section (the key with a valid value, plus
 # any companion key a cross-field rule requires).
 SECTION_VALUES: dict[str, dict[str, dict]] = {
@@ -74,6 +77,9 @@ SECTION_VALUES: dict[str, dict[str, dict]] = {
         "stall_torque": {"stall_torque": [10.0, 5.0], "no_load_speed": [3.0, 3.0]},
         "no_load_speed": {"no_load_speed": [3.0, 3.0], "stall_torque": [10.0, 5.0]},
         "gear_ratio": {"gear_ratio": 50.0},
+        "peak_torque": {"peak_torque": [20.0, 8.0], "stall_torque": [10.0, 5.0],
+                        "no_load_speed": [3.0, 3.0]},
+        "torque_fraction": {"torque_fraction": 0.8},
         "joint_motors": {"joint_motors": {"joint3": [10.0, 2.0]}},
         "unactuated": {"unactuated": ["wheel_left"]},
     },
@@ -111,6 +117,29 @@ SECTION_VALUES: dict[str, dict[str, dict]] = {
         "orientation_tolerance": {"orientation_tolerance": 0.02},
     },
     "paper": {"dlcc_kg": {"dlcc_kg": 5.04}},
+    "base_drive": {
+        "wheel_radius": _WHEELS,
+        "track_width": _WHEELS,
+        "stall_torque": _WHEELS,
+        "no_load_speed": _WHEELS,
+        "gear_ratio": {**_WHEELS, "gear_ratio": 20.0},
+        "peak_torque": {**_WHEELS, "peak_torque": 1.0},
+        "wheel_left": {**_WHEELS, "wheel_left": {"stall_torque": 0.6, "gear_ratio": 10.0}},
+        "wheel_right": {**_WHEELS, "wheel_right": {"no_load_speed": 400.0, "peak_torque": 1.0}},
+        "force_limit": {"force_limit": 500.0},
+        "stall_force": {"stall_force": 800.0, "no_load_speed": 1.0},
+    },
+}
+
+# Keys whose cross-table rules need other tables too: (section, key) -> tables merged into
+# MINIMAL first (a differential drive needs the no-slip constraint, a rail a prismatic base).
+_DIFF_DRIVE = {"redundancy": {"nonholonomic": "differential_drive", "L0": 0.4}}
+OTHER_TABLES: dict[tuple[str, str], dict] = {
+    **{("base_drive", k): _DIFF_DRIVE for k in (
+        "wheel_radius", "track_width", "stall_torque", "no_load_speed", "gear_ratio",
+        "peak_torque", "wheel_left", "wheel_right")},
+    ("base_drive", "force_limit"): {"robot": {"base": "prismatic"}},
+    ("base_drive", "stall_force"): {"robot": {"base": "prismatic"}},
 }
 
 # For each trajectory type: the smallest valid parameters, and a valid value per parameter.
@@ -264,6 +293,8 @@ def test_fix_urdf_only_touches_relative_files():
 def test_documented_key_is_accepted(section, key):
     assert key in SECTION_VALUES.get(section, {}), f"no test value for [{section}] {key}"
     data = copy.deepcopy(MINIMAL)
+    for table, entries in copy.deepcopy(OTHER_TABLES.get((section, key), {})).items():
+        data.setdefault(table, {}).update(entries)
     data.setdefault(section, {}).update(copy.deepcopy(SECTION_VALUES[section][key]))
     parse_scenario(data)
 

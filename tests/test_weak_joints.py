@@ -51,6 +51,18 @@ def _problem(robot, cset, q0, nonred):
     return motion, problem
 
 
+def _j3_limits(result, kind: str) -> bool:
+    """j3 limits the payload: its overload in a run (``torque``, the kind of joint said), or,
+    the motion being slow, its motor cannot hold the next payload at rest at the start or end
+    pose (``hold``, issue 19: decided without a run, at most the hold bound is reported)."""
+    lim = result.limiting
+    if lim.joint != "j3":
+        return False
+    if lim.constraint == "hold":
+        return lim.detail in ("start pose", "end pose") and result.dlcc_kg <= result.hold.mass_kg
+    return lim.constraint == "torque" and kind in lim.detail
+
+
 def _line(robot, q0):
     p = robot.frame_position(q0)
     return FrameTask(StraightLine((p[0], p[2]), (p[0] - 0.05, p[2] + 0.03), T), ("x", "z"))
@@ -67,8 +79,7 @@ def test_a_weak_locked_joint_limits_the_payload(tmp_path):
     assert bound.joint == "j3"
     assert bound.mass_kg == pytest.approx(_static_bound(cos_max), rel=0.03)
     result = find_dlcc(problem, precision=0.05, m_max=20.0, progress=False)
-    assert result.limiting.constraint == "torque" and result.limiting.joint == "j3"
-    assert "locked" in result.limiting.detail
+    assert _j3_limits(result, "locked")
     assert result.fallback is None  # the joint-motor margin guided the root finding
     assert result.dlcc_kg == pytest.approx(_static_bound(cos_max), rel=0.05)
     assert result.dlcc_kg < 1.0  # without the check: the 300-400 N m joints carry ~100 kg
@@ -86,8 +97,7 @@ def test_a_weak_redundant_joint_limits_the_payload(tmp_path):
     motion, problem = _problem(robot, cset, q0, ("j1", "j2"))
     cos_max = float(np.max(np.abs(np.cos(motion.q.sum(axis=1)))))
     result = find_dlcc(problem, precision=0.05, m_max=20.0, progress=False)
-    assert result.limiting.constraint == "torque" and result.limiting.joint == "j3"
-    assert "redundant" in result.limiting.detail
+    assert _j3_limits(result, "redundant")
     assert result.dlcc_kg == pytest.approx(_static_bound(cos_max), rel=0.05)
     run = result.full_load
     assert run.redundant_joint_names == ("j3",) and run.base_forces.shape == (len(run.t), 0)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from ..errors import DlccError
+from ..errors import DlccError, OutputError
 from .commands import command_data, command_js, meshcat_module, pack
 from .scene import build_replay_scene
 
@@ -137,15 +137,34 @@ def write_replay_html(robot, result, path: str | Path, *, task=None, **scene_opt
             ``repetitions`` (see :func:`~dlcc_pin.replay.build_replay_scene`).
     """
     path = Path(path)
+    _refuse_folder(path)  # before the page is built (seconds for a long run)
     page = replay_html(robot, result, task=task, **scene_options)
-    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
         tmp.write_text(page, encoding="utf-8")
+        _refuse_folder(path)  # appeared while the page was built
         os.replace(tmp, path)  # whole or not at all
+    except OSError as exc:  # a read-only folder, a full disk, a folder of that name
+        if isinstance(exc, OutputError):
+            raise
+        raise OutputError(
+            f"cannot write the replay page {path}: {exc.strerror or exc}; the previous page, if "
+            "any, is kept",
+            path,
+        ) from exc
     finally:
         tmp.unlink(missing_ok=True)
     return path
+
+
+def _refuse_folder(path: Path) -> None:
+    if path.is_dir():
+        raise OutputError(
+            f"{path} is a folder; the replay page is a file of that name: remove or rename the "
+            "folder (it is left as it is)",
+            path,
+        )
 
 
 def replay_iframe(robot, result, *, task=None, height: int = 480, **scene_options):

@@ -90,8 +90,9 @@ def with_stand_ins(robot):
     gone = [obj for obj in visual.geometryObjects if _gone(obj)]
     joints = {obj.parentJoint for obj in gone}
     for link, _ref in getattr(robot, "missing_visuals", ()):
-        if model.existFrame(link):
-            joints.add(model.frames[model.getFrameId(link)].parentJoint)
+        if model.existFrame(link, pin.FrameType.BODY):  # the link's frame (a joint may share
+            # its name)
+            joints.add(model.frames[model.getFrameId(link, pin.FrameType.BODY)].parentJoint)
     joints.discard(0)
     if not joints and not gone:
         return visual

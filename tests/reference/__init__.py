@@ -1,4 +1,8 @@
-"""Independent reference models for the tests, written without Pinocchio.
+"""Reference models for the tests. The dynamics oracles (``planar_lagrangian``, ``puma_dh``,
+``pendulum_chain``) are written without Pinocchio or dlcc_pin; ``closed_loop`` is not: it is the
+plain loop built on dlcc_pin's own ``ReducedModel.terms_from`` (Pinocchio's CRBA and RNEA) and
+its controllers, independent of the fast simulator only; ``paper_paths`` re-exports
+:mod:`dlcc_pin.paper_paths` next to its own study tools.
 
 - :mod:`tests.reference.planar_lagrangian`: a sympy Lagrangian of the planar mobile manipulator
   (paper Table 1, Eq. 34-38) in the paper's coordinates q = [x_f, y_f, theta0, theta1, theta2].

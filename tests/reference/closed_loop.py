@@ -5,6 +5,11 @@ and ``Controller.command`` at every Runge-Kutta stage, no cached Pinocchio vecto
 equations (paper Eq. 14-15, 31-33) with nothing precomputed beyond the desired samples, so a
 difference between the two shows a bug in the fast one's bookkeeping. It records the same
 SimulationResult (without margins).
+
+Integral action (a controller with ``integral``): the state is ``[q_nr, qdot_nr, z]`` with
+``zdot = q_nr - q_nr,d`` (0 for a joint whose command is clipped under ``anti_windup =
+"clamp"``); a settled start finds z(0) with scipy's root finder on the controller's own
+``command`` (not the library's linear solve through the stage).
 """
 
 from __future__ import annotations
@@ -76,9 +81,14 @@ def reference_simulate(
     x = plant.desired_state(0.0)[0] if x0 is None else np.array(x0, dtype=float)
     if x.shape != (2 * m,):
         raise ShapeError("x0", (2 * m,), x.shape)
+    integral = controller.integral
+    n = 2 * m
+    x_d_nr = np.concatenate([q_d_all[:, idx_nr], qd_d_all[:, idx_nr]], axis=1)
+    if integral is not None:
+        x = np.concatenate([x, _settled(plant, controller, x, q_d_all, qd_d_all, qdd_d_all)])
 
     K = n_steps + 1
-    rec_x = np.empty((K, 2 * m))
+    rec_x = np.empty((K, len(x)))
     rec_tau = np.empty((K, m))
     rec_cmd = np.empty((K, m))
     rec_q = np.empty((K, robot.n))
@@ -94,11 +104,17 @@ def reference_simulate(
 
     def stage(j: int, xs: np.ndarray):
         """Derivative at half-grid index j; also returns command, applied torque and terms."""
-        terms = plant.terms_from(xs, q_d_all[j], qd_d_all[j], qdd_d_all[j])
+        terms = plant.terms_from(xs[:n], q_d_all[j], qd_d_all[j], qdd_d_all[j])
         u = controller.command(j, xs, terms)
-        tau = motors.clip(u, xs[m:])
+        tau = motors.clip(u, xs[m:n])
         acc = terms.acceleration(tau)
-        return np.concatenate([xs[m:], acc]), u, tau, terms, acc
+        out = [xs[m:n], acc]
+        if integral is not None:
+            e_q = xs[:m] - x_d_nr[j, :m]
+            if integral.anti_windup == "clamp":
+                e_q = np.where(u != tau, 0.0, e_q)
+            out.append(e_q)
+        return np.concatenate(out), u, tau, terms, acc
 
     k_done = 0
     for k in range(K):
@@ -133,7 +149,7 @@ def reference_simulate(
                     last_saturated_joint,
                 )
             elif strict_torque and np.any(clipped):
-                violation = _torque_violation(motors, u, tau, x[m:], float(t))
+                violation = _torque_violation(motors, u, tau, x[m:n], float(t))
         if violation is not None and stop_on_violation:
             break
         if err > divergence_error:
@@ -150,17 +166,18 @@ def reference_simulate(
             # time (a corner), the left-hand limit is the one that can leave the envelope
             _, u_l, tau_l, _, _ = stage(n_half + k, x)
             if np.any(np.abs(u_l - tau_l) > 1e-12):
-                violation = _torque_violation(motors, u_l, tau_l, x[m:], float(half[j + 2]))
+                violation = _torque_violation(motors, u_l, tau_l, x[m:n], float(half[j + 2]))
                 if stop_on_violation:
                     k_done = k + 1
                     break
 
     sl = slice(0, k_done)
     t_rec = half[::2][sl]
-    lo, hi = motors.limits(rec_x[sl, m:])
+    lo, hi = motors.limits(rec_x[sl, m:n])
     return SimulationResult(
         t=t_rec,
-        x=rec_x[sl],
+        x=rec_x[sl, :n],
+        integral=rec_x[sl, n:] if integral is not None else None,
         q=rec_q[sl],
         v=rec_v[sl],
         q_des=q_d_all[:n_half:2][sl],
@@ -185,6 +202,26 @@ def reference_simulate(
         orientation_error=rec_ang[sl] if rot_slots else None,
         orientation_tolerance_rad=orientation_tolerance if rot_slots else math.nan,
     )
+
+
+def _settled(plant, controller, x, q_d_all, qd_d_all, qdd_d_all) -> np.ndarray:
+    """z(0) of the integral action: zeros, or (settled) the root of ``command(0, [x, z]) =
+    M_nn qddot_nr,d(0) + h_n`` found by scipy's hybrid root finder."""
+    from scipy.optimize import fsolve
+
+    m = plant.m
+    if controller.integral.start == "zero":
+        return np.zeros(m)
+    terms = plant.terms_from(x, q_d_all[0], qd_d_all[0], qdd_d_all[0])
+    need = terms.M_nn @ qdd_d_all[0][plant.idx_nr] + terms.h_n
+
+    def residual(z):
+        return controller.command(0, np.concatenate([x, z]), terms) - need
+
+    z, _info, _ok, msg = fsolve(residual, np.zeros(m), full_output=True, xtol=1e-14)
+    if np.max(np.abs(residual(z))) > 1e-9 * max(1.0, np.max(np.abs(need))):
+        raise SimulationError(f"reference: the integral could not settle: {msg}")
+    return z
 
 
 def reference_ends(problem, result) -> list:
