@@ -263,19 +263,22 @@ class BaseDrive:
 def _envelope(robot, names, motors: Mapping[str, tuple[float, float]], gear_ratio, role):
     if not names:
         return None
-    stall, speed = [], []
+    stall, speed, peak = [], [], []
     eff, vel = robot.effort_limits(), robot.velocity_limits()
     full = getattr(robot, "full_model", None)
     for n in names:
         if n in motors:
             s, w = motors[n]
+            p = math.inf  # [stall, no_load] given: Eq. 32 as given
         elif n in robot.coordinate_names:
             i = robot.index(n)
             s, w = eff[i] * gear_ratio, vel[i] / gear_ratio
+            p = s  # the URDF effort is a maximum
         else:  # a locked joint: its limits are in the full model
             jm = full.joints[full.getJointId(n)]
             s = full.effortLimit[jm.idx_v] * gear_ratio
             w = full.velocityLimit[jm.idx_v] / gear_ratio
+            p = s
         if not (math.isfinite(s) and s > 0 and math.isfinite(w) and w > 0):
             raise ModelError(
                 f"{role} joint {n!r} has no usable motor data (effort {s}, velocity {w}): give "
@@ -283,7 +286,8 @@ def _envelope(robot, names, motors: Mapping[str, tuple[float, float]], gear_rati
             )
         stall.append(s)
         speed.append(w)
-    return MotorEnvelope(np.array(stall), np.array(speed), tuple(names))
+        peak.append(p)
+    return MotorEnvelope(np.array(stall), np.array(speed), tuple(names), np.array(peak))
 
 
 @dataclass(frozen=True)

@@ -65,8 +65,10 @@ class Violation:
             orientation rows: the angle of the task frame's orientation error), ``"torque"``
             (Eq. 32: strict mode, or a redundant or locked joint's motor overloaded, see
             :mod:`dlcc_pin.actuators`),
-            ``"position"`` (a URDF position limit left), ``"diverged"``, or ``"design"`` (the
-            controller could not be designed for this payload; no run, ``detail`` says why).
+            ``"position"`` (a URDF position limit left), ``"diverged"``, ``"design"`` (the
+            controller could not be designed for this payload; no run, ``detail`` says why),
+            or ``"hold"`` (a motor cannot hold the payload at rest at the start or end pose:
+            no run; ``detail`` ``"start pose"`` / ``"end pose"``, ``time`` 0 or T).
         time: when [s].
         value: tracking error [m], orientation error [rad] or torque [N m] at that time.
         limit: the tolerance [m], the orientation tolerance [rad] or torque limit [N m].
@@ -95,9 +97,8 @@ class Violation:
         if self.constraint == "design":
             return f"controller design failed: {self.detail}"
         j = f" ({self.joint})" if self.joint else ""
-        unit = {"tracking": "m", "orientation": "rad", "position": "rad or m"}.get(
-            self.constraint, "N m"
-        )
+        unit = {"tracking": "m", "diverged": "m", "orientation": "rad", "position": "rad or m"}
+        unit = "N" if self.joint == "rail_drive" else unit.get(self.constraint, "N m")
         if self.detail:
             j += f" [{self.detail}]"
         value, limit = distinct_numbers(self.value, self.limit)

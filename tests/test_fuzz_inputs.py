@@ -497,3 +497,80 @@ def test_an_interrupted_run_leaves_the_previous_run_whole(tmp_path, sig):
     assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err, err
     assert snapshot(out) == before and leftovers(out) == []
     check_complete(out)
+
+
+# --- paths the system refuses, odd files, gains and motions (bug list of the layers change) ----
+
+
+def _odd_paths(tmp: Path) -> dict[str, tuple[list[str], str]]:
+    """argv and a word the error line must hold."""
+    long = str(tmp / ("a" * 5000))
+    return {
+        "info_long_path": (["info", long + ".urdf"], "too long"),
+        "check_long_path": (["check", long + ".toml"], "too long"),
+        "info_dev_null": (["info", "/dev/null"], "character device"),
+        "info_empty": (["info", ""], "empty"),
+        "info_symlink_loop": (["info", str(tmp / "loop1")], "symlink loop"),
+        "check_symlink_loop": (["check", str(tmp / "loop.toml")], "symlink loop"),
+        "info_dangling_symlink": (["info", str(tmp / "dangling.urdf")], "does not exist"),
+        "info_below_a_file": (["info", str(tmp / "user" / "ok.toml" / "x.urdf")], "not found"),
+    }
+
+
+@pytest.mark.parametrize("case", sorted(_odd_paths(Path("/x"))))
+def test_a_path_the_system_refuses_is_one_error_line(tmp_path, capsys, case):
+    user = tmp_path / "user"
+    user.mkdir()
+    (user / "ok.toml").write_text(scenario_text())
+    os.symlink(tmp_path / "loop2", tmp_path / "loop1")
+    os.symlink(tmp_path / "loop1", tmp_path / "loop2")
+    os.symlink(tmp_path / "loop1", tmp_path / "loop.toml")
+    os.symlink(tmp_path / "nowhere.urdf", tmp_path / "dangling.urdf")
+    argv, word = _odd_paths(tmp_path)[case]
+    before = snapshot(tmp_path)
+    line = assert_one_error(*run_main(argv, capsys))
+    assert word in line, line
+    assert "is a folder" not in line and "scenario file not found" not in line
+    assert snapshot(tmp_path) == before
+
+
+@pytest.mark.parametrize("where", ["long", "loop", "dev_null"])
+def test_a_scenario_robot_path_the_system_refuses_is_one_error_line(tmp_path, capsys, where):
+    target = {
+        "long": str(tmp_path / ("r" * 5000)) + ".urdf",
+        "loop": str(tmp_path / "loop1"),
+        "dev_null": "/dev/null",
+    }[where]
+    os.symlink(tmp_path / "loop2", tmp_path / "loop1")
+    os.symlink(tmp_path / "loop1", tmp_path / "loop2")
+    line = check_case(tmp_path, scenario_text(target), capsys)
+    assert "robot.urdf" in line or "robot source" in line, line
+    assert {"long": "too long", "loop": "symlink loop", "dev_null": "character device"}[
+        where
+    ] in line
+
+
+def test_a_huge_computed_torque_kp_is_named_as_the_lever(tmp_path, capsys):
+    """kp = 1e12 puts the closed loop's poles near 1e6 1/s: refused naming the pole and kp,
+    not as a tiny dt."""
+    text = set_key(scenario_text(), "controller", "type", '"computed_torque"')
+    for key in ("Q", "R", "basis_degrees", "tol", "design_times"):
+        text = set_key(text, "controller", key, None)
+    text = set_key(text, "controller", "kp", "1e12")
+    line = check_case(tmp_path, text, capsys)
+    assert "fastest pole is 1e+06 1/s" in line and "lower [controller] kp" in line, line
+
+
+@pytest.mark.parametrize("end", ["[-0.39059, -0.23301]", "[0.0, 0.03]"])
+def test_a_motion_inside_the_inner_workspace_boundary_says_so(tmp_path, capsys, end):
+    """A straight line through the small arm's inner boundary (0.30 - 0.25 = 0.05 m around the
+    shoulder): the integrator gave up with scipy's step-size message or 'too fast to follow'."""
+    from reference.small_urdf import SMALL_SCENARIO, SMALL_URDF
+
+    folder = tmp_path / "user"
+    folder.mkdir()
+    (folder / "small.urdf").write_text(SMALL_URDF)
+    text = SMALL_SCENARIO.replace("end = [0.3, 0.35]", f"end = {end}")
+    line = check_case(tmp_path, text, capsys)
+    assert "inner workspace boundary" in line and "joint 'turn'" in line, line
+    assert "elbow = " in line and "Required step size" not in line

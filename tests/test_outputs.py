@@ -423,3 +423,15 @@ def test_the_temporary_folder_of_a_killed_run_is_removed_by_the_next(old_run):
     assert not dead.exists() and live.exists() and other.exists()
     live.rmdir()
     other.rmdir()
+
+
+def test_a_replay_page_named_by_a_folder_is_refused_before_any_work(tmp_path):
+    """``replay.html`` a folder (``dlcc replay DIR`` rewrites it): an OutputError naming it,
+    before the page is built (robot and result are not even read), the folder left alone."""
+    from dlcc_pin.errors import OutputError
+    from dlcc_pin.replay.page import write_replay_html
+
+    (tmp_path / "replay.html" / "inside").mkdir(parents=True)
+    with pytest.raises(OutputError, match=r"replay\.html is a folder"):
+        write_replay_html(None, None, tmp_path / "replay.html")
+    assert (tmp_path / "replay.html" / "inside").is_dir()
