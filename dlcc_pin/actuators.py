@@ -733,3 +733,47 @@ __all__ = [
     "wheel_speeds",
     "with_base_drive",
 ]
+
+
+def audit_arrays(jm: JointMotors | None, plant, run, task=None) -> dict[str, np.ndarray]:
+    """The arrays an independent audit of ``run`` needs beyond what the loop records (for the
+    run files, a few runs per search, not in the loop): ``a`` the paper coordinates'
+    accelerations (K, n_s) [rad/s^2 or m/s^2] (qddot_nr = M_nn^-1 (tau - h_n) from the applied
+    torques at each recorded step, qddot_r desired: the redundant rows follow their
+    constraints); with orientation rows in ``task``, ``R`` and ``R_des`` (K, 3, 3), the task
+    frame's actual and desired rotations in the world frame; with ``jm``, the redundant and
+    locked joints' envelopes at their recorded rates, ``redundant_joint_min`` /
+    ``redundant_joint_max`` and ``locked_joint_min`` / ``locked_joint_max`` [N m or N] (the
+    actuated ones, named by ``redundant_motor_names`` / ``locked_motor_names``).
+    """
+    K = len(run.t)
+    out: dict[str, np.ndarray] = {}
+    if K == 0:
+        return out
+    qdd = np.array(plant.motion.sample(run.t)[2], dtype=float)
+    M, b = plant.robot.mass_matrices_and_biases(run.q, run.v)
+    nr, r = np.asarray(plant.idx_nr), np.asarray(plant.idx_r)
+    rhs = np.asarray(run.tau, dtype=float) - b[:, nr]
+    if r.size:
+        rhs -= np.einsum("kij,kj->ki", M[:, nr][:, :, r], qdd[:, r])
+    qdd[:, nr] = np.linalg.solve(M[:, nr][:, :, nr], rhs[:, :, None])[:, :, 0]
+    out["a"] = qdd
+    if task is not None and getattr(task, "rot_rows", None):
+        robot = plant.robot
+        out["R"] = np.array([robot.frame_placement(q, task.frame).rotation for q in run.q])
+        out["R_des"] = np.asarray(task.orientation.evaluate(np.asarray(run.t))[0]).reshape(
+            K, 3, 3
+        )
+    if jm is None:
+        return out
+    v = np.asarray(run.v, dtype=float)
+    if jm.redundant is not None:
+        idx = np.asarray(plant.idx_r)[list(jm.redundant_columns)]
+        lo, hi = jm.redundant.limits(v[:, idx])
+        out.update(redundant_joint_min=lo, redundant_joint_max=hi,
+                   redundant_motor_names=np.array(jm.redundant.names, dtype=str))
+    if jm.locked is not None:
+        lo, hi = jm.locked.limits(np.zeros((K, len(jm.locked.names))))
+        out.update(locked_joint_min=lo, locked_joint_max=hi,
+                   locked_motor_names=np.array(jm.locked.names, dtype=str))
+    return out

@@ -308,6 +308,7 @@ def _search_and_write(args, sc, *, study, t0: float) -> int:
         "total_elapsed_s": time.perf_counter() - t0,
         "desired_motion_residuals": study.motion.max_residuals(),
         "paper_dlcc_kg": sc.paper.get("dlcc_kg"),
+        "model": study.provenance(),
     }
     writers = []  # the slowest first: they are handed out to the processes in this order
     if not args.no_replay:

@@ -77,7 +77,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .actuators import check_run, drive_summary, open_loop_torques, prismatic_joints
+from .actuators import (
+    audit_arrays,
+    check_run,
+    drive_summary,
+    open_loop_torques,
+    prismatic_joints,
+)
 from .constraints import FrameTask
 from .controllers import Controller
 from .errors import ControllerError, DlccError, NoFeasiblePayloadError, SimulationError
@@ -768,6 +774,15 @@ class DlccProblem:
             run = check_run(self.joint_motors, plant, run)
         return run
 
+    def audited(self, run: SimulationResult) -> SimulationResult:
+        """``run`` with the arrays an independent audit needs (:func:`audit_arrays`: the
+        accelerations, the task frame's actual and desired rotations, the redundant and
+        locked joints' envelopes); for the runs a search keeps, not every trial."""
+        from dataclasses import replace
+
+        plant = self.empty.with_robot(self.empty.robot.with_payload(run.payload_kg))
+        return replace(run, audit=audit_arrays(self.joint_motors, plant, run, self.task))
+
     def open_loop_bound(self) -> OpenLoopBound:
         return open_loop_bound(self.empty, self.motors, joint_motors=self.joint_motors)
 
@@ -999,8 +1014,11 @@ class _Search:
     def result(self, lo: int, hi: int | None, found_by: str, fallback, non_mono) -> DlccResult:
         """The :class:`DlccResult` of a search that ended with lo feasible and hi infeasible
         (None: capped at m_max)."""
-        full = self.runs[lo]
+        audited = getattr(self.problem, "audited", None) or (lambda run: run)
+        full = audited(self.runs[lo])
         limiting_run = self.runs.get(hi) if hi is not None else None
+        if limiting_run is not None:
+            limiting_run = audited(limiting_run)
         if limiting_run is not None:
             limiting = limiting_run.violation
         else:
@@ -1013,7 +1031,7 @@ class _Search:
             open_loop=self.bound,
             trials=tuple(self.trials),
             full_load=full,
-            no_load=self.runs[0],
+            no_load=audited(self.runs[0]) if lo else full,
             limiting_run=limiting_run,
             method=self.opts.method,
             elapsed_s=time.perf_counter() - self.start,

@@ -310,6 +310,60 @@ class Study:
         kwargs.update(overrides)
         return find_dlcc(self.problem, progress=progress, **kwargs)
 
+    def provenance(self) -> dict[str, Any]:
+        """What a result was computed from, for ``result.json`` (``"model"``): the resolved
+        URDF path and its sha256, gravity [m/s^2], the base, the mount, the locked joints'
+        values [rad or m], the payload frame with its parent joint and the payload's offset
+        from the frame [m] (a point mass at the frame's origin: zero), every motor's data as
+        used (stall [N m or N], no-load speed [rad/s or m/s], peak, +inf for none), the
+        base's drive, and the whole scenario with its defaults written out (``L0`` and the
+        other constraint parameters are in its ``redundancy`` table)."""
+        import hashlib
+
+        robot = self.robot
+        src = Path(robot.source) if robot.source is not None else None
+        digest = None
+        if src is not None and src.is_file():
+            digest = hashlib.sha256(src.read_bytes()).hexdigest()
+        frame = robot.model.frames[robot.ee_frame_id]
+        spec = self.scenario.spec
+        mount = spec.robot.mount
+        envelopes = {"non_redundant": self.motors}
+        jm = self.problem.joint_motors
+        if jm is not None:
+            envelopes["redundant"] = jm.redundant
+            envelopes["locked"] = jm.locked
+        motors = {
+            role: {
+                n: {
+                    "stall": float(env.stall_torque[i]),
+                    "no_load_speed": float(env.no_load_speed[i]),
+                    "peak": float(env.peak_torque[i]),
+                }
+                for i, n in enumerate(env.names)
+            }
+            for role, env in envelopes.items()
+            if env is not None
+        }
+        drive = None if jm is None or jm.base_drive is None else jm.base_drive.describe()
+        return {
+            "urdf": None if src is None else str(src.resolve()),
+            "urdf_sha256": digest,
+            "gravity_m_s2": [float(v) for v in robot.model.gravity.linear],
+            "base": {"kind": robot.base.kind, "axis": list(robot.base.axis)},
+            "mount": None if mount is None else dict(mount),
+            "locked_joints": dict(robot.locked),
+            "payload": {
+                "frame": robot.ee_frame,
+                "parent_joint": robot.model.names[frame.parentJoint],
+                "offset_m": [0.0, 0.0, 0.0],
+                "frame_in_parent_m": [float(v) for v in frame.placement.translation],
+            },
+            "motors": motors,
+            "base_drive": drive,
+            "scenario": spec.to_table(),
+        }
+
 
 def _controller_factory(sc: Scenario) -> Callable[[ReducedModel], Controller]:
     spec = sc.spec.controller

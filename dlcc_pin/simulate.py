@@ -126,6 +126,9 @@ class SimulationResult:
         orientation_tolerance_rad: its limit [rad] (nan for a position-only task).
         integral: the controller's integral states z = integral(q_nr - q_nr,d) dt [rad s or
             m s], (K, m), or None without integral action.
+        audit: the arrays an audit needs beyond the loop's (accelerations, rotations, the
+            redundant and locked joints' envelopes: :func:`dlcc_pin.actuators.audit_arrays`),
+            added to the runs a search keeps; None for the others.
         base_drive: the base drive's arrays (wheel or rail torques, speeds and envelopes,
             the no-slip reaction; :func:`dlcc_pin.actuators.drive_arrays`), or None without
             ``[base_drive]``.
@@ -180,6 +183,7 @@ class SimulationResult:
     redundant_joint_names: tuple[str, ...] = ()
     locked_joint_names: tuple[str, ...] = ()
     margins: dict = field(default_factory=dict)
+    audit: dict | None = None
     orientation_error: np.ndarray | None = None
     orientation_tolerance_rad: float = float("nan")
     integral: np.ndarray | None = None
@@ -225,6 +229,7 @@ class SimulationResult:
             **({} if self.integral is None else {"integral": self.integral}),
             **(self.base_drive or {}),
             **self._joint_arrays(),
+            **(self.audit or {}),
             **({} if self.orientation_error is None else
                {"orientation_error": self.orientation_error}),
         }
