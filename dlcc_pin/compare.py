@@ -195,6 +195,8 @@ class LadderRow:
         limiting_constraint, limiting_joint, limiting_time_s: what limits it, where and when.
         simulations, elapsed_s: the closed-loop runs of the search and its wall time.
         note: why there is no figure (not available, an error), or None.
+        saturated_fraction: the fraction of the full-load run's steps with a torque clipped
+            to its motor's envelope [-] (closed-loop rungs).
     """
 
     rung: str
@@ -208,6 +210,7 @@ class LadderRow:
     simulations: int = 0
     elapsed_s: float = 0.0
     note: str | None = None
+    saturated_fraction: float | None = None
 
     def to_dict(self) -> dict:
         from .report import jsonable
@@ -335,6 +338,7 @@ def ladder_rows(plan: LadderPlan, points: Sequence) -> tuple[LadderRow, ...]:
                 limiting_time_s=_finite_or_none(getattr(p, "limiting_time_s", None)),
                 simulations=p.simulations,
                 elapsed_s=p.elapsed_s,
+                saturated_fraction=p.saturated_fraction,
             )
         )
     return tuple(rows)
@@ -342,14 +346,18 @@ def ladder_rows(plan: LadderPlan, points: Sequence) -> tuple[LadderRow, ...]:
 
 def quote(rows: Sequence[LadderRow]) -> Quote:
     """The figure to quote: the largest closed-loop DLCC among the :data:`REALISTIC` rungs,
-    capped by the smallest of the open-loop, static and hold bounds."""
+    never above the hold bound (what the motors hold at rest at the start and end poses: a
+    payload above it cannot even be picked up; the search already never reports one).
+
+    The open-loop and static bounds are *not* caps: a closed loop may carry more than the
+    exact open-loop bound (its torques then saturate and the tracking tolerance absorbs the
+    lag; Eq. 31-33 allow it), and a moving arm may pass a pose where it could not hold the
+    payload still. The line says so when the quoted figure is above either of them, with the
+    full-load run's saturated fraction, so that a user who wants the conservative figure
+    sees it.
+    """
     candidates = [
         r for r in rows if r.kind == "closed loop" and r.rung in REALISTIC and r.dlcc_kg is not None
-    ]
-    caps = [
-        (r.dlcc_kg, r.rung)
-        for r in rows
-        if r.kind == "bound" and r.dlcc_kg is not None and math.isfinite(r.dlcc_kg)
     ]
     if not candidates:
         return Quote(
@@ -363,10 +371,14 @@ def quote(rows: Sequence[LadderRow]) -> Quote:
         )
     best = max(candidates, key=lambda r: r.dlcc_kg)  # the first of equals: ladder order
     kg, capped_by = best.dlcc_kg, None
-    if caps:
-        cap_kg, cap_name = min(caps)
-        if cap_kg < kg:
-            kg, capped_by = cap_kg, cap_name
+    bounds = {
+        r.rung: r.dlcc_kg
+        for r in rows
+        if r.kind == "bound" and r.dlcc_kg is not None and math.isfinite(r.dlcc_kg)
+    }
+    hold = bounds.get("hold bound")
+    if hold is not None and hold < kg:
+        kg, capped_by = hold, "hold bound"
     aware = [r for r in rows if r.rung == "payload-aware" and r.dlcc_kg is not None]
     why = (
         f"quote {kg:.2f} kg: the largest closed-loop DLCC of a realistic design, "
@@ -375,6 +387,15 @@ def quote(rows: Sequence[LadderRow]) -> Quote:
     )
     if capped_by:
         why += f", capped at the {capped_by} ({kg:.2f} kg)"
+    above = [f"the {name} ({b:.2f} kg)" for name, b in bounds.items()
+             if name != "hold bound" and b < kg]
+    if above:
+        sat = best.saturated_fraction
+        how = "" if sat is None else f" on {100 * sat:.1f} % of the full-load run's steps"
+        why += (
+            f"; above {' and '.join(above)}: the motors saturate{how} and the tracking "
+            "tolerance absorbs it (quote the smallest bound for a payload that never saturates)"
+        )
     if aware:
         top = max(aware, key=lambda r: r.dlcc_kg)
         why += (

@@ -39,7 +39,7 @@ def _kg(value) -> float | None:
 
 def expected_quote(rows: list[dict]) -> tuple[float | None, str | None]:
     """The quote rule, from the rows alone: the largest DLCC of a realistic closed-loop rung,
-    not above any finite bound row."""
+    not above the hold bound row."""
     realistic = [
         r
         for r in rows
@@ -51,7 +51,7 @@ def expected_quote(rows: list[dict]) -> tuple[float | None, str | None]:
     caps = [
         _kg(r["dlcc_kg"])
         for r in rows
-        if r["kind"] == "bound" and r["dlcc_kg"] is not None and math.isfinite(_kg(r["dlcc_kg"]))
+        if r["rung"] == "hold bound" and r["dlcc_kg"] is not None
     ]
     return min([_kg(best["dlcc_kg"]), *caps]), best["rung"]
 
@@ -149,22 +149,28 @@ def _row(rung, kg, kind="closed loop", controller="ghjb"):
     return LadderRow(rung, kind, None if kind == "bound" else controller, {}, kg)
 
 
-def test_quote_never_payload_aware_and_never_above_a_bound():
+def test_quote_never_payload_aware_and_never_above_the_hold_bound():
     rows = [
         _row("static bound", math.inf, "bound"),
         _row("hold bound", 30.0, "bound"),
         _row("open-loop bound", 10.0, "bound"),
         _row("designed once (paper)", 1.0),
-        _row("integral action", 12.0),
+        LadderRow("integral action", "closed loop", "ghjb", {}, 12.0, saturated_fraction=0.25),
         _row("identified payload", 8.0),
         _row("payload-aware", 40.0),
     ]
     q = quote(rows)
-    assert q.kg == 10.0 and q.rung == "integral action" and q.capped_by == "open-loop bound"
+    # above the open-loop bound is a closed loop's right (its torques saturate): said, not cut
+    assert q.kg == 12.0 and q.rung == "integral action" and q.capped_by is None
+    assert "above the open-loop bound (10.00 kg)" in q.line and "25.0 %" in q.line
     assert "payload-aware 40.00 kg" in q.line
+    rows[1] = _row("hold bound", 11.0, "bound")
+    q = quote(rows)
+    assert (q.kg, q.rung, q.capped_by) == (11.0, "integral action", "hold bound")
     rows[4] = _row("integral action", 5.0)
     q = quote(rows)
     assert (q.kg, q.rung, q.capped_by) == (8.0, "identified payload", None)
+    assert "above" not in q.line
 
 
 def test_quote_without_a_realistic_figure():

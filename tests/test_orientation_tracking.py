@@ -157,9 +157,11 @@ def test_an_orientation_only_task_is_limited_by_its_orientation(tmp_path):
     docs/results.md.)"""
     study = build_study(_scenario(KINOVA_WRISTS))
     result = study.search(progress=False)
-    bound = study.problem.open_loop_bound().mass_kg
+    hold = study.problem.hold_bound()
     assert result.limiting is not None and result.limiting.constraint == "orientation"
-    assert 0.0 < result.dlcc_kg < bound
+    # (with integral action, the default, it carries more than the open-loop bound: its wrist
+    # motors saturate and the tolerance absorbs the lag; never more than they hold at rest)
+    assert 0.0 < result.dlcc_kg and (not hold.bounded or result.dlcc_kg <= hold.mass_kg)
     d = result.to_dict()
     assert d["orientation_tolerance_rad"] == 0.01
     assert d["full_load"]["max_orientation_error_rad"] <= 0.01

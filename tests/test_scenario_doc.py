@@ -102,6 +102,12 @@ SECTION_VALUES: dict[str, dict[str, dict]] = {
         "input_matrix": {"input_matrix": "design"},
         "kp": {"kp": 100.0},
         "kd": {"kd": 20.0},
+        "integral": {"integral": False},
+        "integral_time": {"integral_time": 0.05},
+        "integral_start": {"integral_start": "zero"},
+        "anti_windup": {"anti_windup": "none"},
+        "design": {"design": "identified"},
+        "identification_error": {"design": "identified", "identification_error": 0.05},
     },
     "dlcc": {
         "tolerance": {"tolerance": 0.002},
