@@ -82,8 +82,9 @@ class GhjbDesignOptions:
         solver: tolerance (the paper's delta), iteration limit and divergence guards of
             :func:`~dlcc_pin.ghjb.solve_ghjb` (:class:`~dlcc_pin.ghjb.GhjbOptions`; the
             controller's default tolerance is 1e-2, the paper's).
-        integral: integral action (None: without); its states extend the box (``domain``
-            then lists 3m pairs when given).
+        integral: integral action (None: without); its states extend the box: ``domain``
+            lists 3m pairs, or the 2m pairs of the errors and the integrals' rows follow
+            (each z_i within +- its position row's half-width times T_i, as the default box).
     """
 
     degrees: tuple[int, ...] = (2,)
@@ -187,10 +188,16 @@ class GhjbController(Controller):
             domain_frame = "error"
         else:
             domain = np.asarray(opts.domain, dtype=float)
+            if integral is not None and domain.shape == (n - m, 2):
+                # the error box given, the integrals' box from it: z_i within +-(the position
+                # error half-width) * T_i, as the default box (an error held for T_i)
+                hz = 0.5 * (domain[:m, 1] - domain[:m, 0]) * integral.time
+                domain = np.vstack([domain, np.column_stack([-hz, hz])])
         if domain.shape != (n, 2):
             states = "[q_nr, qdot_nr, z]" if integral is not None else "[q_nr, qdot_nr]"
+            also = f" (or {n - m}, the integrals' rows then follow)" if integral else ""
             raise ControllerError(
-                f"Galerkin domain: expected {n} (low, high) pairs for the "
+                f"Galerkin domain: expected {n} (low, high) pairs{also} for the "
                 f"states {states}, found shape {domain.shape}"
             )
         self.domain = domain

@@ -152,8 +152,7 @@ def test_every_controller_kind_on_six_joints(studies, overrides, aware):
     if aware and "design_times" in overrides:
         # the 18-state scheduled design for 2 kg loses admissibility at a design time (the
         # shipped box is the empty robot's, issue 20): the 12-state law, as before
-        box = [list(row) for row in study.scenario.spec.controller.domain[:12]]
-        overrides = {**overrides, "controller.integral": False, "domain": box}
+        overrides = {**overrides, "controller.integral": False}
     sc = study.scenario.with_overrides(payload_aware=aware, **weak, **overrides)
     problem = build_study(sc, motion=study.motion).problem
     assert problem.empty.m >= 4

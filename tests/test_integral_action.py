@@ -182,3 +182,22 @@ def test_identified_design_mode_uses_the_identified_feedforward(ur5):
     with pytest.raises(ScenarioError, match="design"):
         ur5.scenario.with_overrides(**{"controller.design": "identified",
                                        "controller.payload_aware": True})
+
+
+def test_a_box_of_the_errors_alone_gets_the_integrals_rows():
+    """ur5_rail (3 joints, 9 states with integral action): a 6-pair box is completed with
+    z_i in +- (its position half-width) T_i; 9 pairs are taken as given; 5 are refused, saying
+    which counts are accepted."""
+    sc = load_scenario(SCENARIOS / "ur5_rail.toml")
+    box = [[-0.02, 0.02], [-0.03, 0.01], [-0.04, 0.04], [-0.2, 0.2], [-0.2, 0.2], [-0.2, 0.2]]
+    study = build_study(sc.with_overrides(domain=box, **{"controller.integral_time": 0.05}))
+    ctrl = study.problem.controller_for(study.empty)
+    np.testing.assert_allclose(ctrl.domain[:6], box)
+    np.testing.assert_allclose(ctrl.domain[6:], [[-0.001, 0.001], [-0.001, 0.001],
+                                                 [-0.002, 0.002]], rtol=1e-12)
+    full = [*box, [-0.01, 0.01], [-0.01, 0.01], [-0.01, 0.01]]
+    study = build_study(sc.with_overrides(domain=full))
+    np.testing.assert_allclose(study.problem.controller_for(study.empty).domain, full)
+    with pytest.raises(ControllerError, match=r"expected 9 \(low, high\) pairs \(or 6"):
+        study = build_study(sc.with_overrides(domain=box[:5]))
+        study.problem.controller_for(study.empty)

@@ -25,7 +25,13 @@ nbclient = pytest.importorskip("nbclient")
 pytest.importorskip("ipykernel")
 
 NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
-NAMES = ("01_planar_case", "02_puma_case", "03_bring_your_own_robot", "04_dlcc_maps")
+NAMES = (
+    "01_planar_case",
+    "02_puma_case",
+    "03_bring_your_own_robot",
+    "04_dlcc_maps",
+    "05_payload_ladder",
+)
 BUDGET_S = 180.0
 KERNEL = "dlcc-pin-tests"
 
@@ -135,3 +141,14 @@ def test_maps_notebook(kernel_name):
     assert "sweep.png" in text
     outputs = [o for c in nb.cells for o in c.get("outputs", [])]
     assert sum("image/png" in o.get("data", {}) for o in outputs) == 2  # the curve, the heatmap
+
+
+def test_payload_ladder_notebook(kernel_name):
+    nb = execute("05_payload_ladder", kernel_name)
+    text = texts(nb)
+    for rung in ("static bound", "hold bound", "open-loop bound", "designed once (paper)",
+                 "integral action", "identified payload", "payload-aware"):
+        assert rung in text
+    assert "quote " in text and "kg" in text
+    outputs = [o for c in nb.cells for o in c.get("outputs", [])]
+    assert sum("image/png" in o.get("data", {}) for o in outputs) == 1  # the ladder's chart
