@@ -23,7 +23,7 @@
 # | static bound | gravity only, at rest, at every sample of the path |
 # | hold bound | what the motors hold at rest at the start and end poses (no DLCC is above it) |
 # | open-loop bound | the exact path's torques within the motor lines (Eq. 32), no controller |
-# | designed once (paper) | the paper's flow: the feedback designed for the empty robot, no integral action |
+# | designed once (paper) | the feedback designed for the empty robot, no integral action |
 # | integral action | the same, with the integral of the joint errors (3m states), designed once |
 # | identified payload | integral action, and a feed-forward with the payload identified at rest |
 # | payload-aware | the controller redesigned for every payload, knowing its exact mass |
