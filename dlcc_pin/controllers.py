@@ -318,6 +318,16 @@ class Controller(ABC):
             out["feedforward_payload_kg"] = float(self.feedforward_model.robot.payload_mass)
         return out
 
+    def design_report(self) -> list[str]:
+        """Lines for ``dlcc check``: how this controller was designed (a law with a design
+        of its own overrides it; the default says what :meth:`describe` says)."""
+        integral = "" if self.integral is None else (
+            f", integral action (T_i = {self.integral.time:g} s, start {self.integral.start}, "
+            f"anti-windup {self.integral.anti_windup})"
+        )
+        ff = "inverse-dynamics feed-forward" if self.feedforward else "no feed-forward"
+        return [f"{self.name}: {ff}{integral}"]
+
 
 class LqrController(Controller):
     """u = u_ff(t) - K(t) e, K from the LQR of the error dynamics linearised at design times.

@@ -149,6 +149,11 @@ class UrdfWarning(DlccWarning):
     """Something in a URDF looks wrong but the robot still loads (printed as ``warning: ...``)."""
 
 
+class QuadratureWarning(DlccWarning):
+    """A GHJB design's Galerkin integrals did not converge within their node budget
+    (:func:`dlcc_pin.ghjb.converge_quadrature`)."""
+
+
 class StiffLoopWarning(DlccWarning):
     """The closed loop's fastest pole forces an RK4 step far below ``dt_max``: every run takes
     that many steps (``dlcc check`` says how many and why)."""
@@ -399,6 +404,7 @@ __all__ = [
     "OutputError",
     "ParameterError",
     "ProblemDefinitionError",
+    "QuadratureWarning",
     "ReplayInputError",
     "ReplayServerError",
     "RobotFileNotFoundError",

@@ -70,9 +70,13 @@ __all__ = [
     "GhjbSolution",
     "LyapunovCheck",
     "MonomialBasis",
+    "QuadratureCheck",
     "QuadratureSpec",
+    "coarser_quadrature",
+    "converge_quadrature",
     "galerkin_system",
     "monomial_basis",
+    "refined_quadrature",
     "solve_ghjb",
 ]
 
@@ -497,7 +501,8 @@ class GalerkinSystem:
                 f"the value approximation V^({iteration}) is negative on average over the box "
                 f"(mean {mean:.4g}, min {V.min():.4g}): {who} is not admissible on the "
                 f"whole box (its closed loop leaves or is unstable somewhere in it); shrink "
-                f"the box, change u0 or enlarge the basis"
+                f"the box, change the weights Q and R (a larger R: lower gains), change u0 or "
+                f"enlarge the basis"
             )
         return float(V.min()), ""
 
@@ -1118,7 +1123,7 @@ def _diagnose(
         raise GalerkinError(
             f"the final controller does not stabilise the linearisation at the origin: "
             f"max Re eig(A - B K) = {eig.real.max():.6g} >= 0; eigenvalues of A - B K "
-            f"{one_line(eig)}; enlarge the basis or shrink the box",
+            f"{one_line(eig)}; enlarge the basis, shrink the box or change the weights Q and R",
             problem=problem,
             iteration=len(it.history) - 1,
             history=hist,
@@ -1209,3 +1214,216 @@ def solve_ghjb(
         )
     linearization = (A_lin, B_lin)
     return _diagnose(system, it, linearization, K0, options, (t_start, precompute_time))
+
+
+# --- are the integrals converged? -------------------------------------------------------------
+
+#: Default of :func:`converge_quadrature`: the largest relative change (max-norm) of the last
+#: Galerkin solve's coefficients between two rules that counts as converged [-].
+QUADRATURE_TOL = 1e-2
+#: Default node budget of a rule :func:`converge_quadrature` compares with (evaluated in chunks:
+#: time, not memory, grows with it).
+QUADRATURE_MAX_NODES = 2**17
+#: Memory budget of the node tables of a design solved again on a finer rule [bytes].
+QUADRATURE_MAX_BYTES = 2**30
+
+
+@dataclass(frozen=True)
+class QuadratureCheck:
+    """Whether a design's Galerkin integrals converged (:func:`converge_quadrature`).
+
+    Attributes:
+        nodes: node counts of the rules compared, the design's first, then each one it was
+            compared with, in order.
+        differences: for each comparison, ``max |c' - c| / max |c|``: the coefficients of the
+            design's last Galerkin solve (the same controller evaluated, paper Eq. 20-22) on
+            the other rule (c') against the design's own (c) [-].
+        tol: the difference that counts as converged [-].
+        converged: a comparison within ``tol`` ended the check.
+        used_nodes: the nodes of the rule the returned design was solved on.
+        how: ``"coarser"`` (within tol of the next coarser rule: an upper estimate of the
+            error, the finer rule being the more accurate), ``"finer"`` (within tol of the next
+            finer rule), or "" (not converged).
+        note: why the refinement stopped short (a budget, an unknown controller), or "".
+    """
+
+    nodes: tuple[int, ...]
+    differences: tuple[float, ...]
+    tol: float
+    converged: bool
+    used_nodes: int
+    how: str = ""
+    note: str = ""
+
+    @property
+    def difference(self) -> float | None:
+        """The last measured difference (None: none measured)."""
+        return self.differences[-1] if self.differences else None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "nodes": list(self.nodes),
+            "differences": list(self.differences),
+            "tol": self.tol,
+            "converged": self.converged,
+            "used_nodes": self.used_nodes,
+            "how": self.how,
+            "note": self.note,
+        }
+
+    def summary(self) -> str:
+        """One line for ``dlcc check`` and warnings."""
+        diffs = ", ".join(f"{n} nodes: {d:.2g}" for n, d in zip(self.nodes[1:], self.differences,
+                                                                 strict=True))
+        state = (f"converged ({self.how} rule within {self.tol:g})" if self.converged
+                 else f"NOT converged within {self.tol:g}")
+        tail = f"; {self.note}" if self.note else ""
+        return f"quadrature {state} on {self.used_nodes} nodes [{diffs or 'no comparison'}]{tail}"
+
+
+def refined_quadrature(rule: QuadratureRule) -> QuadratureSpec:
+    """The next finer rule of the same family: Gauss with one node more per state (Sobol at
+    the next power of two >= twice the nodes when that tensor grid passes
+    :data:`~dlcc_pin.quadrature.MAX_GAUSS_NODES`), Sobol with twice the points (same seed), a
+    Smolyak grid one level up."""
+    from .quadrature import MAX_GAUSS_NODES
+
+    n = rule.nodes.shape[1]
+    if rule.kind == "gauss" and rule.nodes_per_dim is not None:
+        p = rule.nodes_per_dim + 1
+        if p**n <= MAX_GAUSS_NODES:
+            return QuadratureSpec(kind="gauss", nodes_per_dim=p)
+        return QuadratureSpec(kind="sobol", n_points=2 ** math.ceil(math.log2(2 * rule.size)))
+    if rule.kind == "sparse" and rule.level is not None:
+        return QuadratureSpec(kind="sparse", level=rule.level + 1)
+    seed = rule.seed if rule.kind == "sobol" else 0
+    return QuadratureSpec(kind="sobol", n_points=2 ** math.ceil(math.log2(2 * rule.size)),
+                          seed=seed)
+
+
+def coarser_quadrature(rule: QuadratureRule) -> QuadratureSpec | None:
+    """The next coarser rule of the same family (Gauss one node fewer per state, a Smolyak
+    grid one level down, Sobol with half the points), None when there is none."""
+    if rule.kind == "gauss" and rule.nodes_per_dim is not None and rule.nodes_per_dim > 1:
+        return QuadratureSpec(kind="gauss", nodes_per_dim=rule.nodes_per_dim - 1)
+    if rule.kind == "sparse" and rule.level is not None and rule.level > 1:
+        return QuadratureSpec(kind="sparse", level=rule.level - 1)
+    if rule.kind == "sobol" and rule.size >= 2**9:
+        return QuadratureSpec(kind="sobol", n_points=2 ** (int(math.log2(rule.size)) - 1),
+                              seed=rule.seed)
+    return None
+
+
+def _policy_coefficients(
+    problem: GhjbProblem, previous: np.ndarray | None, gain: np.ndarray | None,
+    rule: QuadratureRule, cond_max: float, chunk: int = 4096,
+) -> np.ndarray:
+    """The coefficients (of the phi) of the cost of one controller on ``rule``: the one
+    improved from the coefficients ``previous`` (``u = -1/2 R^-1 g' grad V``, paper Eq. 28),
+    or ``u = -K x`` for the gain K when ``previous`` is None. The GHJB of paper Eq. 20-22,
+    ``A c = b`` with ``A_jk = int phi_j grad phi_k . (f + g u)`` and
+    ``b_j = -int (l + u'Ru) phi_j``, summed over the nodes ``chunk`` at a time (memory bounded
+    whatever the rule's size), solved L2-normalised as the iteration solves."""
+    N = int(problem.basis.size)
+    A = np.zeros((N, N))
+    b = np.zeros(N)
+    ss = np.zeros(N)
+    total = float(np.abs(rule.weights).sum())
+    for i in range(0, rule.size, chunk):
+        X = np.array(rule.nodes[i : i + chunk])
+        w = np.asarray(rule.weights[i : i + chunk])
+        F, Gx, L = _model_at_nodes(problem, X)
+        Phi = np.asarray(problem.basis.values(X), dtype=float)
+        dPhi = np.asarray(problem.basis.gradients(X), dtype=float)  # (q, N, n)
+        if previous is None:
+            U = -X @ np.asarray(gain).T
+        else:
+            dV = np.einsum("qka,k->qa", dPhi, previous)
+            U = -0.5 * np.linalg.solve(problem.R, np.einsum("qam,qa->mq", Gx, dV)).T
+        closed = F + np.einsum("qam,qm->qa", Gx, U)
+        PhiW = w[:, None] * Phi
+        A += PhiW.T @ np.einsum("qka,qa->qk", dPhi, closed)
+        b -= PhiW.T @ (L + np.einsum("qm,mr,qr->q", U, problem.R, U))
+        ss += (np.abs(w) / total) @ Phi**2
+    scale = np.sqrt(ss)
+    y, _ = _solve_scaled(A / np.outer(scale, scale), b / scale, cond_max, 0, problem, [])
+    return y / scale
+
+
+def _policy_difference(solution: GhjbSolution, rule: QuadratureRule) -> float | None:
+    """``max |c' - c| / max |c|``: the last Galerkin solve of ``solution`` (the cost of the
+    controller improved from the previous iterate, or of the LQR start u0 = -K0 x when no
+    improvement ran) done again on ``rule``; None when that controller is unknown (a callable
+    u0 and no improvement)."""
+    c = solution.coefficients
+    if solution.iterations >= 1:
+        previous, gain = solution.history[-2], None
+    elif solution.initial_gain is not None:
+        previous, gain = None, np.asarray(solution.initial_gain)
+    else:
+        return None
+    c_new = _policy_coefficients(solution.problem, previous, gain, rule,
+                                 solution.options.cond_max)
+    return float(np.abs(c_new - c).max()) / max(float(np.abs(c).max()), 1e-300)
+
+
+def converge_quadrature(
+    solution: GhjbSolution,
+    *,
+    tol: float = QUADRATURE_TOL,
+    max_nodes: int = QUADRATURE_MAX_NODES,
+    max_bytes: float = QUADRATURE_MAX_BYTES,
+) -> tuple[GhjbSolution, QuadratureCheck]:
+    """Check a design's integrals, refining until they converge or the budget is spent.
+
+    The design's last Galerkin solve is repeated, for the same controller, on other rules, so
+    that the difference in the coefficients is the quadrature's alone (not the iteration's own
+    tolerance): first on the next coarser rule (:func:`coarser_quadrature`, cheap; within
+    ``tol`` the error of the design's finer rule is smaller still), else on the next finer one
+    (:func:`refined_quadrature`, evaluated in chunks, up to ``max_nodes``). Within ``tol`` the
+    design is kept as it is (its coefficients, bit for bit); beyond it the design is solved
+    again on the finer rule, warm-started from itself (node tables up to ``max_bytes``), and
+    that one is checked against the next finer rule in turn. Returns the design to use (the
+    last one solved) and the :class:`QuadratureCheck`; a check that did not converge is
+    reported, not raised (:class:`~dlcc_pin.ghjb_controller.GhjbController` warns).
+    """
+    problem = solution.problem
+    degree = getattr(problem.basis, "max_degree", None)
+    nodes, diffs, note, how = [solution.n_nodes], [], "", ""
+
+    def compare(spec: QuadratureSpec) -> float | None:
+        rule = spec.rule(problem.low, problem.high, degree)
+        diff = _policy_difference(solution, rule)
+        if diff is not None:
+            nodes.append(rule.size)
+            diffs.append(diff)
+        return diff
+
+    coarse = coarser_quadrature(solution.rule)
+    first = None if coarse is None else compare(coarse)
+    if first is not None and first <= tol:
+        how = "coarser"
+    elif first is None and coarse is not None:
+        note = "the last controller is unknown (a callable u0): not checked"
+    else:
+        while True:
+            spec = refined_quadrature(solution.rule)
+            size = spec.rule(problem.low, problem.high, degree).size
+            if size > max_nodes:
+                note = f"the next finer rule ({size} nodes) is beyond the budget ({max_nodes})"
+                break
+            diff = compare(spec)
+            if diff is None:
+                note = "the last controller is unknown (a callable u0): not checked"
+                break
+            if diff <= tol:
+                how = "finer"
+                break
+            need = size * problem.n * int(problem.basis.size) * 8.0
+            if need > max_bytes:
+                note = (f"solving again on {size} nodes needs {need / 2**20:.0f} MiB of node "
+                        f"tables, beyond the budget ({max_bytes / 2**20:.0f} MiB)")
+                break
+            solution = solve_ghjb(problem, solution, quadrature=spec, options=solution.options)
+    return solution, QuadratureCheck(tuple(nodes), tuple(diffs), float(tol), bool(how),
+                                     solution.n_nodes, how, note)

@@ -33,6 +33,7 @@ paper's Eq. 44 literally) turned into errors around the desired state at each de
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -47,8 +48,17 @@ from .controllers import (
     _interpolate_schedule,
     augment_batched,
 )
-from .errors import ControllerError, ProblemDefinitionError
-from .ghjb import GhjbOptions, GhjbProblem, GhjbSolution, solve_ghjb
+from .errors import ControllerError, ProblemDefinitionError, QuadratureWarning
+from .ghjb import (
+    QUADRATURE_MAX_NODES,
+    QUADRATURE_TOL,
+    GhjbOptions,
+    GhjbProblem,
+    GhjbSolution,
+    QuadratureCheck,
+    converge_quadrature,
+    solve_ghjb,
+)
 from .quadrature import QuadratureSpec
 from .reduced import ReducedModel, small_solve
 
@@ -82,6 +92,10 @@ class GhjbDesignOptions:
         solver: tolerance (the paper's delta), iteration limit and divergence guards of
             :func:`~dlcc_pin.ghjb.solve_ghjb` (:class:`~dlcc_pin.ghjb.GhjbOptions`; the
             controller's default tolerance is 1e-2, the paper's).
+        quadrature_check: check each design's integrals against the neighbouring rules and
+            refine them until they converge (:func:`~dlcc_pin.ghjb.converge_quadrature`, to
+            ``quadrature_tol`` [-] within ``quadrature_max_nodes`` nodes); a design that does
+            not converge warns (:class:`~dlcc_pin.errors.QuadratureWarning`). False: none.
         integral: integral action (None: without); its states extend the box: ``domain``
             lists 3m pairs, or the 2m pairs of the errors and the integrals' rows follow
             (each z_i within +- its position row's half-width times T_i, as the default box).
@@ -96,6 +110,9 @@ class GhjbDesignOptions:
     quadrature: QuadratureSpec = field(default_factory=QuadratureSpec)
     solver: GhjbOptions = field(default_factory=lambda: GhjbOptions(tol=1e-2))
     integral: IntegralAction | None = None
+    quadrature_check: bool = True
+    quadrature_tol: float = QUADRATURE_TOL
+    quadrature_max_nodes: int = QUADRATURE_MAX_NODES
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "degrees", tuple(int(d) for d in self.degrees))
@@ -204,6 +221,8 @@ class GhjbController(Controller):
         self.domain_frame = domain_frame
         self.basis = monomial_basis(n, opts.degrees)
         self.design_times = np.array(sorted(opts.design_times), dtype=float)
+        #: each design's quadrature check (None where not checked)
+        self.quadrature_checks: list[QuadratureCheck | None] = []
         self.solutions: list[GhjbSolution] = [self._design_at(float(t)) for t in self.design_times]
         self.coefficients = np.array([s.coefficients for s in self.solutions])
         self._quadratic = self.basis.is_quadratic
@@ -228,6 +247,9 @@ class GhjbController(Controller):
             quadrature=QuadratureSpec(kind=spec.quadrature),
             solver=GhjbOptions(tol=spec.tol, max_iter=spec.max_iter),
             integral=IntegralAction.from_spec(spec),
+            quadrature_check=getattr(spec, "quadrature_check", True),
+            quadrature_tol=getattr(spec, "quadrature_tol", QUADRATURE_TOL),
+            quadrature_max_nodes=getattr(spec, "quadrature_max_nodes", QUADRATURE_MAX_NODES),
         )
         return cls(design, spec.Q, spec.R, options)
 
@@ -263,7 +285,23 @@ class GhjbController(Controller):
             g_batch=g_b,
         )
         opts = self.options
-        return solve_ghjb(problem, None, quadrature=opts.quadrature, options=opts.solver)
+        solution = solve_ghjb(problem, None, quadrature=opts.quadrature, options=opts.solver)
+        check = None
+        if opts.quadrature_check:
+            solution, check = converge_quadrature(
+                solution, tol=opts.quadrature_tol, max_nodes=opts.quadrature_max_nodes
+            )
+            if not check.converged:
+                warnings.warn(
+                    QuadratureWarning(
+                        f"the GHJB design at t = {ts:g} s: {check.summary()}; its coefficients "
+                        "may be off by that much (raise [controller] quadrature_max_nodes, or "
+                        "shrink the box)"
+                    ),
+                    stacklevel=2,
+                )
+        self.quadrature_checks.append(check)
+        return solution
 
     def prepare(self, times, plant=None):
         super().prepare(times, plant)
@@ -306,6 +344,48 @@ class GhjbController(Controller):
                            Rinv=self.Rinv, integral=self.integral, frozen_x=frozen_x,
                            frozen_qp=frozen_qp)
 
+    def design_report(self) -> list[str]:
+        """The design as ``dlcc check`` prints it: states, basis, weights, box, and for each
+        design time its iterations, quadrature check, HJB residual, the Lyapunov conditions
+        on an independent Sobol set over the box and the poles of its linearisation."""
+        from .quadrature import sobol_rule
+        from .text import one_line
+
+        m, n = self.design.m, self.domain.shape[0]
+        states = "[q_nr, qdot_nr, z]" if self.n_int else "[q_nr, qdot_nr]"
+        half = 0.5 * (self.domain[:, 1] - self.domain[:, 0])
+        parts = [("position errors", half[:m], "rad or m"), ("rate errors", half[m:2 * m],
+                 "rad/s or m/s")]
+        if self.n_int:
+            parts.append(("integrals", half[2 * m:], "rad s or m s"))
+        box = "; ".join(f"{what} +-{one_line(np.round(h, 6))} {unit}" for what, h, unit in parts)
+        lines = [
+            *super().design_report(),
+            f"GHJB on {n} states {states}, basis degrees {list(self.options.degrees)} "
+            f"({len(self.basis.names)} terms), input matrix evaluated "
+            f"{'as designed' if self.options.input_matrix == 'design' else 'at the actual state'}",
+            f"weights: Q diagonal {one_line(np.round(np.diag(self.Q_design), 6))}, R diagonal "
+            f"{one_line(np.round(np.diag(self.R), 8))}",
+            f"Galerkin box ({self.domain_frame} frame): {box}",
+        ]
+        for ts, sol, check in zip(self.design_times, self.solutions, self.quadrature_checks,
+                                  strict=True):
+            p = sol.problem
+            lyap = sol.lyapunov_check(sobol_rule(p.low, p.high, 2**10, seed=7).nodes)
+            cond = ("hold" if lyap.holds else
+                    f"fail: V <= 0 at {100 * lyap.nonpositive_fraction:.1f} %, dV/dt >= 0 at "
+                    f"{100 * lyap.nondecreasing_fraction:.1f} % of the points")
+            eig = np.asarray(sol.closed_loop_eigenvalues)
+            quad = check.summary() if check is not None else (
+                f"quadrature {sol.quadrature}, {sol.n_nodes} nodes (not checked)")
+            lines.append(
+                f"design at t = {ts:g} s: {sol.message}; {quad}; HJB residual "
+                f"{sol.residual_relative:.2g} (relative); Lyapunov conditions on 1024 Sobol "
+                f"points of the box {cond}; poles of its linearisation from "
+                f"{-eig.real.max():.4g} to {-eig.real.min():.4g} 1/s"
+            )
+        return lines
+
     def describe(self):
         sols = self.solutions
         return {
@@ -320,6 +400,9 @@ class GhjbController(Controller):
             "coefficients": [s.coefficients.tolist() for s in sols],
             "hjb_residual_relative": [float(s.residual_relative) for s in sols],
             "quadrature_nodes": [int(s.n_nodes) for s in sols],
+            "quadrature_rule": [s.quadrature for s in sols],
+            "quadrature_check": [None if c is None else c.to_dict()
+                                 for c in self.quadrature_checks],
             "initial_lqr_gain": None
             if sols[0].initial_gain is None
             else sols[0].initial_gain.tolist(),

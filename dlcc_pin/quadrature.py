@@ -47,11 +47,20 @@ __all__ = [
     "make_rule",
     "smolyak_level_for_degree",
     "smolyak_rule",
+    "smolyak_size_bound",
     "sobol_rule",
 ]
 
 MAX_GAUSS_NODES = 20_000
 """``quadrature="auto"`` uses the tensor Gauss rule while it has at most this many nodes."""
+
+MAX_SPARSE_NODES = 25_000
+"""Beyond the Gauss budget, ``quadrature="auto"`` takes the Smolyak grid at the level exact for
+the integrand degree, or the finest level whose :func:`smolyak_size_bound` is at most this;
+Sobol only when level 2 is beyond it. (On the shipped 9-state designs the Smolyak grid at
+level 3, 1177 nodes, and level 4 agree to 2e-4 in the coefficients, while 8192 and 65536 Sobol
+points differ by 23 %: the errors' boxes are small and the integrands nearly polynomial on
+them; docs/ghjb.md.)"""
 
 _HARD_MAX_NODES = 4_000_000
 
@@ -279,6 +288,13 @@ def smolyak_rule(low: np.ndarray, high: np.ndarray, level: int) -> QuadratureRul
     )
 
 
+def smolyak_size_bound(n: int, level: int) -> int:
+    """An upper bound on the nodes of :func:`smolyak_rule` in ``n`` states at ``level``: the
+    tensor rules it combines, counted before coinciding nodes merge (sum over |j| = q of
+    prod (j_i + 1) is C(q + 2n - 1, q), the x^q coefficient of (1 - x)^(-2n))."""
+    return sum(math.comb(q + 2 * n - 1, q) for q in range(max(0, level - n + 1), level + 1))
+
+
 def smolyak_level_for_degree(degree: int) -> int:
     """Smallest Smolyak level exact for total degree ``degree`` (``2 k + 1 >= degree``)."""
     return max(0, math.ceil((int(degree) - 1) / 2))
@@ -300,9 +316,8 @@ def make_rule(
     ``degree`` is the polynomial degree (per variable for ``"gauss"``, total for ``"sparse"``;
     the solver's bound holds for both) the rule should integrate exactly, None if the basis is not
     polynomial (then 4 Gauss nodes per state, Smolyak level 3). ``"auto"`` takes the tensor Gauss
-    rule while it has at most :data:`MAX_GAUSS_NODES` nodes, Sobol otherwise (the Smolyak grid is
-    exact for polynomial integrands, but on smooth non-polynomial models in 14 states it was no
-    more accurate than Sobol at equal node count, see docs/ghjb.md, so it is opt-in).
+    rule while it has at most :data:`MAX_GAUSS_NODES` nodes, then the Smolyak grid within
+    :data:`MAX_SPARSE_NODES` (see there), Sobol beyond both.
     """
     n = np.asarray(low).size
     p = (
@@ -316,7 +331,11 @@ def make_rule(
         else (smolyak_level_for_degree(degree) if degree is not None else 3)
     )
     if kind == "auto":
-        kind = "gauss" if p**n <= MAX_GAUSS_NODES else "sobol"
+        if p**n <= MAX_GAUSS_NODES:
+            kind = "gauss"
+        else:  # the Smolyak grid, at the exact level or the finest within the budget
+            fits = [j for j in range(k, 1, -1) if smolyak_size_bound(n, j) <= MAX_SPARSE_NODES]
+            kind, k = ("sparse", fits[0]) if fits else ("sobol", k)
     if kind == "gauss":
         return gauss_legendre_rule(low, high, p)
     if kind == "sparse":
@@ -359,7 +378,8 @@ class QuadratureSpec:
         kind: ``"gauss"`` (tensor Gauss-Legendre), ``"sobol"`` (scrambled, ``n_points`` a power
             of two, default 2^13, ``seed``), ``"sparse"`` (Smolyak grid of Gauss rules, exact for
             total degree ``2 level + 1``) or ``"auto"`` (Gauss while it has at most
-            :data:`MAX_GAUSS_NODES` nodes, Sobol otherwise).
+            :data:`MAX_GAUSS_NODES` nodes, the Smolyak grid within :data:`MAX_SPARSE_NODES`,
+            Sobol beyond both).
         nodes_per_dim: Gauss nodes per state; None: exact for the integrand degree below.
         n_points: Sobol points (a power of two); None: 2^13.
         seed: Sobol scrambling seed (None: random, not reproducible).

@@ -814,6 +814,7 @@ def check_scenario(sc: Scenario) -> CheckReport:
         lines.append(f"ok  static bound {study.problem.static_bound().summary()}")
         ctrl = study.controller_factory(study.empty)
         lines.append(f"ok  controller {ctrl.name} designed on the empty robot")
+        lines.extend(f"ok    {line}" for line in ctrl.design_report())
         from .simulate import step_choice
 
         step = step_choice(study.empty, ctrl, study.problem.options)

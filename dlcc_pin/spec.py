@@ -783,6 +783,9 @@ class ControllerSpec(Spec):
     anti_windup: str = "clamp"
     design: str = "once"
     identification_error: float = 0.0
+    quadrature_check: bool = True
+    quadrature_tol: float = 1e-2
+    quadrature_max_nodes: int = 2**17
 
     @classmethod
     def from_table(cls, t: TableReader) -> ControllerSpec:
@@ -803,7 +806,7 @@ class ControllerSpec(Spec):
             t.string("domain_frame", "error", choices=("error", "absolute")),
             t.number("tol", 1e-2, positive=True),
             t.integer("max_iter", 50, minimum=1),
-            t.string("quadrature", "auto", choices=("auto", "gauss", "sobol")),
+            t.string("quadrature", "auto", choices=("auto", "gauss", "sparse", "sobol")),
             t.numbers("design_times", (0.0,)),
             t.boolean("payload_aware", False),
             t.boolean("feedforward", True),
@@ -816,6 +819,9 @@ class ControllerSpec(Spec):
             t.string("anti_windup", "clamp", choices=ANTI_WINDUP_SCHEMES),
             t.string("design", "once", choices=DESIGN_MODES),
             t.number("identification_error", 0.0),
+            t.boolean("quadrature_check", True),
+            t.number("quadrature_tol", 1e-2, positive=True),
+            t.integer("quadrature_max_nodes", 2**17, minimum=1),
         )
         t.finish(optional=("domain",))
         out._check(t)

@@ -759,3 +759,60 @@ def test_ghjb_controller_equals_lqr_on_a_linear_plant(tmp_path) -> None:
         scale = np.abs(K @ e).max()
         np.testing.assert_allclose(du, -K @ e, rtol=0, atol=1e-9 * scale)
         np.testing.assert_allclose(lqr.command(k, x_d[k] + e) - u_ff, -K @ e, atol=1e-7 * scale)
+
+
+# --- the quadrature check (converge_quadrature) ------------------------------------------------
+
+
+def test_policy_evaluation_in_chunks_is_the_iterations_last_solve() -> None:
+    """The check's own evaluation, on the design's rule, gives the design's coefficients."""
+    from dlcc_pin.ghjb import _policy_coefficients
+
+    sol = chain_solve(tol=1e-8, quadrature="sobol", n_points=2**10)
+    c = _policy_coefficients(sol.problem, sol.history[-2], None, sol.rule, 1e12, chunk=100)
+    assert np.abs(c - sol.coefficients).max() <= 1e-9 * np.abs(sol.coefficients).max()
+
+
+def test_an_exact_rule_is_converged_against_its_coarser_neighbour() -> None:
+    """A linear-quadratic problem on the default Gauss rule (exact): the coarser rule gives
+    the same coefficients, the design is kept bit for bit, and it is the Riccati solution."""
+    from dlcc_pin.ghjb import converge_quadrature
+
+    A = np.array([[0.0, 1.0], [-2.0, -0.5]])
+    B = np.array([[0.0], [1.0]])
+    sol = _lq(A, B, np.eye(2), 0.1 * np.eye(1), [(-1.0, 1.0), (-2.0, 2.0)])
+    kept, check = converge_quadrature(sol)
+    assert kept is sol and check.converged and check.how == "coarser"
+    assert check.nodes[0] == sol.n_nodes and check.nodes[1] < sol.n_nodes
+    assert check.difference < 1e-10
+    P = scipy.linalg.solve_continuous_are(A, B, np.eye(2), 0.1 * np.eye(1))
+    assert np.abs(kept.quadratic_matrix() - P).max() <= 1e-8 * np.abs(P).max()
+
+
+def test_a_coarse_sobol_rule_is_refined_until_two_rules_agree() -> None:
+    """The pendulum chain on 64 Sobol points: the check refines (more nodes, a new design)
+    until the last comparison is within tol; the refined coefficients are closer to those of
+    a fine Gauss rule (the reference) than the coarse ones were."""
+    from dlcc_pin.ghjb import converge_quadrature
+
+    coarse = chain_solve(tol=1e-8, quadrature="sobol", n_points=2**6)
+    fine = chain_solve(tol=1e-8, quadrature="gauss", nodes_per_dim=7)
+    refined, check = converge_quadrature(coarse, tol=1e-3)
+    assert check.converged and check.how == "finer" and check.difference <= 1e-3
+    assert check.used_nodes > coarse.n_nodes and refined is not coarse
+    assert check.differences[0] > 1e-3  # the 64-point design was not converged
+
+    def err(s):
+        return np.abs(s.coefficients - fine.coefficients).max() / np.abs(fine.coefficients).max()
+
+    assert err(refined) < 0.5 * err(coarse)
+
+
+def test_a_spent_budget_is_reported_not_hidden() -> None:
+    from dlcc_pin.ghjb import converge_quadrature
+
+    coarse = chain_solve(tol=1e-8, quadrature="sobol", n_points=2**6)
+    _, check = converge_quadrature(coarse, tol=1e-12, max_nodes=2**8)
+    assert not check.converged and "beyond the budget" in check.note
+    assert "NOT converged" in check.summary()
+    assert check.to_dict()["converged"] is False

@@ -157,6 +157,9 @@ def test_a_full_disk_through_the_cli_is_one_error_line(old_run, monkeypatch, cap
         def search(self, progress=True):
             return tiny_result(3.0)
 
+        def provenance(self):
+            return {}
+
     monkeypatch.setattr(scenario, "build_study", lambda sc: FakeStudy())
     monkeypatch.setattr(
         report, "save_run", lambda *a, **k: (_ for _ in ()).throw(OSError(errno.ENOSPC, "full"))

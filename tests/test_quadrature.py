@@ -8,12 +8,14 @@ import pytest
 from dlcc_pin.errors import ProblemDefinitionError, ShapeError
 from dlcc_pin.quadrature import (
     MAX_GAUSS_NODES,
+    MAX_SPARSE_NODES,
     box_from_domain,
     gauss_legendre_rule,
     gauss_nodes_for_degree,
     make_rule,
     smolyak_level_for_degree,
     smolyak_rule,
+    smolyak_size_bound,
     sobol_rule,
 )
 
@@ -103,13 +105,27 @@ def test_rules_are_read_only_copies() -> None:
     assert rule.low[0] == LOW[0]
 
 
-def test_make_rule_auto_switches_to_sobol() -> None:
+def test_make_rule_auto_switches_to_smolyak_then_sobol() -> None:
     small = make_rule("auto", np.zeros(4) - 1, np.ones(4), degree=8)  # 5^4 = 625 nodes
     assert small.kind == "gauss" and small.nodes_per_dim == 5
-    n = 8  # 5^8 = 390625 > MAX_GAUSS_NODES
+    n = 8  # 5^8 = 390625 > MAX_GAUSS_NODES: the Smolyak grid exact for degree 9 (level 4)
     big = make_rule("auto", np.zeros(n) - 1, np.ones(n), degree=8)
     assert 5**n > MAX_GAUSS_NODES
-    assert big.kind == "sobol" and big.size == 2**13
+    assert big.kind == "sparse" and big.level == 4 and big.size <= MAX_SPARSE_NODES
+    # 18 states: level 4 is beyond the budget, level 3 is the finest within it
+    wide = make_rule("auto", np.zeros(18) - 1, np.ones(18), degree=8)
+    assert wide.kind == "sparse" and wide.level == 3
+    assert smolyak_size_bound(18, 4) > MAX_SPARSE_NODES >= smolyak_size_bound(18, 3)
+    # so many states that even level 2 is beyond it: Sobol
+    huge = make_rule("auto", np.zeros(120) - 1, np.ones(120), degree=8)
+    assert smolyak_size_bound(120, 2) > MAX_SPARSE_NODES
+    assert huge.kind == "sobol" and huge.size == 2**13
+
+
+def test_smolyak_size_bound_bounds_the_grid() -> None:
+    for n, level in ((2, 3), (5, 2), (9, 3), (12, 3)):
+        size = smolyak_rule(np.zeros(n) - 1, np.ones(n), level).size
+        assert size <= smolyak_size_bound(n, level)
     with pytest.raises(ProblemDefinitionError, match="quadrature"):
         make_rule("simpson", np.zeros(2), np.ones(2), degree=2)  # type: ignore[arg-type]
 

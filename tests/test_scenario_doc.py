@@ -95,7 +95,7 @@ SECTION_VALUES: dict[str, dict[str, dict]] = {
         },
         "tol": {"tol": 1e-3},
         "max_iter": {"max_iter": 10},
-        "quadrature": {"quadrature": "sobol"},
+        "quadrature": {"quadrature": "sparse"},
         "design_times": {"design_times": [0.0, 0.5]},
         "payload_aware": {"payload_aware": True},
         "feedforward": {"feedforward": False},
@@ -108,6 +108,9 @@ SECTION_VALUES: dict[str, dict[str, dict]] = {
         "anti_windup": {"anti_windup": "none"},
         "design": {"design": "identified"},
         "identification_error": {"design": "identified", "identification_error": 0.05},
+        "quadrature_check": {"quadrature_check": False},
+        "quadrature_tol": {"quadrature_tol": 0.05},
+        "quadrature_max_nodes": {"quadrature_max_nodes": 4096},
     },
     "dlcc": {
         "tolerance": {"tolerance": 0.002},

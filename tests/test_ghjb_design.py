@@ -1,0 +1,69 @@
+"""A GHJB design on a robot reports whether its integrals converged (issue 20, item 4).
+
+Reference: the Galerkin solve repeated on other quadrature rules for the same controller
+(dlcc_pin.ghjb.converge_quadrature, itself tested on the Riccati solution and on a fine Gauss
+rule in tests/test_ghjb.py); here, that every shipped design is converged by that measure,
+that an unconverged one warns and says so in result.json, and that the chosen default rule
+(the Smolyak grid on the 9-state designs) agrees with a much finer rule where Sobol does not.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dlcc_pin.errors import QuadratureWarning
+from dlcc_pin.ghjb import _policy_coefficients
+from dlcc_pin.quadrature import QuadratureSpec
+from dlcc_pin.scenario import build_study, load_scenario
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+
+
+def _controller(name: str, **overrides):
+    sc = load_scenario(SCENARIOS / f"{name}.toml")
+    study = build_study(sc.with_overrides(**overrides) if overrides else sc)
+    return study, study.problem.controller_for(study.empty)
+
+
+@pytest.mark.parametrize("name", ["planar_square", "ur5_rail", "puma_track", "panda_diff_drive"])
+def test_shipped_designs_report_converged_integrals(name):
+    _, ctrl = _controller(name)
+    checks = ctrl.describe()["quadrature_check"]
+    assert len(checks) == len(ctrl.solutions) and all(c["converged"] for c in checks)
+    assert all(c["differences"][-1] <= c["tol"] for c in checks)
+
+
+def test_the_default_rule_agrees_with_a_finer_one_where_sobol_does_not():
+    """ur5_rail, 9 states: the design's last solve on 2^16 Sobol points and on the Smolyak grid
+    one level up; the default rule (Smolyak, 5965 nodes) is within 1e-6 of the finer Smolyak
+    grid, while 8192 Sobol points (the earlier default) are 10 % off it."""
+    _, ctrl = _controller("ur5_rail")
+    sol = ctrl.solutions[0]
+    p = sol.problem
+    assert sol.rule.kind == "sparse"
+
+    def on(spec):
+        return _policy_coefficients(p, sol.history[-2], None, spec.rule(p.low, p.high, 2), 1e12)
+
+    finer = on(QuadratureSpec(kind="sparse", level=sol.rule.level + 1))
+    sobol = on(QuadratureSpec(kind="sobol", n_points=2**13))
+    scale = np.abs(finer).max()
+    assert np.abs(sol.coefficients - finer).max() <= 1e-6 * scale
+    assert np.abs(sobol - finer).max() >= 0.1 * scale
+
+
+def test_an_unconverged_design_warns_and_says_so():
+    with pytest.warns(QuadratureWarning, match="NOT converged"):
+        _, ctrl = _controller("ur5_rail", quadrature="sobol",
+                              **{"controller.quadrature_max_nodes": 8192})
+    check = ctrl.describe()["quadrature_check"][0]
+    assert check["converged"] is False and check["used_nodes"] == 8192
+    assert "beyond the budget" in check["note"]
+
+
+def test_the_check_can_be_turned_off():
+    _, ctrl = _controller("ur5_rail", **{"controller.quadrature_check": False})
+    assert ctrl.describe()["quadrature_check"] == [None]
