@@ -208,6 +208,11 @@ class Controller(ABC):
     """Tracking controller on a reduced model (see the module docstring)."""
 
     name: str = "controller"
+    #: whether the type reads ``[controller] Q`` and ``R`` (False: they are not scaled for it)
+    uses_weights: bool = True
+    #: the weights it was built with when scaled (:class:`~dlcc_pin.weights.ScaledWeights`,
+    #: set by the scenario's factory), None when the scenario gave them
+    weights = None
     #: whether ``[controller] feedforward = false`` (feedback only) means something for this type
     optional_feedforward: bool = True
 
@@ -316,6 +321,8 @@ class Controller(ABC):
         }
         if self.feedforward_model is not self.design:
             out["feedforward_payload_kg"] = float(self.feedforward_model.robot.payload_mass)
+        if self.weights is not None:
+            out["weights"] = self.weights.describe()
         return out
 
     def design_report(self) -> list[str]:
@@ -326,7 +333,10 @@ class Controller(ABC):
             f"anti-windup {self.integral.anti_windup})"
         )
         ff = "inverse-dynamics feed-forward" if self.feedforward else "no feed-forward"
-        return [f"{self.name}: {ff}{integral}"]
+        lines = [f"{self.name}: {ff}{integral}"]
+        if self.weights is not None:
+            lines.append(self.weights.summary())
+        return lines
 
 
 class LqrController(Controller):
@@ -407,6 +417,7 @@ class ComputedTorqueController(Controller):
     """
 
     name = "computed_torque"
+    uses_weights = False
     optional_feedforward = False  # the inverse dynamics are the controller itself
     #: integral time T_i [s] of the PID when the scenario gives none
     default_integral_time = 0.1

@@ -1424,6 +1424,11 @@ def converge_quadrature(
                 note = (f"solving again on {size} nodes needs {need / 2**20:.0f} MiB of node "
                         f"tables, beyond the budget ({max_bytes / 2**20:.0f} MiB)")
                 break
-            solution = solve_ghjb(problem, solution, quadrature=spec, options=solution.options)
+            try:
+                solution = solve_ghjb(problem, solution, quadrature=spec,
+                                      options=solution.options)
+            except (DivergenceError, GalerkinError) as exc:  # keep the design, say why
+                note = f"the design solved again on {size} nodes failed: {exc}"
+                break
     return solution, QuadratureCheck(tuple(nodes), tuple(diffs), float(tol), bool(how),
                                      solution.n_nodes, how, note)

@@ -365,10 +365,59 @@ class Study:
         }
 
 
-def _controller_factory(sc: Scenario) -> Callable[[ReducedModel], Controller]:
+def _controller_factory(sc: Scenario, weights=None) -> Callable[[ReducedModel], Controller]:
+    """The scenario's controller for a design model; ``weights`` (a
+    :class:`~dlcc_pin.weights.ScaledWeights`) fill the Q or R the scenario leaves to
+    Bryson's rule, and each controller records them (``describe()["weights"]``)."""
     spec = sc.spec.controller
     cls = CONTROLLERS.get(spec.type, "controller.type", sc.source)
-    return lambda design: cls.from_spec(spec, design)
+    if weights is not None:
+        spec = replace(
+            spec,
+            Q=weights.Q if spec.Q is None else spec.Q,
+            R=weights.R if spec.R is None else spec.R,
+        )
+
+    def build(design: ReducedModel) -> Controller:
+        ctrl = cls.from_spec(spec, design)
+        ctrl.weights = weights
+        return ctrl
+
+    return build
+
+
+def _scaled_weights(sc: Scenario, empty: ReducedModel, task: FrameTask, motors: MotorEnvelope):
+    """Bryson's rule for the Q or R the scenario does not give (None when it gives both), with
+    R raised to hold the fastest pole under :func:`~dlcc_pin.weights.pole_cap` when R is
+    scaled too (:mod:`dlcc_pin.weights`)."""
+    from dataclasses import replace as _replace
+
+    from .controllers import DEFAULT_INTEGRAL_TIME, IntegralAction
+    from .simulate import SimulationOptions
+    from .weights import bryson_weights, cap_fastest_pole, pole_cap
+
+    spec, dl = sc.spec.controller, sc.spec.dlcc
+    cls = CONTROLLERS.get(spec.type)
+    if (spec.Q is not None and spec.R is not None) or not getattr(cls, "uses_weights", True):
+        return None
+    orientation = dl.orientation_tolerance_rad if task.rot_rows else None
+    weights = bryson_weights(empty, task, motors, dl.tolerance, orientation)
+    if spec.Q is not None:
+        weights = _replace(weights, Q=np.asarray(_as_weight(spec.Q, 2 * empty.m)))
+    if spec.R is not None:
+        return _replace(weights, R=np.asarray(_as_weight(spec.R, empty.m)), source="scaled Q")
+    safety = SimulationOptions(tolerance=dl.tolerance).safety
+    cap = pole_cap(float(empty.motion.t[-1] - empty.motion.t[0]), dl.dt_max, safety)
+    integral = IntegralAction.from_spec(
+        spec, getattr(cls, "default_integral_time", DEFAULT_INTEGRAL_TIME)
+    )
+    return cap_fastest_pole(weights, empty, cap, integral)
+
+
+def _as_weight(value, n: int) -> np.ndarray:
+    from .controllers import _as_matrix
+
+    return _as_matrix(value, n, "Q or R")
 
 
 def build_study(sc: Scenario, *, motion: DesiredMotion | None = None) -> Study:
@@ -567,7 +616,7 @@ def _build(sc: Scenario, robot: RobotModel, motion: DesiredMotion | None) -> Stu
         empty.attach_cache(disk, motion_key)
     motors = _motors(sc, robot, empty)
     joint_motors = _joint_motors(sc, robot, empty)
-    factory = _controller_factory(sc)
+    factory = _controller_factory(sc, _scaled_weights(sc, empty, task, motors))
     dl = sc.spec.dlcc
     problem = DlccProblem(
         empty,

@@ -696,14 +696,16 @@ def _torque_fraction(t: TableReader) -> float | tuple[float, ...] | None:
 WEIGHT_RANGE = (1e-12, 1e12)
 
 
-def _weight(t: TableReader, key: str, default: float, *, definite: bool):
-    """Q or R: a number > 0, a list (the diagonal) or a symmetric matrix (rows as tuples);
-    positive definite when ``definite`` (R: the control cost must be invertible), else
-    positive semi-definite (Q)."""
+def _weight(t: TableReader, key: str, default: float | None, *, definite: bool):
+    """Q or R: ``"auto"`` (None: scaled by Bryson's rule, :mod:`dlcc_pin.weights`), a number
+    > 0, a list (the diagonal) or a symmetric matrix (rows as tuples); positive definite when
+    ``definite`` (R: the control cost must be invertible), else positive semi-definite (Q)."""
     if not t.has(key):
         t.used.add(key)
         return default
     value = t.raw(key)
+    if value == "auto":
+        return None
     if _is_number(value):
         if not (math.isfinite(value) and value > 0):
             raise t.error(key, f"must be > 0, found {value}")
@@ -763,8 +765,9 @@ class ControllerSpec(Spec):
     of every type (each registered class reads the ones it uses in ``from_spec``)."""
 
     type: str = "ghjb"
-    Q: Any = 1.0
-    R: Any = 1e-4
+    #: None (the file gives none, or "auto"): scaled by Bryson's rule (dlcc_pin.weights)
+    Q: Any = None
+    R: Any = None
     basis_degrees: tuple[int, ...] = (2,)
     domain: tuple[tuple[float, float], ...] | None = None
     domain_frame: str = "error"
@@ -790,7 +793,7 @@ class ControllerSpec(Spec):
     @classmethod
     def from_table(cls, t: TableReader) -> ControllerSpec:
         kind = t.string("type", "ghjb", choices=CONTROLLERS.names())
-        Q, R = _weight(t, "Q", 1.0, definite=False), _weight(t, "R", 1e-4, definite=True)
+        Q, R = _weight(t, "Q", None, definite=False), _weight(t, "R", None, definite=True)
         raw_degrees = t.numbers("basis_degrees", (2.0,))
         if any(d != int(d) for d in raw_degrees):
             raise t.error("basis_degrees", f"must be integers, found {list(raw_degrees)}")

@@ -19,7 +19,7 @@ from dlcc_pin.scenario import build_study, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 COLUMNS = ("case", "paper", "static / hold bound", "open-loop bound",
-           "designed once, paper's controller", "with integral action",
+           "designed once, no integral action", "with integral action",
            "payload identified at rest", "payload-aware", "limited by (bold)")
 
 
@@ -75,6 +75,6 @@ def test_bounds_and_the_printed_dlcc_are_the_readme_figures(name):
     column, figure = bold(cells)
     integral = study.scenario.spec.controller.integral
     assert column == ("with integral action" if integral else
-                      "designed once, paper's controller"), "the bold cell is not dlcc run's"
+                      "designed once, no integral action"), "the bold cell is not dlcc run's"
     result = study.search(progress=False)
     assert result.dlcc_kg == pytest.approx(figure, abs=1e-9)
