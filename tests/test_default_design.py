@@ -178,3 +178,14 @@ def test_a_hobby_arm_designs_and_carries_a_payload_with_the_defaults(tmp_path):
     result = study.search(progress=False)
     hold = study.problem.hold_bound()
     assert 0.0 < result.dlcc_kg <= hold.mass_kg
+
+
+def test_auto_is_the_same_as_leaving_the_weights_out():
+    sc = load_scenario(SCENARIOS / "ur5_rail.toml")
+    a = build_study(sc.with_overrides(Q="auto", R="auto"))
+    b = build_study(sc.with_overrides(Q=None, R=None))
+    wa = a.problem.controller_for(a.empty).weights
+    wb = b.problem.controller_for(b.empty).weights
+    np.testing.assert_array_equal(wa.Q, wb.Q)
+    np.testing.assert_array_equal(wa.R, wb.R)
+    assert sc.spec.controller.Q is None  # ur5_rail ships the defaults

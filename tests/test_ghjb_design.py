@@ -57,7 +57,7 @@ def test_the_default_rule_agrees_with_a_finer_one_where_sobol_does_not():
 
 def test_an_unconverged_design_warns_and_says_so():
     with pytest.warns(QuadratureWarning, match="NOT converged"):
-        _, ctrl = _controller("ur5_rail", quadrature="sobol",
+        _, ctrl = _controller("ur5_rail", quadrature="sobol", Q=1.0, R=1e-4,
                               **{"controller.quadrature_max_nodes": 8192})
     check = ctrl.describe()["quadrature_check"][0]
     assert check["converged"] is False and check["used_nodes"] == 8192

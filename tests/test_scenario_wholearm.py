@@ -160,11 +160,11 @@ def test_shipped_panda_whole_arm_moves_all_seven_joints():
     j3 = study.motion.q[:, study.robot.index("panda_joint3")]
     assert (j3[0], j3[-1]) == pytest.approx((0.0, 0.3), abs=1e-10)
     assert study.empty.redundant == ("x_f", "y_f", "theta0", "panda_joint3")
-    # the 12 error states' box; their 6 integrals' rows follow (integral action, the default)
-    assert study.empty.n_x == 12 and len(sc.spec.controller.domain) == 12
+    # the default box on 12 error states and their 6 integrals (integral action, T_i = 0.02 s)
+    assert study.empty.n_x == 12 and sc.spec.controller.domain is None
     ctrl = study.problem.controller_for(study.empty)
     assert ctrl.domain.shape == (18, 2)
-    np.testing.assert_allclose(ctrl.domain[12:], [[-0.02 * 0.02, 0.02 * 0.02]] * 6)
+    np.testing.assert_allclose(ctrl.domain[12:], [[-0.05 * 0.02, 0.05 * 0.02]] * 6)
     assert study.problem.joint_motors.redundant.names == ("panda_joint3",)
 
 
