@@ -37,10 +37,11 @@ def test_shipped_designs_report_converged_integrals(name):
 
 
 def test_the_default_rule_agrees_with_a_finer_one_where_sobol_does_not():
-    """ur5_rail, 9 states: the design's last solve on 2^16 Sobol points and on the Smolyak grid
-    one level up; the default rule (Smolyak, 5965 nodes) is within 1e-6 of the finer Smolyak
-    grid, while 8192 Sobol points (the earlier default) are 10 % off it."""
-    _, ctrl = _controller("ur5_rail")
+    """ur5_rail, 9 states, with the weights it shipped with when Sobol was the default
+    (Q = 1, R = 1e-4): the design's last solve on 8192 Sobol points and on the Smolyak grid one
+    level up; the default rule (Smolyak, 5965 nodes) is within 1e-6 of the finer Smolyak grid,
+    while 8192 Sobol points (the earlier default) are 10 % off it (23 % measured)."""
+    _, ctrl = _controller("ur5_rail", Q=1.0, R=1e-4)
     sol = ctrl.solutions[0]
     p = sol.problem
     assert sol.rule.kind == "sparse"
