@@ -48,7 +48,7 @@ from .controllers import (
     _interpolate_schedule,
     augment_batched,
 )
-from .errors import ControllerError, ProblemDefinitionError, QuadratureWarning
+from .errors import ControllerError, DivergenceError, ProblemDefinitionError, QuadratureWarning
 from .ghjb import (
     QUADRATURE_MAX_NODES,
     QUADRATURE_TOL,
@@ -68,6 +68,9 @@ from .reduced import ReducedModel, small_solve
 #: case with a payload, a box of +-0.2 rad, +-1 rad/s makes the successive approximation
 #: oscillate (docs/results.md), +-0.05 rad, +-0.5 rad/s converges in 2-4 iterations.
 DEFAULT_ERROR_HALF_WIDTHS = (0.05, 0.5)
+
+#: Box scales tried, in order, when a design loses admissibility (``recover``).
+RECOVERY_SCALES = (0.5, 0.25, 0.125)
 
 #: Where the GHJB law evaluates its input matrix (see the module docstring).
 INPUT_MATRIX_MODES = ("actual", "design")
@@ -96,6 +99,9 @@ class GhjbDesignOptions:
             refine them until they converge (:func:`~dlcc_pin.ghjb.converge_quadrature`, to
             ``quadrature_tol`` [-] within ``quadrature_max_nodes`` nodes); a design that does
             not converge warns (:class:`~dlcc_pin.errors.QuadratureWarning`). False: none.
+        recover: when the successive approximation loses admissibility (a ``DivergenceError``),
+            design again on the box shrunk by :data:`RECOVERY_SCALES` in turn, and record it
+            (``describe()["recovery"]``); False: the failure is the answer.
         integral: integral action (None: without); its states extend the box: ``domain``
             lists 3m pairs, or the 2m pairs of the errors and the integrals' rows follow
             (each z_i within +- its position row's half-width times T_i, as the default box).
@@ -113,6 +119,7 @@ class GhjbDesignOptions:
     quadrature_check: bool = True
     quadrature_tol: float = QUADRATURE_TOL
     quadrature_max_nodes: int = QUADRATURE_MAX_NODES
+    recover: bool = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "degrees", tuple(int(d) for d in self.degrees))
@@ -223,6 +230,8 @@ class GhjbController(Controller):
         self.design_times = np.array(sorted(opts.design_times), dtype=float)
         #: each design's quadrature check (None where not checked)
         self.quadrature_checks: list[QuadratureCheck | None] = []
+        #: each design's recovery from a lost admissibility (None where none was needed)
+        self.recoveries: list[dict | None] = []
         self.solutions: list[GhjbSolution] = [self._design_at(float(t)) for t in self.design_times]
         self.coefficients = np.array([s.coefficients for s in self.solutions])
         self._quadratic = self.basis.is_quadratic
@@ -250,6 +259,7 @@ class GhjbController(Controller):
             quadrature_check=getattr(spec, "quadrature_check", True),
             quadrature_tol=getattr(spec, "quadrature_tol", QUADRATURE_TOL),
             quadrature_max_nodes=getattr(spec, "quadrature_max_nodes", QUADRATURE_MAX_NODES),
+            recover=getattr(spec, "recover", True),
         )
         return cls(design, spec.Q, spec.R, options)
 
@@ -280,12 +290,22 @@ class GhjbController(Controller):
             def g_e(y, g=g_b):
                 return g(np.asarray(y, dtype=float)[None])[0]
 
-        problem = GhjbProblem(
-            f_e, g_e, self.Q_design, self.R, self.basis, self._box_at(ts), f_batch=f_b,
-            g_batch=g_b,
-        )
+        def solve(box):
+            problem = GhjbProblem(
+                f_e, g_e, self.Q_design, self.R, self.basis, box, f_batch=f_b, g_batch=g_b
+            )
+            return solve_ghjb(problem, None, quadrature=opts.quadrature, options=opts.solver)
+
         opts = self.options
-        solution = solve_ghjb(problem, None, quadrature=opts.quadrature, options=opts.solver)
+        box = self._box_at(ts)
+        recovery = None
+        try:
+            solution = solve(box)
+        except DivergenceError as exc:
+            if not opts.recover:
+                raise
+            solution, recovery = self._recover(solve, box, ts, exc)
+        self.recoveries.append(recovery)
         check = None
         if opts.quadrature_check:
             solution, check = converge_quadrature(
@@ -302,6 +322,34 @@ class GhjbController(Controller):
                 )
         self.quadrature_checks.append(check)
         return solution
+
+    def _recover(self, solve, box: np.ndarray, ts: float, exc: DivergenceError):
+        """The successive approximation lost admissibility on ``box``: solve again on the box
+        shrunk about the origin by :data:`RECOVERY_SCALES` in turn (the LQR start is
+        admissible on a small enough box; the simulation still judges the law on the whole
+        motion). Returns the design and what was done, or raises the original failure with
+        every attempt listed: a failed design is never silently replaced by its LQR start."""
+        tried = []
+        for scale in RECOVERY_SCALES:
+            try:
+                solution = solve(box * scale)
+            except DivergenceError as again:
+                tried.append(f"x{scale:g}: {str(again)[:80]}")
+                continue
+            return solution, {
+                "design_time_s": ts,
+                "failure": str(exc),
+                "box_scale": scale,
+                "box": (box * scale).tolist(),
+                "tried": tried,
+            }
+        raise DivergenceError(
+            f"{exc}; recovery: the box shrunk by {', '.join(f'x{s:g}' for s in RECOVERY_SCALES)} "
+            "failed as well ([controller] recover = false skips it)",
+            problem=exc.problem,
+            iteration=exc.iteration,
+            history=exc.history,
+        ) from exc
 
     def prepare(self, times, plant=None):
         super().prepare(times, plant)
@@ -368,9 +416,13 @@ class GhjbController(Controller):
             f"{one_line(np.round(np.diag(self.R), 8))}",
             f"Galerkin box ({self.domain_frame} frame): {box}",
         ]
-        for ts, sol, check in zip(self.design_times, self.solutions, self.quadrature_checks,
-                                  strict=True):
+        for ts, sol, check, rec in zip(self.design_times, self.solutions,
+                                       self.quadrature_checks, self.recoveries, strict=True):
             p = sol.problem
+            if rec is not None:
+                lines.append(f"design at t = {ts:g} s lost admissibility on the box "
+                             f"({rec['failure'][:90]}...): designed on the box shrunk "
+                             f"x{rec['box_scale']:g} instead")
             lyap = sol.lyapunov_check(sobol_rule(p.low, p.high, 2**10, seed=7).nodes)
             cond = ("hold" if lyap.holds else
                     f"fail: V <= 0 at {100 * lyap.nonpositive_fraction:.1f} %, dV/dt >= 0 at "
@@ -403,6 +455,7 @@ class GhjbController(Controller):
             "quadrature_rule": [s.quadrature for s in sols],
             "quadrature_check": [None if c is None else c.to_dict()
                                  for c in self.quadrature_checks],
+            "recovery": list(self.recoveries),
             "initial_lqr_gain": None
             if sols[0].initial_gain is None
             else sols[0].initial_gain.tolist(),

@@ -789,6 +789,7 @@ class ControllerSpec(Spec):
     quadrature_check: bool = True
     quadrature_tol: float = 1e-2
     quadrature_max_nodes: int = 2**17
+    recover: bool = True
 
     @classmethod
     def from_table(cls, t: TableReader) -> ControllerSpec:
@@ -825,6 +826,7 @@ class ControllerSpec(Spec):
             t.boolean("quadrature_check", True),
             t.number("quadrature_tol", 1e-2, positive=True),
             t.integer("quadrature_max_nodes", 2**17, minimum=1),
+            t.boolean("recover", True),
         )
         t.finish(optional=("domain",))
         out._check(t)

@@ -68,3 +68,47 @@ def test_an_unconverged_design_warns_and_says_so():
 def test_the_check_can_be_turned_off():
     _, ctrl = _controller("ur5_rail", **{"controller.quadrature_check": False})
     assert ctrl.describe()["quadrature_check"] == [None]
+
+
+# --- recovery from a lost admissibility (issue 20, item 5) ------------------------------------
+
+WIDE = [[-0.2, 0.2], [-0.2, 0.2], [-1.0, 1.0], [-1.0, 1.0]]
+
+
+def _planar(**overrides):
+    sc = load_scenario(SCENARIOS / "planar_square.toml").with_overrides(
+        payload_aware=True, domain=WIDE, **overrides)
+    study = build_study(sc)
+    return study, study.empty.with_robot(study.empty.robot.with_payload(5.0))
+
+
+def test_a_design_that_loses_admissibility_is_redone_on_a_smaller_box_and_says_so():
+    """The planar case, payload-aware at 5 kg on a +-0.2 rad, +-1 rad/s box: V^(k) turns
+    negative on average (u^(k) not admissible on the whole box); on the box halved the design
+    converges, and the design records the failure, the scale and the box it used."""
+    study, plant = _planar()
+    ctrl = study.problem.controller_for(plant)
+    rec = ctrl.describe()["recovery"][0]
+    assert rec is not None and rec["box_scale"] == 0.5
+    assert "negative on average" in rec["failure"]
+    np.testing.assert_allclose(rec["box"], 0.5 * np.array(WIDE))
+    np.testing.assert_allclose(ctrl.solutions[0].problem.high, 0.5 * np.array(WIDE)[:, 1])
+    assert ctrl.solutions[0].converged
+    assert any("shrunk x0.5" in line for line in ctrl.design_report())
+
+
+def test_without_recovery_the_failure_is_the_answer():
+    from dlcc_pin.errors import DivergenceError
+
+    study, plant = _planar(**{"controller.recover": False})
+    with pytest.raises(DivergenceError, match="negative on average"):
+        study.problem.controller_for(plant)
+
+
+def test_a_recovery_that_fails_everywhere_lists_what_it_tried():
+    from dlcc_pin.errors import DivergenceError
+
+    study, plant = _planar(**{"controller.max_iter": 1, "controller.tol": 1e-12})
+    with pytest.raises(DivergenceError, match=r"recovery: the box shrunk by x0\.5, x0\.25, "
+                                              r"x0\.125 failed as well"):
+        study.problem.controller_for(plant)

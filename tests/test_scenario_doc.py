@@ -111,6 +111,7 @@ SECTION_VALUES: dict[str, dict[str, dict]] = {
         "quadrature_check": {"quadrature_check": False},
         "quadrature_tol": {"quadrature_tol": 0.05},
         "quadrature_max_nodes": {"quadrature_max_nodes": 4096},
+        "recover": {"recover": False},
     },
     "dlcc": {
         "tolerance": {"tolerance": 0.002},
