@@ -213,6 +213,8 @@ class Controller(ABC):
     #: the weights it was built with when scaled (:class:`~dlcc_pin.weights.ScaledWeights`,
     #: set by the scenario's factory), None when the scenario gave them
     weights = None
+    #: how a measured Galerkin box was obtained (``domain = "motion"``), None otherwise
+    domain_source = None
     #: whether ``[controller] feedforward = false`` (feedback only) means something for this type
     optional_feedforward: bool = True
 
@@ -323,6 +325,8 @@ class Controller(ABC):
             out["feedforward_payload_kg"] = float(self.feedforward_model.robot.payload_mass)
         if self.weights is not None:
             out["weights"] = self.weights.describe()
+        if self.domain_source is not None:
+            out["domain_source"] = self.domain_source
         return out
 
     def design_report(self) -> list[str]:

@@ -246,6 +246,11 @@ class GhjbController(Controller):
     @classmethod
     def from_spec(cls, spec, design: ReducedModel) -> GhjbController:
         """The GHJB controller of a scenario's ``[controller]`` table."""
+        if isinstance(spec.domain, str):
+            raise ControllerError(
+                f"domain = {spec.domain!r} is measured when the scenario is built "
+                "(dlcc_pin.scenario.build_study), not by the controller"
+            )
         options = GhjbDesignOptions(
             degrees=tuple(spec.basis_degrees),
             domain=None if spec.domain is None else tuple(map(tuple, spec.domain)),

@@ -365,11 +365,15 @@ class Study:
         }
 
 
-def _controller_factory(sc: Scenario, weights=None) -> Callable[[ReducedModel], Controller]:
+def _controller_factory(
+    sc: Scenario, weights=None, box=None, spec=None
+) -> Callable[[ReducedModel], Controller]:
     """The scenario's controller for a design model; ``weights`` (a
     :class:`~dlcc_pin.weights.ScaledWeights`) fill the Q or R the scenario leaves to
-    Bryson's rule, and each controller records them (``describe()["weights"]``)."""
-    spec = sc.spec.controller
+    Bryson's rule, ``box`` (:func:`_motion_box`) the ``domain = "motion"``, and each controller
+    records them (``describe()["weights"]``, ``["domain_source"]``). ``spec``: another
+    ``[controller]`` table than the scenario's."""
+    spec = sc.spec.controller if spec is None else spec
     cls = CONTROLLERS.get(spec.type, "controller.type", sc.source)
     if weights is not None:
         spec = replace(
@@ -377,13 +381,58 @@ def _controller_factory(sc: Scenario, weights=None) -> Callable[[ReducedModel], 
             Q=weights.Q if spec.Q is None else spec.Q,
             R=weights.R if spec.R is None else spec.R,
         )
+    if box is not None:
+        spec = replace(spec, domain=tuple(map(tuple, box["domain"])))
 
     def build(design: ReducedModel) -> Controller:
         ctrl = cls.from_spec(spec, design)
         ctrl.weights = weights
+        ctrl.domain_source = box
         return ctrl
 
     return build
+
+
+def _motion_box(sc: Scenario, problem: DlccProblem, weights) -> dict | None:
+    """``[controller] domain = "motion"``: the Galerkin box from the closed loop of the GHJB's
+    LQR start (the same weights, integral action, feed-forward and design mode) along the
+    desired motion, at no load and at half the exact open-loop bound: the largest error of
+    each of the 2m states [rad, rad/s or m, m/s] over both runs times ``domain_margin`` (the
+    integrals' rows follow from the position rows, as for any box of the errors alone), at
+    least :data:`MOTION_BOX_FLOOR` and :data:`MOTION_BOX_SPREAD` of the widest state of its
+    kind (a state whose error stays near zero). None for another box."""
+    spec = sc.spec.controller
+    if spec.domain != "motion":
+        return None
+    lqr = _controller_factory(sc, weights, spec=replace(spec, type="lqr", domain=None))
+    probe = _problem(sc, problem.empty, problem.task, problem.motors, problem.joint_motors, lqr)
+    bound = problem.open_loop_bound().mass_kg
+    payloads = [0.0] + ([0.5 * bound] if math.isfinite(bound) and bound > 0 else [])
+    m = problem.empty.m
+    envelope = None
+    for mass in payloads:
+        run = probe.simulate(mass, stop_on_violation=False)
+        peak = np.abs(run.x - problem.empty.desired_state(run.t)[0]).max(axis=0)
+        envelope = peak if envelope is None else np.maximum(envelope, peak)
+    half = np.maximum(spec.domain_margin * envelope, MOTION_BOX_FLOOR)
+    for rows in (slice(0, m), slice(m, 2 * m)):  # positions, rates
+        # no state of a kind much narrower than the widest of its kind
+        half[rows] = np.maximum(half[rows], MOTION_BOX_SPREAD * half[rows].max())
+    return {
+        "domain": np.column_stack([-half, half]).tolist(),
+        "source": "motion",
+        "payloads_kg": payloads,
+        "envelope": envelope.tolist(),
+        "margin": spec.domain_margin,
+    }
+
+
+#: Smallest half-width of a measured Galerkin box [rad, rad/s or m, m/s].
+MOTION_BOX_FLOOR = 1e-4
+#: A measured box's states of one kind (position or rate errors) are at least this
+#: fraction of the widest of their kind: a joint whose error stays near zero would otherwise
+#: make the Galerkin matrix singular (its basis functions vanish on the box).
+MOTION_BOX_SPREAD = 0.1
 
 
 def _scaled_weights(sc: Scenario, empty: ReducedModel, task: FrameTask, motors: MotorEnvelope):
@@ -616,9 +665,20 @@ def _build(sc: Scenario, robot: RobotModel, motion: DesiredMotion | None) -> Stu
         empty.attach_cache(disk, motion_key)
     motors = _motors(sc, robot, empty)
     joint_motors = _joint_motors(sc, robot, empty)
-    factory = _controller_factory(sc, _scaled_weights(sc, empty, task, motors))
+    weights = _scaled_weights(sc, empty, task, motors)
+    factory = _controller_factory(sc, weights)
+    problem = _problem(sc, empty, task, motors, joint_motors, factory)
+    box = _motion_box(sc, problem, weights)
+    if box is not None:  # the measured box: the real controller designed on it
+        factory = _controller_factory(sc, weights, box)
+        problem = _problem(sc, empty, task, motors, joint_motors, factory)
+    return Study(sc, robot, cset, task, motion, empty, motors, factory, problem)
+
+
+def _problem(sc: Scenario, empty, task, motors, joint_motors, factory) -> DlccProblem:
+    """The scenario's :class:`~dlcc_pin.dlcc.DlccProblem` with controllers from ``factory``."""
     dl = sc.spec.dlcc
-    problem = DlccProblem(
+    return DlccProblem(
         empty,
         task,
         motors,
@@ -634,7 +694,6 @@ def _build(sc: Scenario, robot: RobotModel, motion: DesiredMotion | None) -> Stu
         dt_max=dl.dt_max,
         joint_motors=joint_motors,
     )
-    return Study(sc, robot, cset, task, motion, empty, motors, factory, problem)
 
 
 def _start_tolerance(sc: Scenario) -> float:

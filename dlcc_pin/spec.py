@@ -746,11 +746,14 @@ def _domain(t: TableReader):
     if not t.has("domain"):
         return None
     raw = t.raw("domain")
+    if raw == "motion":  # measured from the LQR start's closed loop (dlcc_pin.scenario)
+        return raw
     if not isinstance(raw, (list, tuple)) or not all(
         isinstance(r, (list, tuple)) and len(r) == 2 and all(_is_number(v) for v in r)
         for r in raw
     ):
-        raise t.error("domain", f"must be a list of [low, high] pairs, found {quote(raw)}")
+        raise t.error("domain", f"must be \"motion\" or a list of [low, high] pairs, found "
+                      f"{quote(raw)}")
     domain = tuple((float(a), float(b)) for a, b in raw)
     if not all(math.isfinite(v) for pair in domain for v in pair):
         raise t.error("domain", f"must be finite, found {quote(raw)}")
@@ -769,7 +772,8 @@ class ControllerSpec(Spec):
     Q: Any = None
     R: Any = None
     basis_degrees: tuple[int, ...] = (2,)
-    domain: tuple[tuple[float, float], ...] | None = None
+    #: None: the default box; "motion": the LQR start's measured error envelope (x margin)
+    domain: tuple[tuple[float, float], ...] | str | None = None
     domain_frame: str = "error"
     tol: float = 1e-2
     max_iter: int = 50
@@ -790,6 +794,7 @@ class ControllerSpec(Spec):
     quadrature_tol: float = 1e-2
     quadrature_max_nodes: int = 2**17
     recover: bool = True
+    domain_margin: float = 3.0
 
     @classmethod
     def from_table(cls, t: TableReader) -> ControllerSpec:
@@ -827,6 +832,7 @@ class ControllerSpec(Spec):
             t.number("quadrature_tol", 1e-2, positive=True),
             t.integer("quadrature_max_nodes", 2**17, minimum=1),
             t.boolean("recover", True),
+            t.number("domain_margin", 3.0, positive=True),
         )
         t.finish(optional=("domain",))
         out._check(t)
@@ -862,6 +868,11 @@ class ControllerSpec(Spec):
                 "input_matrix",
                 "'design' evaluates the GHJB law on the frozen model of one design time; "
                 f"design_times lists {len(self.design_times)}",
+            )
+        if self.domain_frame == "absolute" and self.domain == "motion":
+            raise t.error(
+                "domain_frame",
+                "'absolute' needs a box of absolute states; \"motion\" measures a box of errors",
             )
         if self.domain_frame == "absolute" and self.domain is None:
             raise t.error(

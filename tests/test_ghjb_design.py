@@ -112,3 +112,43 @@ def test_a_recovery_that_fails_everywhere_lists_what_it_tried():
     with pytest.raises(DivergenceError, match=r"recovery: the box shrunk by x0\.5, x0\.25, "
                                               r"x0\.125 failed as well"):
         study.problem.controller_for(plant)
+
+
+# --- a box from the motion (issue 20, item 2) ------------------------------------------------
+
+
+def test_a_box_from_the_motion_is_the_lqr_starts_error_envelope_times_the_margin():
+    """planar_square, domain = "motion": the box is 3 x the largest error of each state of the
+    LQR start (same weights, designed once) along the motion at 0 kg and at half the open-loop
+    bound, recomputed here from two plain LQR runs of the scenario."""
+    sc = load_scenario(SCENARIOS / "planar_square.toml")
+    study = build_study(sc.with_overrides(domain="motion"))
+    ctrl = study.problem.controller_for(study.empty)
+    source = ctrl.describe()["domain_source"]
+    assert source["source"] == "motion" and source["margin"] == 3.0
+    lqr = build_study(sc.with_overrides(controller="lqr"), motion=study.motion)
+    half = 0.5 * lqr.problem.open_loop_bound().mass_kg
+    assert source["payloads_kg"] == [0.0, pytest.approx(half)]
+    envelope = np.zeros(4)
+    for m in (0.0, half):
+        run = lqr.problem.simulate(m, stop_on_violation=False)
+        err = np.abs(run.x - lqr.empty.desired_state(run.t)[0]).max(axis=0)
+        envelope = np.maximum(envelope, err)
+    np.testing.assert_allclose(source["envelope"], envelope, rtol=1e-12)
+    want = np.maximum(3.0 * envelope, 1e-4)
+    for rows in (slice(0, 2), slice(2, 4)):
+        want[rows] = np.maximum(want[rows], 0.1 * want[rows].max())
+    np.testing.assert_allclose(ctrl.domain[:, 1], want, rtol=1e-12)
+    np.testing.assert_allclose(ctrl.domain[:, 0], -want, rtol=1e-12)
+
+
+def test_a_box_from_the_motion_is_checked_like_every_key():
+    from dlcc_pin.errors import ScenarioError
+
+    sc = load_scenario(SCENARIOS / "planar_square.toml")
+    with pytest.raises(ScenarioError, match="domain_frame"):
+        sc.with_overrides(domain="motion", domain_frame="absolute")
+    with pytest.raises(ScenarioError, match="domain_margin"):
+        sc.with_overrides(domain="motion", **{"controller.domain_margin": -1.0})
+    with pytest.raises(ScenarioError, match='must be "motion" or a list'):
+        sc.with_overrides(domain="measured")

@@ -112,6 +112,7 @@ SECTION_VALUES: dict[str, dict[str, dict]] = {
         "quadrature_tol": {"quadrature_tol": 0.05},
         "quadrature_max_nodes": {"quadrature_max_nodes": 4096},
         "recover": {"recover": False},
+        "domain_margin": {"domain": "motion", "domain_margin": 2.0},
     },
     "dlcc": {
         "tolerance": {"tolerance": 0.002},
