@@ -558,6 +558,9 @@ def open_loop_torques(jm: JointMotors, empty, t: np.ndarray):
     if jm.redundant is not None or jm.base_drive is not None:
         full = [np.array([r.rnea(a, b, c) for a, b, c in zip(q, qd, qdd, strict=True)])
                 for r in robots]
+        if empty.friction is not None:  # the prescribed joints' friction, every payload
+            tau_f = empty.friction.torque(qd)
+            full = [f + tau_f for f in full]
     if jm.redundant is not None:
         idx = np.asarray(empty.idx_r)[list(jm.redundant_columns)]
         tau = [f[:, idx] for f in full]
@@ -752,6 +755,8 @@ def audit_arrays(jm: JointMotors | None, plant, run, task=None) -> dict[str, np.
         return out
     qdd = np.array(plant.motion.sample(run.t)[2], dtype=float)
     M, b = plant.robot.mass_matrices_and_biases(run.q, run.v)
+    if plant.friction is not None:  # the plant's joint friction, as the loop had it
+        b = b + plant.friction.torque(run.v)
     nr, r = np.asarray(plant.idx_nr), np.asarray(plant.idx_r)
     rhs = np.asarray(run.tau, dtype=float) - b[:, nr]
     if r.size:

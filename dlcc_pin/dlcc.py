@@ -636,6 +636,9 @@ class DlccProblem:
         joint_motors: motors of the redundant and locked joints
             (:class:`~dlcc_pin.actuators.JointMotors`), checked after every run
             (:func:`~dlcc_pin.actuators.check_run`); None: not checked.
+        friction_feedforward: the controllers' models know the plant's joint friction
+            (``empty.friction``: in their feed-forward and design); False: they are designed
+            on the model without it, the plant keeps it.
     """
 
     def __init__(
@@ -651,9 +654,11 @@ class DlccProblem:
         joint_motors=None,
         design: str = "once",
         identification_error: float = 0.0,
+        friction_feedforward: bool = True,
         **changes,
     ):
         self.options = options_with(SimulationOptions, options, changes)
+        self.friction_feedforward = bool(friction_feedforward)
         self.joint_motors = joint_motors
         if empty.robot.payload_mass != 0.0:
             empty = empty.with_robot(empty.robot.with_payload(0.0))
@@ -702,14 +707,21 @@ class DlccProblem:
         """The controller for a run on ``plant``: designed for it (payload-aware) or the one
         designed once for ``design_payload_kg`` (built on first use, then reused)."""
         if self.payload_aware:
-            return self.controller_factory(plant)
+            return self.controller_factory(self._design_model(plant))
         if self.design == "identified":
             once = self._designed_once()
             m_id = identify_payload(self.empty, plant, self.identification_error)
             return once.with_feedforward_model(
-                self.empty.with_robot(self.empty.robot.with_payload(m_id))
+                self._design_model(self.empty.with_robot(self.empty.robot.with_payload(m_id)))
             )
         return self._designed_once()
+
+    def _design_model(self, model: ReducedModel) -> ReducedModel:
+        """``model`` as a controller sees it: without the joint friction unless
+        ``friction_feedforward``."""
+        if self.friction_feedforward or model.friction is None:
+            return model
+        return model.with_friction(None)
 
     def _designed_once(self) -> Controller:
         """The controller designed once for ``design_payload_kg`` (built on first use)."""
@@ -718,7 +730,7 @@ class DlccProblem:
             if self.design_payload_kg > 0.0:
                 loaded = self.empty.robot.with_payload(self.design_payload_kg)
                 design = self.empty.with_robot(loaded)
-            self._empty_controller = self.controller_factory(design)
+            self._empty_controller = self.controller_factory(self._design_model(design))
         return self._empty_controller
 
     def design_mode(self) -> dict:

@@ -23,6 +23,7 @@ import numpy as np
 
 from .constraints import ConstraintSet
 from .errors import ConstraintError, ShapeError
+from .friction import JointFriction
 from .motion import DesiredMotion
 from .robot import RobotModel
 
@@ -105,9 +106,13 @@ class ReducedModel:
         motion: DesiredMotion,
         nonredundant: Sequence[str],
         constraints: ConstraintSet | None = None,
+        friction: JointFriction | None = None,
     ):
         self.robot = robot
         self.motion = motion
+        #: joint friction of this model (:mod:`dlcc_pin.friction`), None for none; a plant's
+        #: friction, and its controllers' when the feed-forward knows it
+        self.friction = friction if friction is not None and friction.any else None
         self.idx_nr = np.array([robot.index(n) for n in nonredundant], dtype=int)
         if len(set(self.idx_nr.tolist())) != len(self.idx_nr) or len(self.idx_nr) == 0:
             raise ConstraintError(f"non-redundant coordinates must be distinct: {nonredundant}")
@@ -161,11 +166,18 @@ class ReducedModel:
 
     def with_robot(self, robot: RobotModel) -> ReducedModel:
         """The same partition and motion on another robot (e.g. with a payload)."""
-        other = ReducedModel(robot, self.motion, self.nonredundant)
+        other = ReducedModel(robot, self.motion, self.nonredundant, friction=self.friction)
         if robot._empty_model is self.robot._empty_model:
             other._ff_cache = self._ff_cache
             other._grid_cache = self._grid_cache
             other._disk = self._disk
+        return other
+
+    def with_friction(self, friction: JointFriction | None) -> ReducedModel:
+        """The same model with another joint friction (None: without); the feed-forward
+        cache is its own (friction is in the feed-forward)."""
+        other = ReducedModel(self.robot, self.motion, self.nonredundant, friction=friction)
+        other._grid_cache = self._grid_cache
         return other
 
     # -- desired quantities -------------------------------------------------------------------
@@ -195,6 +207,8 @@ class ReducedModel:
         same time supplying the redundant coordinates."""
         q, qd = self.full_state(x, q_d, qd_d)
         M, b = self.robot.mass_matrix_and_bias(q, qd)
+        if self.friction is not None:  # friction opposes the motion: in the bias, all rows
+            b = b + self.friction.torque(qd)
         qdd_r = qdd_d[self.idx_r]
         h_n = M[self._ix_nr] @ qdd_r + b[self.idx_nr]
         return ReducedTerms(q, qd, qdd_r, M[self._ix_nn], h_n, M, b, self)
@@ -240,6 +254,8 @@ class ReducedModel:
         unit = self.robot.with_payload(1.0)
         tau0 = empty.inverse_dynamics_batch(q, qd, qdd)[:, self.idx_nr]
         tau1 = unit.inverse_dynamics_batch(q, qd, qdd)[:, self.idx_nr] - tau0
+        if self.friction is not None:  # the same for every payload: in tau0
+            tau0 = tau0 + self.friction.torque(qd)[:, self.idx_nr]
         return tau0, tau1
 
     def feedforward(self, times: np.ndarray) -> np.ndarray:
@@ -253,7 +269,10 @@ class ReducedModel:
                 from .cache import cache_key
 
                 disk, motion_key = self._disk
-                name = cache_key(motion_key, repr(self.nonredundant), times.tobytes())
+                fr = self.friction  # in the key: the feed-forward includes it
+                extra = b"" if fr is None else (fr.viscous.tobytes() + fr.coulomb.tobytes()
+                                                + repr(fr.smoothing).encode())
+                name = cache_key(motion_key, repr(self.nonredundant), times.tobytes() + extra)
 
                 def compute():
                     tau0, tau1 = self._inverse_dynamics_terms(times)
@@ -289,29 +308,28 @@ class ReducedModel:
         return self._frozen_dynamics(float(t_star), np.zeros(n), np.zeros(m), np.zeros(n))
 
     def _frozen_dynamics(self, t_star: float, x0, u0, xdot0):
-        """``f(e) = f(x0 + e) + g(x0 + e) u0 - xdot0``, ``g(e) = g(x0 + e)`` at time t*."""
+        """``f(e) = f(x0 + e) + g(x0 + e) u0 - xdot0``, ``g(e) = g(x0 + e)`` at time t*.
+
+        With joint friction the design sees its viscous part at the state's rates and its
+        Coulomb part at the desired rates of t* (a constant over the box, so ``f_e(0) = 0``
+        still holds): the feed-forward compensates the Coulomb friction, the feedback is
+        designed on the smooth model (a tanh step of width v_s inside the box is nothing a
+        polynomial value function can describe)."""
         q_d, qd_d, qdd_d = self.motion.sample(t_star)
         m = self.m
-
-        def fg(e):
-            x = x0 + e
-            T = self.terms_from(x, q_d, qd_d, qdd_d)
-            Minv = np.linalg.inv(T.M_nn)
-            f = np.concatenate([x[m:], Minv @ (u0 - T.h_n)]) - xdot0
-            g = np.zeros((2 * m, m))
-            g[m:] = Minv
-            return f, g
+        fr = self.friction
+        coulomb = None if fr is None else fr.coulomb * np.tanh(qd_d / fr.smoothing)
 
         def f_e(e):
-            return fg(np.asarray(e, dtype=float))[0]
+            return batch(np.asarray(e, dtype=float)[None])[0][0]
 
         def g_e(e):
-            return fg(np.asarray(e, dtype=float))[1]
+            return batch(np.asarray(e, dtype=float)[None])[1][0]
 
         def batch(E):
-            """fg at every row with the same arithmetic (bit for bit): one Pinocchio crba and
-            rnea per node (RobotModel.mass_matrices_and_biases), the rest stacked; the GHJB
-            design evaluates ~15 600 nodes for six states."""
+            """f and g at every row (the single-point f_e, g_e are its one-row case): one
+            Pinocchio crba and rnea per node (RobotModel.mass_matrices_and_biases), the rest
+            stacked; the GHJB design evaluates ~15 600 nodes for six states."""
             X = x0 + np.asarray(E, dtype=float)
             n_nodes = X.shape[0]
             idx_nr, idx_r = self.idx_nr, self.idx_r
@@ -320,6 +338,8 @@ class ReducedModel:
             Q[:, idx_nr] = X[:, :m]
             QD[:, idx_nr] = X[:, m:]
             M, b = self.robot.mass_matrices_and_biases(Q, QD)
+            if fr is not None:  # viscous at the rates, Coulomb at the desired rates
+                b = b + (fr.viscous * QD + coulomb)
             rows = idx_nr[:, None]
             # terms_from per node: M[ix_nn], M[ix_nr] @ qdd_r + b[idx_nr], the same products on
             # C-ordered blocks (fancy indexing after a slice returns them transposed in memory,

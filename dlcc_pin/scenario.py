@@ -660,7 +660,7 @@ def _build(sc: Scenario, robot: RobotModel, motion: DesiredMotion | None) -> Stu
     free = tuple(robot.coordinate_names[i] for i in cset.free_coordinates())
     nonred = sc.spec.task.joints or free
     _check_names(robot, nonred, "task.joints", src)
-    empty = ReducedModel(robot, motion, nonred, cset)
+    empty = ReducedModel(robot, motion, nonred, cset, friction=_friction(sc, robot))
     if disk is not None:
         empty.attach_cache(disk, motion_key)
     motors = _motors(sc, robot, empty)
@@ -693,7 +693,26 @@ def _problem(sc: Scenario, empty, task, motors, joint_motors, factory) -> DlccPr
         dt=dl.dt,
         dt_max=dl.dt_max,
         joint_motors=joint_motors,
+        friction_feedforward=sc.spec.motors.friction_feedforward,
     )
+
+
+def _friction(sc: Scenario, robot: RobotModel):
+    """The plant's joint friction (:mod:`dlcc_pin.friction`): the URDF's unless ``[motors]
+    friction = "none"``, overridden by ``viscous_friction`` / ``coulomb_friction``."""
+    from .friction import JointFriction
+
+    mot = sc.spec.motors
+    try:
+        return JointFriction.from_robot(
+            robot,
+            viscous=dict(mot.viscous_friction),
+            coulomb=dict(mot.coulomb_friction),
+            smoothing=mot.friction_smoothing,
+            urdf=mot.friction == "urdf",
+        )
+    except ModelError as exc:
+        raise ScenarioError(str(exc), "motors", sc.source) from exc
 
 
 def _start_tolerance(sc: Scenario) -> float:

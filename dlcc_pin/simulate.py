@@ -868,6 +868,10 @@ def _stage_function(
         pk = motors.peak_torque.tolist()  # +inf where no peak: the caps below never bite
     shared = controller.design.robot is plant.robot
     needs = "" if shared else law.needs
+    # joint friction of the plant (tau_f added to its bias) and of the controller's model:
+    # [(k, b, f_c)] over the non-redundant joints, None without (dlcc_pin.friction)
+    fr = None if plant.friction is None else plant.friction.terms(plant.idx_nr)
+    fr_vs = 1.0 if plant.friction is None else 1.0 / plant.friction.smoothing
 
     if not fast:
         return _generic_stage(plant, controller, motors, grid)
@@ -887,11 +891,15 @@ def _stage_function(
     cos, sin = math.cos, math.sin
 
     kind = law.kind
+    dfr, dfr_vs = None, 1.0
     if kind == "computed_torque":  # its model terms: the feed-forward model's (identified)
-        shared = controller.feedforward_model.robot is plant.robot
+        ffm = controller.feedforward_model
+        shared = ffm.robot is plant.robot and ffm.friction is plant.friction
         needs = "" if shared else law.needs
-        dmodel = controller.feedforward_model.robot.model
-        ddata = controller.feedforward_model.robot.data
+        dmodel = ffm.robot.model
+        ddata = ffm.robot.data
+        if not shared and ffm.friction is not None:  # its own h with its own friction
+            dfr, dfr_vs = ffm.friction.terms(ffm.idx_nr), 1.0 / ffm.friction.smoothing
     if m not in (2, 3) or angle or law.integral is not None or law.frozen_qp is not None:
         # numpy on the law's own arrays
         return _stage_many(locals())
@@ -919,6 +927,8 @@ def _stage_two(env: dict):
     pk0, pk1 = env["pk"]
     nk0, nk1 = -pk0, -pk1
     kind, needs = env["kind"], env["needs"]
+    fr, vs, dfr, dvs = env["fr"], env["fr_vs"], env["dfr"], env["dfr_vs"]
+    tanh = math.tanh
     if kind in ("gain", "inertia_gain"):
         UFF, G0, G = env["UFF"], env["G0"], env["G"]
         Rinv = env["Rinv"]
@@ -941,6 +951,12 @@ def _stage_two(env: dict):
         hp = rnea(model, data, qp, vp, W[j])
         m00, m01, m11 = Mp.item(a00), Mp.item(a01), Mp.item(a11)
         h0, h1 = hp.item(p0), hp.item(p1)
+        if fr is not None:  # joint friction opposes the motion (dlcc_pin.friction)
+            h = [h0, h1]
+            v = (x2, x3)
+            for k, b, c in fr:
+                h[k] += b * v[k] + c * tanh(v[k] * vs)
+            h0, h1 = h
         xd = XD[j]
         e0, e1, e2, e3 = x0 - xd[0], x1 - xd[1], x2 - xd[2], x3 - xd[3]
         if kind == "computed_torque":
@@ -949,6 +965,11 @@ def _stage_two(env: dict):
                 d00, d01, d11 = Md.item(a00), Md.item(a01), Md.item(a11)
                 hd = rnea(dmodel, ddata, qp, vp, W[j])
                 g0, g1 = hd.item(p0), hd.item(p1)
+                if dfr is not None:
+                    g = [g0, g1]
+                    for k, b, c in dfr:
+                        g[k] += b * (x2, x3)[k] + c * tanh((x2, x3)[k] * dvs)
+                    g0, g1 = g
             else:
                 d00, d01, d11, g0, g1 = m00, m01, m11, h0, h1
             qdd = QDD[j]
@@ -1042,6 +1063,8 @@ def _stage_three(env: dict):
         ix(p2, p2)
     (ts0, ts1, ts2), (sl0, sl1, sl2), (pk0, pk1, pk2) = env["ts"], env["slope"], env["pk"]
     kind, needs = env["kind"], env["needs"]
+    fr, vs, dfr, dvs = env["fr"], env["fr_vs"], env["dfr"], env["dfr_vs"]
+    tanh = math.tanh
     if kind in ("gain", "inertia_gain"):
         UFF, G0, G = env["UFF"], env["G0"], env["G"]
         Rinv = env["Rinv"] if env["Rinv"] is not None else ((1.0, 0, 0), (0, 1.0, 0), (0, 0, 1.0))
@@ -1082,6 +1105,12 @@ def _stage_three(env: dict):
         hp = rnea(model, data, qp, vp, W[j])
         M = read(Mp)
         h0, h1, h2 = hp.item(p0), hp.item(p1), hp.item(p2)
+        if fr is not None:  # joint friction opposes the motion (dlcc_pin.friction)
+            h = [h0, h1, h2]
+            v = (x3, x4, x5)
+            for k, b, c in fr:
+                h[k] += b * v[k] + c * tanh(v[k] * vs)
+            h0, h1, h2 = h
         xd = XD[j]
         e = (x0 - xd[0], x1 - xd[1], x2 - xd[2], x3 - xd[3], x4 - xd[4], x5 - xd[5])
         if kind == "computed_torque":
@@ -1089,6 +1118,11 @@ def _stage_three(env: dict):
                 D = read(crba(dmodel, ddata, qp))
                 hd = rnea(dmodel, ddata, qp, vp, W[j])
                 g0, g1, g2 = hd.item(p0), hd.item(p1), hd.item(p2)
+                if dfr is not None:
+                    g = [g0, g1, g2]
+                    for k, b, c in dfr:
+                        g[k] += b * (x3, x4, x5)[k] + c * tanh((x3, x4, x5)[k] * dvs)
+                    g0, g1, g2 = g
             else:
                 D, g0, g1, g2 = M, h0, h1, h2
             qdd = QDD[j]
@@ -1146,6 +1180,8 @@ def _stage_many(env: dict):
     crba, rnea, cos, sin = env["crba"], env["rnea"], env["cos"], env["sin"]
     same, angle, vel, flat, pv = env["same"], env["angle"], env["vel"], env["flat"], env["pv"]
     kind, needs = env["kind"], env["needs"]
+    fric = None if env["fr"] is None else _friction_vector(env["fr"], m, env["fr_vs"])
+    dfric = None if env["dfr"] is None else _friction_vector(env["dfr"], m, env["dfr_vs"])
     XD = grid.x_d_array  # the same desired states as the lists of the other stages
     ts, slope, pk = np.array(env["ts"]), np.array(env["slope"]), np.array(env["pk"])
     if kind in ("gain", "inertia_gain"):
@@ -1176,11 +1212,15 @@ def _stage_many(env: dict):
         M = Mp.take(flat).reshape(m, m)
         hn = hp.take(pv)
         xa = np.array(x)
+        if fric is not None:  # joint friction opposes the motion (dlcc_pin.friction)
+            hn = hn + fric(xa[m:n])
         e = xa[:n] - XD[j]
         if kind == "computed_torque":
             if needs:
                 Md = crba(dmodel, ddata, qp).take(flat).reshape(m, m)
                 hd = rnea(dmodel, ddata, qp, vp, W[j]).take(pv)
+                if dfric is not None:
+                    hd = hd + dfric(xa[m:n])
             else:
                 Md, hd = M, hn
             a = QDD[j] - kp * e[:m] - kd * e[m:]
@@ -1217,6 +1257,16 @@ def _stage_many(env: dict):
         return y if info == 0 else np.linalg.solve(A, b)
 
     return stage
+
+
+def _friction_vector(terms: list[tuple[int, float, float]], m: int, vs_inv: float):
+    """``tau_f(v)`` over the m non-redundant rates from the stages' friction terms
+    ``[(k, b, f_c)]`` (:meth:`~dlcc_pin.friction.JointFriction.terms`), in numpy."""
+    b = np.zeros(m)
+    c = np.zeros(m)
+    for k, bk, ck in terms:
+        b[k], c[k] = bk, ck
+    return lambda v: b * v + c * np.tanh(v * vs_inv)
 
 
 def _distance(rows: list[int]):
@@ -1311,6 +1361,18 @@ def _step_recorder(
     fk, place = pin.forwardKinematics, pin.updateFramePlacement
 
     base_of = _base_forces(grid.w_rows, pv, pr, model, data)
+    fr = None if plant.friction is None else plant.friction.terms(plant.idx_r)
+    if fr is not None:  # the prescribed joints' friction at their rates (Pinocchio's = paper's)
+        plain, vs_inv, tanh = base_of, 1.0 / plant.friction.smoothing, math.tanh
+        rates = [(k, pr[k], b, c) for k, b, c in fr]
+
+        def base_of(ctx, acc):
+            U = plain(ctx, acc)
+            vp = ctx[1]
+            for k, p, b, c in rates:
+                v = vp.item(p)
+                U[k] += b * v + c * tanh(v * vs_inv)
+            return U
 
     def record(k, ctx, acc):
         fk(model, data, ctx[0])

@@ -629,6 +629,13 @@ class MotorsSpec(Spec):
     peak_torque: tuple[float, ...] | None = None
     torque_fraction: float | tuple[float, ...] | None = None
 
+    #: joint friction (dlcc_pin.friction): "urdf" (its <dynamics>, zero where absent) or
+    #: "none"; viscous_friction / coulomb_friction override it by joint name
+    friction: str = "urdf"
+    viscous_friction: Table = field(default_factory=Table)
+    coulomb_friction: Table = field(default_factory=Table)
+    friction_smoothing: float = 0.01
+    friction_feedforward: bool = True
     @classmethod
     def from_table(cls, t: TableReader) -> MotorsSpec:
         stall = t.numbers("stall_torque", positive=True)
@@ -643,6 +650,13 @@ class MotorsSpec(Spec):
         sub.finish()
         unactuated = t.strings("unactuated", ())
         t.finish()
+        friction = (
+            t.string("friction", "urdf", choices=("urdf", "none")),
+            _friction_table(t, "viscous_friction"),
+            _friction_table(t, "coulomb_friction"),
+            t.number("friction_smoothing", 0.01, positive=True, unit="rad/s or m/s"),
+            t.boolean("friction_feedforward", True),
+        )
         if (stall is None) != (speed is None):
             raise ScenarioError(
                 "give both stall_torque and no_load_speed, or neither (URDF limits)",
@@ -667,7 +681,17 @@ class MotorsSpec(Spec):
                 f"must have one entry per motor, as stall_torque ({len(stall)}), found "
                 f"{len(peak)}",
             )
-        return cls(stall, speed, gear, joint_motors, unactuated, peak, fraction)
+        return cls(stall, speed, gear, joint_motors, unactuated, peak, fraction, *friction)
+
+
+def _friction_table(t: TableReader, key: str) -> Table:
+    """``[motors] viscous_friction`` / ``coulomb_friction``: joint name -> coefficient >= 0
+    [N m s/rad or N s/m; N m or N]."""
+    table = t.number_table(key)
+    for name, value in table.items():
+        if not (math.isfinite(value) and value >= 0.0):
+            raise t.error(key, f"{name}: must be a finite number >= 0, found {value:g}")
+    return table
 
 
 def _torque_fraction(t: TableReader) -> float | tuple[float, ...] | None:

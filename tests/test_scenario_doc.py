@@ -82,6 +82,11 @@ SECTION_VALUES: dict[str, dict[str, dict]] = {
         "torque_fraction": {"torque_fraction": 0.8},
         "joint_motors": {"joint_motors": {"joint3": [10.0, 2.0]}},
         "unactuated": {"unactuated": ["wheel_left"]},
+        "friction": {"friction": "none"},
+        "viscous_friction": {"viscous_friction": {"joint1": 0.5}},
+        "coulomb_friction": {"coulomb_friction": {"joint2": 0.2}},
+        "friction_smoothing": {"friction_smoothing": 0.05},
+        "friction_feedforward": {"friction_feedforward": False},
     },
     "controller": {
         "type": {"type": "lqr"},
