@@ -649,7 +649,6 @@ class MotorsSpec(Spec):
         })
         sub.finish()
         unactuated = t.strings("unactuated", ())
-        t.finish()
         friction = (
             t.string("friction", "urdf", choices=("urdf", "none")),
             _friction_table(t, "viscous_friction"),
@@ -657,6 +656,7 @@ class MotorsSpec(Spec):
             t.number("friction_smoothing", 0.01, positive=True, unit="rad/s or m/s"),
             t.boolean("friction_feedforward", True),
         )
+        t.finish()
         if (stall is None) != (speed is None):
             raise ScenarioError(
                 "give both stall_torque and no_load_speed, or neither (URDF limits)",
