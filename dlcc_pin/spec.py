@@ -628,7 +628,6 @@ class MotorsSpec(Spec):
     unactuated: tuple[str, ...] = ()
     peak_torque: tuple[float, ...] | None = None
     torque_fraction: float | tuple[float, ...] | None = None
-
     #: joint friction (dlcc_pin.friction): "urdf" (its <dynamics>, zero where absent) or
     #: "none"; viscous_friction / coulomb_friction override it by joint name
     friction: str = "urdf"
@@ -636,6 +635,7 @@ class MotorsSpec(Spec):
     coulomb_friction: Table = field(default_factory=Table)
     friction_smoothing: float = 0.01
     friction_feedforward: bool = True
+
     @classmethod
     def from_table(cls, t: TableReader) -> MotorsSpec:
         stall = t.numbers("stall_torque", positive=True)
