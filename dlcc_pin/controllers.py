@@ -247,6 +247,28 @@ class Controller(ABC):
         self._u_ff: np.ndarray | None = None
         self._x_d: np.ndarray | None = None
         self._qdd_d: np.ndarray | None = None
+        self._prepared: dict = {}
+
+    def prepared(self, times: np.ndarray, plant: ReducedModel | None = None) -> Controller:
+        """A copy of this controller prepared on ``times`` for ``plant`` (:meth:`prepare`),
+        this one left as it is: what the simulator runs, so that one designed controller can
+        serve runs in several threads at once. The copies share the design (read-only) and
+        are kept per ``times`` array (the stage grids are cached too), a few at a time."""
+        import copy
+
+        key = (id(times), plant is not None and plant.robot is self.design.robot)
+        cache = self.__dict__.setdefault("_prepared", {})
+        hit = cache.get(key)
+        if (hit is not None and hit._times is times and hit.integral is self.integral
+                and hit.feedforward_model is self.feedforward_model):
+            return hit
+        out = copy.copy(self)
+        out._prepared = {}
+        out.prepare(times, plant)
+        if len(cache) >= 8:
+            cache.clear()
+        cache[key] = out
+        return out
 
     def prepare(self, times: np.ndarray, plant: ReducedModel | None = None) -> None:
         """Precompute the feed-forward and desired states at every time the simulator uses.
@@ -302,6 +324,7 @@ class Controller(ABC):
         out = copy.copy(self)
         out.feedforward_model = model
         out._times = None
+        out._prepared = {}
         return out
 
     @abstractmethod

@@ -21,6 +21,7 @@ from __future__ import annotations
 import functools
 import importlib.metadata
 import math
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -294,10 +295,21 @@ class RobotModel:
         self.source = source
         self.payload_mass = float(payload_mass)
         self._empty_model = empty_model if empty_model is not None else model
-        self.data = model.createData()
+        self._local = threading.local()  # one pin.Data per thread (the data property)
         self.ee_frame = ee_frame
         self.ee_frame_id = find_frame(model, ee_frame)
         self._layout()
+
+    @property
+    def data(self) -> pin.Data:
+        """Pinocchio's workspace for :attr:`model`, one per thread (``model.createData()`` on
+        a thread's first use): the model is shared and read-only, the data is not, so two
+        threads may simulate the same robot side by side (as Pinocchio separates them)."""
+        local = self._local
+        data = getattr(local, "data", None)
+        if data is None:
+            data = local.data = self.model.createData()
+        return data
 
     @property
     def visual_model(self) -> pin.GeometryModel | None:

@@ -28,6 +28,13 @@ stage works on Python floats (a closed form for two joints, the paper's planar c
 without explicit form, or non-redundant coordinates inside a planar joint, take the numpy path
 through ``ReducedModel.terms_from`` and ``Controller.command`` (same results, slower). The plain
 loop the fast one is tested against lives in tests/reference/closed_loop.py.
+
+Threads: runs may go side by side in threads on shared models and one designed controller, and
+give the serial results bit for bit (tests/test_threads.py): every run writes only its own
+workspace, a ``pin.Data`` per thread (:attr:`~dlcc_pin.robot.RobotModel.data`), the stage
+grid's scratch rows copied per run (:meth:`StageSamples.for_run`) and a prepared copy of the
+controller (:meth:`~dlcc_pin.controllers.Controller.prepared`); the caller's controller is not
+changed.
 """
 
 from __future__ import annotations
@@ -424,9 +431,8 @@ def _prepare(
         dt = stable_step(plant, controller, T_end, dt_max=opts.dt_max, safety=opts.safety)
     check_step_count(T_end, dt)
     n_steps = max(1, math.ceil(T_end / dt - 1e-9))
-    grid = stage_grid(plant, n_steps, T_end)
-    if not controller.is_prepared(grid.stage_times, plant):
-        controller.prepare(grid.stage_times, plant)
+    grid = stage_grid(plant, n_steps, T_end).for_run()  # this run's own scratch rows
+    controller = controller.prepared(grid.stage_times, plant)  # a copy: the caller's untouched
     targets = grid.task_targets(task)
 
     law = controller.feedback_law()
@@ -714,10 +720,23 @@ class StageSamples:
             qdd_r = self.qdd_d.copy()
             qdd_r[:, idx_nr] = 0.0
             qp, vp, w = robot.to_pinocchio_batch(self.q_d, self.qd_d, qdd_r)
+            self._qp, self._vp = qp, vp  # templates of the scratch rows (for_run copies them)
             self.qp_rows, self.vp_rows, self.w_rows = list(qp), list(vp), list(w)
         self._robot = robot
         self._idx_r = plant.idx_r
         self._laws: dict = {}
+
+    def for_run(self) -> StageSamples:
+        """This grid with scratch rows of its own (``qp_rows``, ``vp_rows``: a stage writes the
+        non-redundant entries of its row), the rest shared: what one run uses, so that runs
+        on the same motion may go side by side in threads."""
+        if not self.fast:
+            return self
+        import copy
+
+        out = copy.copy(self)
+        out.qp_rows, out.vp_rows = list(self._qp.copy()), list(self._vp.copy())
+        return out
 
     def law_lists(self, law: FeedbackLaw) -> tuple:
         """(u_ff rows, the constant gain or None, gain rows or None) of a gain-type law as
@@ -1389,14 +1408,14 @@ def closed_loop_eigenvalues(plant: ReducedModel, controller: Controller, times) 
     """Eigenvalues of the closed loop's Jacobian d(xdot)/dx at the desired state, without
     torque saturation, at each of ``times`` [s]: array (len(times), 2m) [1/s].
 
-    The controller is prepared on ``times`` (call :meth:`Controller.prepare` again before a
-    simulation). Central differences with the package's one step rule
+    A copy of the controller is prepared on ``times`` (:meth:`Controller.prepared`; the one
+    given is not changed). Central differences with the package's one step rule
     (:func:`~dlcc_pin.lqr.central_jacobian`: 6e-6 rad, m, rad/s or m/s per state), through the
     simulator's own stage (no motor envelope).
     """
     times = np.array(times, dtype=float)
     times.setflags(write=False)
-    controller.prepare(times, plant)
+    controller = controller.prepared(times, plant)  # a copy: the caller's untouched
     samples = StageSamples(plant, times)
     law = controller.feedback_law()
     stage = _stage_function(
