@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import gc
 import math
+from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass, field, fields, replace
 from operator import mul
@@ -919,41 +920,96 @@ def _stage_function(
         ddata = ffm.robot.data
         if not shared and ffm.friction is not None:  # its own h with its own friction
             dfr, dfr_vs = ffm.friction.terms(ffm.idx_nr), 1.0 / ffm.friction.smoothing
+    ctx = _StageContext(
+        m=m, law=law, grid=grid, kind=kind, needs=needs, model=model, data=data, dmodel=dmodel,
+        ddata=ddata, QP=QP, VP=VP, W=W, pv=pv, same=same, angle=angle, vel=vel, flat=flat,
+        ts=ts, slope=slope, pk=pk, fr=fr, fr_vs=fr_vs, dfr=dfr, dfr_vs=dfr_vs,
+        crba=crba, rnea=rnea, cos=cos, sin=sin,
+    )
     if m not in (2, 3) or angle or law.integral is not None or law.frozen_qp is not None:
-        # numpy on the law's own arrays
-        return _stage_many(locals())
-    XD = grid.x_d  # the controller's desired state: the same motion at the same times
+        return _stage_many(ctx)  # numpy on the law's own arrays
+    ctx.XD = grid.x_d  # the controller's desired state: the same motion at the same times
     if kind in ("gain", "inertia_gain"):
-        UFF, G0, G = grid.law_lists(law)
-        Rinv = None if law.Rinv is None else law.Rinv.tolist()
+        ctx.UFF, ctx.G0, ctx.G = grid.law_lists(law)
+        ctx.Rinv = None if law.Rinv is None else law.Rinv.tolist()
     else:  # computed torque
-        QDD = grid.qdd_nr
-        kp, kd = law.kp.tolist(), law.kd.tolist()
-    return (_stage_two if m == 2 else _stage_three)(locals())
+        ctx.QDD = grid.qdd_nr
+        ctx.kp, ctx.kd = law.kp.tolist(), law.kd.tolist()
+    return (_stage_two if m == 2 else _stage_three)(ctx)
 
 
-def _stage_two(env: dict):
+@dataclass
+class _StageContext:
+    """What :func:`_stage_function` hands the written-out stages (:func:`_stage_two`,
+    :func:`_stage_three`, :func:`_stage_many`): the law, the plant's and the controller's
+    Pinocchio model and data, the run's scratch rows (``QP``, ``VP``) and accelerations
+    (``W``), the index maps (``pv``: the non-redundant joints' v entries, ``same`` / ``angle``
+    their q slots, ``vel`` the state's rate entries, ``flat`` M_nn's upper triangle), the motor
+    envelope (``ts`` stall, ``slope`` stall / no-load, ``pk`` peak), the friction terms of the
+    plant (``fr``) and of the controller's model (``dfr``) with their 1 / v_s; for the two- and
+    three-joint stages the law as lists (``XD``, ``UFF``, ``G0``, ``G``, ``Rinv``, ``QDD``,
+    ``kp``, ``kd``)."""
+
+    m: int
+    law: FeedbackLaw
+    grid: StageSamples
+    kind: str
+    needs: str
+    model: pin.Model
+    data: pin.Data
+    dmodel: pin.Model
+    ddata: pin.Data
+    QP: list
+    VP: list
+    W: list
+    pv: list
+    same: list
+    angle: list
+    vel: list
+    flat: np.ndarray
+    ts: list
+    slope: list
+    pk: list
+    fr: list | None
+    fr_vs: float
+    dfr: list | None
+    dfr_vs: float
+    crba: Callable
+    rnea: Callable
+    cos: Callable
+    sin: Callable
+    XD: list | None = None
+    UFF: list | None = None
+    G0: list | None = None
+    G: list | None = None
+    Rinv: list | None = None
+    QDD: list | None = None
+    kp: list | None = None
+    kd: list | None = None
+
+
+def _stage_two(env: _StageContext):
     """The stage of :func:`_stage_function` written out for two non-redundant joints (the
     paper's planar case), on scalars: the same arithmetic in the same order."""
-    QP, VP, W, XD = env["QP"], env["VP"], env["W"], env["XD"]
-    model, data, dmodel, ddata = env["model"], env["data"], env["dmodel"], env["ddata"]
-    crba, rnea = env["crba"], env["rnea"]
-    (_, s0), (_, s1) = env["same"]
-    p0, p1 = env["pv"]
+    QP, VP, W, XD = env.QP, env.VP, env.W, env.XD
+    model, data, dmodel, ddata = env.model, env.data, env.dmodel, env.ddata
+    crba, rnea = env.crba, env.rnea
+    (_, s0), (_, s1) = env.same
+    p0, p1 = env.pv
     a00, a01, a11 = (p0, p0), (min(p0, p1), max(p0, p1)), (p1, p1)
-    ts0, ts1 = env["ts"]
-    sl0, sl1 = env["slope"]
-    pk0, pk1 = env["pk"]
+    ts0, ts1 = env.ts
+    sl0, sl1 = env.slope
+    pk0, pk1 = env.pk
     nk0, nk1 = -pk0, -pk1
-    kind, needs = env["kind"], env["needs"]
-    fr, vs, dfr, dvs = env["fr"], env["fr_vs"], env["dfr"], env["dfr_vs"]
+    kind, needs = env.kind, env.needs
+    fr, vs, dfr, dvs = env.fr, env.fr_vs, env.dfr, env.dfr_vs
     tanh = math.tanh
     if kind in ("gain", "inertia_gain"):
-        UFF, G0, G = env["UFF"], env["G0"], env["G"]
-        Rinv = env["Rinv"]
+        UFF, G0, G = env.UFF, env.G0, env.G
+        Rinv = env.Rinv
         (r00, r01), (r10, r11) = Rinv if Rinv is not None else ((1.0, 0.0), (0.0, 1.0))
     else:
-        QDD, (kp0, kp1), (kd0, kd1) = env["QDD"], env["kp"], env["kd"]
+        QDD, (kp0, kp1), (kd0, kd1) = env.QDD, env.kp, env.kd
 
     def stage(j, x, h=0.0, d=None):
         x0, x1, x2, x3 = x
@@ -1065,30 +1121,30 @@ def _generic_stage(plant, controller, motors, grid):
     return stage
 
 
-def _stage_three(env: dict):
+def _stage_three(env: _StageContext):
     """The stage of :func:`_stage_function` written out for three non-redundant joints (an arm
     on a track or a base, the Puma and UR5 scenarios), on scalars; 3 x 3 solves by the
     cofactors of the symmetric M (Cramer's rule)."""
-    QP, VP, W, XD = env["QP"], env["VP"], env["W"], env["XD"]
-    model, data, dmodel, ddata = env["model"], env["data"], env["dmodel"], env["ddata"]
-    crba, rnea = env["crba"], env["rnea"]
-    (_, s0), (_, s1), (_, s2) = env["same"]
-    p0, p1, p2 = env["pv"]
+    QP, VP, W, XD = env.QP, env.VP, env.W, env.XD
+    model, data, dmodel, ddata = env.model, env.data, env.dmodel, env.ddata
+    crba, rnea = env.crba, env.rnea
+    (_, s0), (_, s1), (_, s2) = env.same
+    p0, p1, p2 = env.pv
 
     def ix(a, b):
         return (min(a, b), max(a, b))
 
     i00, i01, i02, i11, i12, i22 = ix(p0, p0), ix(p0, p1), ix(p0, p2), ix(p1, p1), ix(p1, p2), \
         ix(p2, p2)
-    (ts0, ts1, ts2), (sl0, sl1, sl2), (pk0, pk1, pk2) = env["ts"], env["slope"], env["pk"]
-    kind, needs = env["kind"], env["needs"]
-    fr, vs, dfr, dvs = env["fr"], env["fr_vs"], env["dfr"], env["dfr_vs"]
+    (ts0, ts1, ts2), (sl0, sl1, sl2), (pk0, pk1, pk2) = env.ts, env.slope, env.pk
+    kind, needs = env.kind, env.needs
+    fr, vs, dfr, dvs = env.fr, env.fr_vs, env.dfr, env.dfr_vs
     tanh = math.tanh
     if kind in ("gain", "inertia_gain"):
-        UFF, G0, G = env["UFF"], env["G0"], env["G"]
-        Rinv = env["Rinv"] if env["Rinv"] is not None else ((1.0, 0, 0), (0, 1.0, 0), (0, 0, 1.0))
+        UFF, G0, G = env.UFF, env.G0, env.G
+        Rinv = env.Rinv if env.Rinv is not None else ((1.0, 0, 0), (0, 1.0, 0), (0, 0, 1.0))
     else:
-        QDD, (kp0, kp1, kp2), (kd0, kd1, kd2) = env["QDD"], env["kp"], env["kd"]
+        QDD, (kp0, kp1, kp2), (kd0, kd1, kd2) = env.QDD, env.kp, env.kd
 
     def read(M):
         return M.item(i00), M.item(i01), M.item(i02), M.item(i11), M.item(i12), M.item(i22)
@@ -1176,7 +1232,7 @@ def _stage_three(env: dict):
     return stage
 
 
-def _stage_many(env: dict):
+def _stage_many(env: _StageContext):
     """The stage of :func:`_stage_function` for four or more non-redundant joints (whole arms)
     and the cases not written out (one joint, or a continuous joint among the non-redundant
     ones): the state stays a list (the loop's), the products run in numpy on the controller's
@@ -1190,19 +1246,19 @@ def _stage_many(env: dict):
     ``anti_windup = "clamp"``."""
     from scipy.linalg.lapack import dposv
 
-    m, law, grid = env["m"], env["law"], env["grid"]
+    m, law, grid = env.m, env.law, env.grid
     n = 2 * m
     integral = law.integral
     clamp = integral is not None and integral.anti_windup == "clamp"
-    QP, VP, W = env["QP"], env["VP"], env["W"]
-    model, data, dmodel, ddata = env["model"], env["data"], env["dmodel"], env["ddata"]
-    crba, rnea, cos, sin = env["crba"], env["rnea"], env["cos"], env["sin"]
-    same, angle, vel, flat, pv = env["same"], env["angle"], env["vel"], env["flat"], env["pv"]
-    kind, needs = env["kind"], env["needs"]
-    fric = None if env["fr"] is None else _friction_vector(env["fr"], m, env["fr_vs"])
-    dfric = None if env["dfr"] is None else _friction_vector(env["dfr"], m, env["dfr_vs"])
+    QP, VP, W = env.QP, env.VP, env.W
+    model, data, dmodel, ddata = env.model, env.data, env.dmodel, env.ddata
+    crba, rnea, cos, sin = env.crba, env.rnea, env.cos, env.sin
+    same, angle, vel, flat, pv = env.same, env.angle, env.vel, env.flat, env.pv
+    kind, needs = env.kind, env.needs
+    fric = None if env.fr is None else _friction_vector(env.fr, m, env.fr_vs)
+    dfric = None if env.dfr is None else _friction_vector(env.dfr, m, env.dfr_vs)
     XD = grid.x_d_array  # the same desired states as the lists of the other stages
-    ts, slope, pk = np.array(env["ts"]), np.array(env["slope"]), np.array(env["pk"])
+    ts, slope, pk = np.array(env.ts), np.array(env.slope), np.array(env.pk)
     if kind in ("gain", "inertia_gain"):
         UFF, gain = law.u_ff, law.gain
         G0 = gain[0] if np.all(gain == gain[:1]) else None  # a constant gain: one matrix
