@@ -37,9 +37,9 @@ The simulator calls :meth:`Controller.prepare` once with all the times it will a
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -208,6 +208,13 @@ class Controller(ABC):
     """Tracking controller on a reduced model (see the module docstring)."""
 
     name: str = "controller"
+    #: the ``[controller]`` keys this type reads besides the common ones
+    #: (:data:`dlcc_pin.spec.CONTROLLER_COMMON_KEYS`: type, design mode, feed-forward,
+    #: integral action); a scenario giving another type's key is refused
+    spec_keys: frozenset[str] = frozenset()
+    #: keys of its own with their defaults (``{"horizon": 2.0}``): read from the table into
+    #: ``spec.extra`` (a value of the default's kind), listed by the unknown-key message
+    extra_keys: Mapping[str, Any] = {}
     #: whether the type reads ``[controller] Q`` and ``R`` (False: they are not scaled for it)
     uses_weights: bool = True
     #: the weights it was built with when scaled (:class:`~dlcc_pin.weights.ScaledWeights`,
@@ -377,6 +384,7 @@ class LqrController(Controller):
     """
 
     name = "lqr"
+    spec_keys = frozenset({"Q", "R", "design_times"})
 
     def __init__(
         self,
@@ -444,6 +452,7 @@ class ComputedTorqueController(Controller):
     """
 
     name = "computed_torque"
+    spec_keys = frozenset({"kp", "kd"})
     uses_weights = False
     optional_feedforward = False  # the inverse dynamics are the controller itself
     #: integral time T_i [s] of the PID when the scenario gives none

@@ -178,6 +178,11 @@ class GhjbController(Controller):
     """
 
     name = "ghjb"
+    spec_keys = frozenset({
+        "Q", "R", "design_times", "basis_degrees", "domain", "domain_frame", "tol", "max_iter",
+        "quadrature", "input_matrix", "quadrature_check", "quadrature_tol",
+        "quadrature_max_nodes", "recover", "domain_margin",
+    })
 
     def __init__(
         self,

@@ -155,14 +155,24 @@ class Scenario:
         (:data:`FLAT_FIELDS`) or as ``table__key`` / ``"table.key"``; validated by the same
         rules, and with the same messages, as the file."""
         table = self.to_table()
+        given = set()
         for name, value in changes.items():
             where, key = _override_path(name)
+            given.add((where, key))
             if key is None:  # a whole table
                 table[where] = plain(value)
             elif value is None:  # back to the default
                 table[where].pop(key, None)
             else:
                 table[where][key] = plain(value)
+        if ("controller", "type") in given and table["controller"].get("type") in CONTROLLERS:
+            # another controller type: the keys of the old type it does not read are dropped
+            # (Q and R stay for an LQR, go for computed torque), those given here are kept
+            from .spec import controller_keys
+
+            own = controller_keys(table["controller"]["type"])
+            table["controller"] = {k: v for k, v in table["controller"].items()
+                                   if k in own or ("controller", k) in given}
         return Scenario.from_table(table, source=self.source)
 
     def motion_spec(self) -> MotionSpec:

@@ -786,6 +786,43 @@ def _domain(t: TableReader):
     return domain
 
 
+#: ``[controller]`` keys every type reads: its type, the design mode, the feed-forward and the
+#: integral action (``Controller.spec_keys`` adds a type's own)
+CONTROLLER_COMMON_KEYS = frozenset({
+    "type", "payload_aware", "design", "identification_error", "feedforward", "integral",
+    "integral_time", "integral_start", "anti_windup",
+})
+
+
+def controller_keys(kind: str) -> set[str]:
+    """The ``[controller]`` keys of the registered type ``kind``: the common ones, its
+    ``spec_keys`` and its ``extra_keys``."""
+    cls = CONTROLLERS.get(kind)
+    return (set(CONTROLLER_COMMON_KEYS) | set(getattr(cls, "spec_keys", ()))
+            | set(getattr(cls, "extra_keys", {})))
+
+
+def _controller_extra(t: TableReader, cls) -> Table:
+    """A registered controller's own keys (``extra_keys``: name -> default), each of its
+    default's kind (a number, a boolean, a string or a list) when given."""
+    out = {}
+    for key, default in dict(getattr(cls, "extra_keys", {})).items():
+        if not t.has(key):
+            t.used.add(key)
+            out[key] = default
+            continue
+        value = t.raw(key)
+        kinds = ((bool, "a boolean") if isinstance(default, bool) else
+                 ((int, float), "a number") if _is_number(default) else
+                 (str, "a string") if isinstance(default, str) else
+                 ((list, tuple), "a list") if isinstance(default, (list, tuple)) else
+                 (object, "a value"))
+        if not isinstance(value, kinds[0]) or (kinds[1] == "a number" and isinstance(value, bool)):
+            raise t.error(key, f"must be {kinds[1]} (default {default!r}), found {quote(value)}")
+        out[key] = value
+    return Table(out)
+
+
 @dataclass(frozen=True)
 class ControllerSpec(Spec):
     """``[controller]``: the type (a registered controller, :data:`CONTROLLERS`) and the keys
@@ -819,10 +856,13 @@ class ControllerSpec(Spec):
     quadrature_max_nodes: int = 2**17
     recover: bool = True
     domain_margin: float = 3.0
+    #: the chosen type's own keys (its ``extra_keys``), name -> value
+    extra: Table = field(default_factory=Table)
 
     @classmethod
     def from_table(cls, t: TableReader) -> ControllerSpec:
         kind = t.string("type", "ghjb", choices=CONTROLLERS.names())
+        extra = _controller_extra(t, CONTROLLERS.get(kind))
         Q, R = _weight(t, "Q", None, definite=False), _weight(t, "R", None, definite=True)
         raw_degrees = t.numbers("basis_degrees", (2.0,))
         if any(d != int(d) for d in raw_degrees):
@@ -859,8 +899,27 @@ class ControllerSpec(Spec):
             t.number("domain_margin", 3.0, positive=True),
         )
         t.finish(optional=("domain",))
+        own = controller_keys(kind)
+        foreign = [k for k in t.data if k not in own]
+        if foreign:
+            raise t.error(
+                foreign[0],
+                f"{kind} does not read this key (another controller type's); the keys of "
+                f"{kind}: {', '.join(sorted(own))}",
+            )
+        out = replace(out, extra=extra)
         out._check(t)
         return out
+
+    def to_table(self) -> dict[str, Any]:
+        """The table of this type's keys only (the common ones, its ``spec_keys`` and its
+        own ``extra`` keys, flattened), so that another type's defaults do not enter the
+        content hash."""
+        out = super().to_table()
+        keep = controller_keys(self.type) if self.type in CONTROLLERS else set(out)
+        table = {k: v for k, v in out.items() if k in keep and k != "extra"}
+        table.update(plain(dict(self.extra)))
+        return table
 
     def _check(self, t: TableReader) -> None:
         """The rules between keys of the table."""

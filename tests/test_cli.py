@@ -183,6 +183,9 @@ def test_check_warns_of_a_stiff_closed_loop(tmp_path, capsys):
     import re
 
     text = replace_once(planar_text(), 'type = "ghjb"', 'type = "lqr"')
+    # the GHJB's own keys are refused for an LQR (a key of another controller type)
+    text = re.sub(r"(?m)^(basis_degrees|domain|tol|max_iter|quadrature|input_matrix) = .*$",
+                  "", text)
     path = tmp_path / "stiff.toml"
     path.write_text(re.sub(r"(?m)^R = 1e-4.*$", "R = 1e-9", text))
     assert main(["check", str(path)]) == 0

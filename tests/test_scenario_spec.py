@@ -87,7 +87,8 @@ def test_overrides_follow_the_file_rules(planar_scenario, changes, field, messag
 
 
 def test_overrides_by_flat_or_dotted_name(planar_scenario):
-    sc = planar_scenario.with_overrides(**{"redundancy.L0": 0.5, "precision": 0.5, "kd": 3.0})
+    sc = planar_scenario.with_overrides(**{"redundancy.L0": 0.5, "precision": 0.5, "kd": 3.0,
+                                           "controller": "computed_torque"})
     assert sc.L0 == 0.5 and sc.spec.dlcc.precision == 0.5 and sc.kd == 3.0
     assert sc.with_overrides(kd=None).kd is None  # None: back to the default
     assert planar_scenario.L0 == 0.4
