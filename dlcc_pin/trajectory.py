@@ -295,13 +295,152 @@ class HarmonicLaw(TimeLaw):
         return 0.5 * (1 - c), 0.5 * w * float(np.sin(w * tau)), 0.5 * w * w * c
 
 
+#: the most knots a :class:`SplineLaw` takes (each adds one cubic piece to its speed profile)
+MAX_SPLINE_KNOTS = 64
+
+
+def _spline_knots(value: Any) -> tuple[float, ...]:
+    """The knots of a :class:`SplineLaw` as floats, checked (errors name ``time_law.knots``)."""
+    where = "time_law.knots"
+    if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, Sequence | np.ndarray):
+        raise ScenarioError(f"spline time law: knots must be a list of numbers (the relative "
+                            f"speeds ds/dtau at the interior knots), found {value!r}", field=where)
+    items = list(value)
+    if not 1 <= len(items) <= MAX_SPLINE_KNOTS:
+        raise ScenarioError(f"spline time law: knots must hold 1 to {MAX_SPLINE_KNOTS} numbers, "
+                            f"found {len(items)}", field=where)
+    out = []
+    for i, v in enumerate(items):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise ScenarioError(f"spline time law: knots[{i}] must be a number, found {v!r}",
+                                field=where)
+        x = float(v)
+        if not math.isfinite(x):
+            raise ScenarioError(f"spline time law: knots[{i}] must be finite, found {v!r}",
+                                field=where)
+        if x < 0.0:
+            raise ScenarioError(f"spline time law: knots[{i}] = {v!r} < 0: a negative speed "
+                                "would run the path backwards (the law must be monotone); "
+                                "knots are relative speeds >= 0", field=where)
+        out.append(x)
+    if max(out) <= 0.0:
+        raise ScenarioError("spline time law: every knot is 0: the law would never leave s = 0; "
+                            "at least one relative speed must be > 0", field=where)
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class SplineLaw(TimeLaw):
+    """A monotone rest-to-rest law given by its speed profile at ``K`` knots.
+
+    ``knots`` are the relative speeds ``v_i >= 0`` (at least one > 0) at the ``K`` interior,
+    equally spaced times ``tau_i = i / (K + 1)``, ``i = 1..K``; the speed is 0 at ``tau = 0``
+    and ``tau = 1`` (rest to rest). The speed profile ``v(tau)`` is scipy's monotone piecewise
+    cubic Hermite interpolant of ``(tau_i, v_i)`` (the slopes of
+    :class:`scipy.interpolate.PchipInterpolator`, Fritsch-Carlson-Butland; with
+    ``zero_end_acceleration`` the two end slopes are set to 0, which keeps each piece monotone
+    since the PCHIP slopes stay within twice the secants), so ``v >= 0`` everywhere and the law
+    never runs backwards. The law is its integral, scaled to reach 1::
+
+        s(tau) = V(tau) / V(1),  V(tau) = int_0^tau v,  ds/dtau = v / V(1),  d2s/dtau2 = v' / V(1)
+
+    (scipy's exact :meth:`~scipy.interpolate.PPoly.antiderivative`, a piecewise quartic). Only
+    the ratios of the knots matter: ``[1, 2, 1]`` and ``[2, 4, 2]`` are the same law. Velocity
+    and acceleration are continuous; the jerk jumps at the knots. ``zero_end_acceleration``
+    (default True): ``d2s/dtau2 = 0`` at both ends; False: the end slopes of PCHIP's own
+    one-sided formula (the acceleration then jumps from 0 at rest, as the cubic's does).
+
+    The default, one knot ``(1.0,)``, is ``s = u^3 - u^4 / 2``, ``u = 2 tau``, on the first half
+    (mirrored on the second), peak ``ds/dtau = 2``. Raises
+    :class:`~dlcc_pin.errors.ScenarioError` (field ``time_law.knots``) for knots that are not a
+    list of 1 to :data:`MAX_SPLINE_KNOTS` finite numbers >= 0 with one > 0.
+    """
+
+    knots: tuple[float, ...] = (1.0,)
+    zero_end_acceleration: bool = True
+    #: the piecewise polynomial of (V, v, v') over tau, and V(1) (set by __post_init__)
+    _poly: Any = field(init=False, repr=False, compare=False, default=None)
+    _area: float = field(init=False, repr=False, compare=False, default=1.0)
+    name: ClassVar[str] = "spline"
+    continuous_acceleration: ClassVar[bool] = True
+
+    def __post_init__(self) -> None:
+        knots = _spline_knots(self.knots)
+        if not isinstance(self.zero_end_acceleration, (bool, np.bool_)):
+            raise ScenarioError(f"spline time law: zero_end_acceleration must be true or false, "
+                                f"found {self.zero_end_acceleration!r}",
+                                field="time_law.zero_end_acceleration")
+        object.__setattr__(self, "knots", knots)
+        object.__setattr__(self, "zero_end_acceleration", bool(self.zero_end_acceleration))
+        from scipy.interpolate import CubicHermiteSpline, PchipInterpolator, PPoly
+
+        x = np.linspace(0.0, 1.0, len(knots) + 2)
+        y = np.array([0.0, *knots, 0.0])
+        slopes = PchipInterpolator(x, y)(x, 1)
+        if self.zero_end_acceleration:
+            slopes[0] = slopes[-1] = 0.0
+        speed = CubicHermiteSpline(x, y, slopes)  # v(tau) >= 0, C1
+        area = speed.antiderivative()  # V(tau), V(0) = 0
+        order = area.c.shape[0]
+
+        def padded(c: FloatArray) -> FloatArray:
+            return np.vstack([np.zeros((order - c.shape[0], c.shape[1])), c])
+
+        coeffs = np.stack([area.c, padded(speed.c), padded(speed.derivative().c)], axis=-1)
+        poly = PPoly(coeffs, x)  # one evaluation gives V, v, v'
+        object.__setattr__(self, "_poly", poly)
+        object.__setattr__(self, "_area", float(poly(np.array([1.0]))[0, 0]))
+
+    @property
+    def area(self) -> float:
+        """The integral of the knots' speed profile over tau in [0, 1] [-] (1 when the knots
+        are ds/dtau itself; the law divides by it)."""
+        return self._area
+
+    @property
+    def knot_times(self) -> tuple[float, ...]:
+        """The interior knot times ``tau_i = i / (K + 1)`` [-]."""
+        return tuple(float(t) for t in np.linspace(0.0, 1.0, len(self.knots) + 2)[1:-1])
+
+    @classmethod
+    def sampled(cls, law: LawSpec, n_knots: int, *,
+                zero_end_acceleration: bool = True) -> SplineLaw:
+        """The spline whose knots are ``law``'s speed ``ds/dtau`` at ``n_knots`` interior,
+        equally spaced times (an approximation of ``law``, exact at no point in general)."""
+        if isinstance(n_knots, bool) or not isinstance(n_knots, int) or n_knots < 1:
+            raise ScenarioError(f"the number of knots must be an integer >= 1, found "
+                                f"{n_knots!r}", field="knots")
+        tau = np.linspace(0.0, 1.0, n_knots + 2)[1:-1]
+        speeds = time_law(law).evaluate(tau)[1]
+        return cls(tuple(float(max(v, 0.0)) for v in speeds),
+                   zero_end_acceleration=zero_end_acceleration)
+
+    def to_table(self) -> dict[str, Any]:
+        """The law as a scenario's time-law table (``{name = "spline", knots = [...]}``)."""
+        table: dict[str, Any] = {"name": self.name, "knots": list(self.knots)}
+        if not self.zero_end_acceleration:
+            table["zero_end_acceleration"] = False
+        return table
+
+    def _law(self, tau: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        vals = self._poly(tau)
+        area = self._area
+        s = np.clip(vals[:, 0] / area, 0.0, 1.0)
+        end = (tau <= 0.0) | (tau >= 1.0)
+        ds = np.where(end, 0.0, vals[:, 1] / area)  # rest at the ends exactly
+        dds = vals[:, 2] / area
+        if self.zero_end_acceleration:
+            dds = np.where(end, 0.0, dds)
+        return s, ds, dds
+
+
 #: What a ``law`` argument accepts: a :class:`TimeLaw`, a name, or a table with a ``name``.
 LawSpec = TimeLaw | str | Mapping[str, Any]
 
 _TIME_LAWS: dict[str, type[TimeLaw]] = {
     cls.name: cls
     for cls in (LinearLaw, CubicLaw, QuinticLaw, SepticLaw, TrapezoidalLaw, CycloidalLaw,
-                HarmonicLaw)
+                HarmonicLaw, SplineLaw)
 }
 
 #: Valid names for :func:`time_law`, sorted.
@@ -1232,6 +1371,7 @@ TRAJECTORY_KINDS.register("puma_line", lazy="dlcc_pin.paper_paths:PumaLineCase")
 
 __all__ = [
     "JUNCTION_ATOL",
+    "MAX_SPLINE_KNOTS",
     "TIME_LAW_NAMES",
     "TRAJECTORY_KINDS",
     "Arc",
@@ -1248,6 +1388,7 @@ __all__ = [
     "QuinticLaw",
     "SepticLaw",
     "Shifted",
+    "SplineLaw",
     "StraightLine",
     "TimeLaw",
     "TimeScaled",
