@@ -1,5 +1,5 @@
-"""Command line: ``dlcc run``, ``dlcc check``, ``dlcc sweep``, ``dlcc compare``, ``dlcc replay``,
-``dlcc info``.
+"""Command line: ``dlcc run``, ``dlcc check``, ``dlcc sweep``, ``dlcc compare``,
+``dlcc optimize``, ``dlcc robust``, ``dlcc replay``, ``dlcc info``.
 
 Every package error is printed as one line ``error: ...`` (exit status 2); nothing here does
 any computation of its own, it only calls the library.
@@ -43,6 +43,8 @@ def _parser() -> argparse.ArgumentParser:
     _add_run(sub)
     _add_sweep(sub)
     _add_compare(sub)
+    _add_optimize(sub)
+    _add_robust(sub)
     chk = sub.add_parser("check", help="validate a scenario without searching")
     chk.add_argument("scenario", nargs="?")
     chk.add_argument("--no-cache", action="store_true", help=_NO_CACHE)
@@ -173,6 +175,52 @@ def _add_compare(sub) -> None:
     cmp.add_argument("--no-cache", action="store_true", help=_NO_CACHE)
 
 
+def _add_optimize(sub) -> None:
+    opt = sub.add_parser(
+        "optimize",
+        help="the time laws that carry the most, or the shortest cycle for a payload",
+        description="Replace the scenario's time laws (end-effector trajectory and base path) "
+        "with spline laws and optimise their knots: by default for the largest closed-loop DLCC "
+        "at the scenario's cycle time, with --payload M for the shortest cycle time carrying M "
+        "kg; writes optimized.toml, result.json and time_law.png, resumable from "
+        "evaluations.jsonl (docs/optimize.md).",
+    )
+    opt.add_argument("scenario", help="scenario TOML")
+    opt.add_argument("--out", default="out_optimize", help="output folder (default: out_optimize)")
+    question = opt.add_mutually_exclusive_group()
+    question.add_argument(
+        "--maximise",
+        choices=["payload"],
+        default="payload",
+        help="maximise the DLCC at the scenario's cycle time (the default)",
+    )
+    question.add_argument(
+        "--payload", type=float, metavar="KG", help="the shortest cycle time carrying KG kg"
+    )
+    opt.add_argument("--knots", type=int, default=4, help="knots per time law (default: 4)")
+    opt.add_argument(
+        "--workers",
+        type=int,
+        default=0,
+        metavar="N",
+        help="forked processes per DLCC search (default: 0, none)",
+    )
+    opt.add_argument(
+        "--named-laws",
+        action="store_true",
+        help="also search the DLCC of every named time law at the answer's cycle time",
+    )
+    opt.add_argument(
+        "--free-end-acceleration",
+        action="store_true",
+        help="let the spline laws start and end with an acceleration jump (default: d2s/dtau2 "
+        "= 0 at both ends)",
+    )
+    opt.add_argument("--no-progress", action="store_true", help="no progress bar")
+    opt.add_argument("--no-figures", action="store_true", help="skip time_law.png")
+    opt.add_argument("--no-cache", action="store_true", help=_NO_CACHE)
+
+
 def _add_replay(sub) -> None:
     rep = sub.add_parser("replay", help="replay a run folder in Meshcat")
     rep.add_argument("dir", help="output folder of `dlcc run`")
@@ -245,6 +293,10 @@ def _dispatch_command(args) -> int:
             return _sweep(args)
         if args.command == "compare":
             return _compare(args)
+        if args.command == "robust":
+            return _robust(args)
+        if args.command == "optimize":
+            return _optimize(args)
         if args.command == "check":
             return _check(args)
         if args.command == "replay":
@@ -451,6 +503,91 @@ def _compare(args) -> int:
 
     print(markdown_text(result), end="")
     print(f"outputs in {args.out}/: " + ", ".join(sorted(p.name for p in result.paths.values())))
+    return 0
+
+
+def _optimize(args) -> int:
+    from .optimize import OPTIMIZE_FILES, STORE_NAME, OptimizeOptions, optimize_time_law
+    from .outputs import check_output_folder, terminate_as_interrupt
+
+    options = OptimizeOptions(
+        knots=args.knots,
+        payload_kg=args.payload,
+        workers=args.workers,
+        named=args.named_laws,
+        zero_end_acceleration=not args.free_end_acceleration,
+    )
+    check_output_folder(args.out, (*OPTIMIZE_FILES, STORE_NAME))  # before any work
+    try:
+        with terminate_as_interrupt():
+            result = optimize_time_law(
+                args.scenario,
+                args.out,
+                options,
+                progress=not args.no_progress,
+                figure=not args.no_figures,
+                log=lambda line: print(line, file=sys.stderr),
+            )
+    except KeyboardInterrupt:
+        print(
+            f"interrupted: the finished evaluations are in {Path(args.out) / STORE_NAME}; run "
+            "the same command again to resume",
+            file=sys.stderr,
+        )
+        return 130
+    for line in result.summary_lines():
+        print(terminal_line(line))
+    print(f"outputs in {args.out}/: " + ", ".join(sorted(p.name for p in result.paths.values())))
+    return 0
+
+
+def _add_robust(sub) -> None:
+    rob = sub.add_parser(
+        "robust",
+        help="robust DLCC: the payload feasible under the scenario's [uncertainty] intervals",
+        description="The controller designed once on the nominal model, the plant varied over "
+        "the [uncertainty] box: the nominal DLCC, the worst case found at the open-loop "
+        "corners and by an adversarial search, and the largest payload feasible for N random "
+        "plants (P(a plant fails) <= epsilon with confidence 1 - delta); writes result.json, "
+        "robust.md, plants.csv, histogram.png and replay.html (docs/robust.md).",
+    )
+    rob.add_argument("scenario", help="scenario TOML with an [uncertainty] table")
+    rob.add_argument("--out", default="out_robust", help="output folder (default: out_robust)")
+    rob.add_argument(
+        "--workers",
+        type=int,
+        default=0,
+        metavar="N",
+        help="a local Dask cluster of N worker processes for the plants (default 0: this "
+        "process)",
+    )
+    rob.add_argument(
+        "--samples",
+        type=int,
+        default=None,
+        metavar="N",
+        help="number of random plants (default: N of the table's epsilon and delta; with N "
+        "given, epsilon follows from N and delta)",
+    )
+    rob.add_argument("--no-progress", action="store_true", help="no progress bar")
+    rob.add_argument("--no-cache", action="store_true", help=_NO_CACHE)
+
+
+def _robust(args) -> int:
+    from .compare import engine_for
+    from .outputs import check_output_folder, terminate_as_interrupt
+    from .robust import ROBUST_FILES, RobustOptions, markdown_text, robust_dlcc, write_robust
+    from .scenario import load_scenario
+
+    check_output_folder(args.out, ROBUST_FILES)  # before any work: one line now
+    options = RobustOptions(samples=args.samples, progress=not args.no_progress)
+    sc = load_scenario(args.scenario)
+    engine = engine_for(args.workers)
+    with terminate_as_interrupt():  # SIGTERM: close the cluster like Ctrl-C
+        result = robust_dlcc(sc, engine, options, log=lambda line: print(line, file=sys.stderr))
+        paths = write_robust(result, args.out)
+    print(markdown_text(result), end="")
+    print(f"outputs in {args.out}/: " + ", ".join(sorted(p.name for p in paths.values())))
     return 0
 
 

@@ -46,6 +46,12 @@ BASE_TYPES = ("planar", "prismatic", "fixed")
 AXIS_VECTORS = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 
 
+def _jacobian6(model: pin.Model, data: pin.Data, q_pin: np.ndarray, fid: int, ref) -> np.ndarray:
+    """``pin.computeFrameJacobian`` as a (6, nv) array: the binding returns a (6,) vector for a
+    model with one velocity coordinate."""
+    return np.reshape(pin.computeFrameJacobian(model, data, q_pin, fid, ref), (6, -1))
+
+
 def symmetric_crba(model: pin.Model, data: pin.Data, q_pin: np.ndarray) -> np.ndarray:
     """Joint-space inertia M(q) in Pinocchio's coordinates, both triangles filled (paper Eq. 9).
 
@@ -621,7 +627,7 @@ class RobotModel:
         """Linear Jacobian d p_frame / d q of a frame in the world [m / unit], shape (3, n)."""
         fid = self.frame_id(frame)
         q_pin, _ = self.to_pinocchio(q)
-        J = pin.computeFrameJacobian(
+        J = _jacobian6(
             self.model, self.data, q_pin, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         )[:3]
         if self._planar:
@@ -649,7 +655,7 @@ class RobotModel:
         """
         fid = self.frame_id(frame)
         q_pin, _ = self.to_pinocchio(q)
-        J = pin.computeFrameJacobian(
+        J = _jacobian6(
             self.model, self.data, q_pin, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         )
         if self._planar:
@@ -778,9 +784,9 @@ class RobotModel:
         P = np.empty((N, 3))
         R = np.empty((N, 3, 3)) if spatial else None
         J = np.empty((N, rows, self.n))
-        jacobian, placement = pin.computeFrameJacobian, data.oMf
+        placement = data.oMf
         for k, qp in enumerate(q_pin):
-            J[k] = jacobian(model, data, qp, fid, lwa)[:rows]
+            J[k] = _jacobian6(model, data, qp, fid, lwa)[:rows]
             M = placement[fid]
             P[k] = M.translation
             if spatial:
@@ -848,31 +854,62 @@ class RobotModel:
 
     # -- payload ------------------------------------------------------------
 
-    def with_payload(self, mass: float) -> RobotModel:
+    #: the payload's centre of mass in the end-effector frame [m] (None: the frame's origin),
+    #: set by :meth:`with_payload` with ``offset`` and kept by its later calls
+    payload_offset: np.ndarray | None = None
+
+    def with_payload(self, mass: float, offset: Sequence[float] | None = None) -> RobotModel:
         """A new robot with a point payload of ``mass`` [kg] at the end-effector frame.
 
         The payload is added to the inertia of the frame's parent joint at the frame's placement
         (``Inertia.act``). The original robot is untouched; ``with_payload(0)`` on any result
         returns the empty robot exactly (the payload is never subtracted, so there is no drift).
+
+        ``offset`` [m] places the point mass at ``frame.placement * offset`` (its centre of
+        mass in the end-effector frame) instead of the frame's origin; the new robot keeps it
+        for its own ``with_payload`` calls. None: this robot's offset (the origin unless set).
         """
         mass = float(mass)
         if not math.isfinite(mass) or mass < 0.0:
             raise ModelError(f"payload mass must be a finite value >= 0 kg, got {mass}")
-        model = self._empty_model.copy()
+        empty = self._empty_model
+        lever = self.payload_offset
+        if offset is not None:
+            lever = np.array(offset, dtype=float)
+            if lever.shape != (3,) or not np.all(np.isfinite(lever)):
+                raise ModelError(f"payload offset must be 3 finite numbers [m], got {offset}")
+            if self.payload_offset is None or not np.array_equal(lever, self.payload_offset):
+                empty = empty.copy()  # another grasp: no feed-forward shared with this robot's
+        model = empty.copy()
         frame = model.frames[self.ee_frame_id]
         if mass > 0.0:
-            point = pin.Inertia(mass, np.zeros(3), np.zeros((3, 3)))
+            point = pin.Inertia(mass, np.zeros(3) if lever is None else lever, np.zeros((3, 3)))
             model.inertias[frame.parentJoint] = model.inertias[
                 frame.parentJoint
             ] + frame.placement.act(point)
+        robot = self._sibling(model, empty, self.full_model, mass)
+        if lever is not None:
+            robot.payload_offset = lever
+        return robot
+
+    def with_inertias(self, model: pin.Model, full_model: pin.Model | None) -> RobotModel:
+        """A new empty robot on other inertias: ``model`` (this robot's reduced model with its
+        bodies' inertias changed, same joints and frames) and ``full_model`` (the same for the
+        full model; None: none), visuals shared, no payload offset (perturbed plants,
+        :mod:`dlcc_pin.uncertainty`)."""
+        return self._sibling(model, model, full_model, 0.0)
+
+    def _sibling(self, model, empty, full_model, mass: float) -> RobotModel:
+        """A robot of this one's joints, frames and visuals on ``model`` (``empty``: the same
+        without payload, ``mass`` [kg] its payload)."""
         robot = RobotModel(
             model,
             self.ee_frame,
             self.base,
             source=self.source,
             payload_mass=mass,
-            empty_model=self._empty_model,
-            full_model=self.full_model,
+            empty_model=empty,
+            full_model=full_model,
             locked=self.locked,
             missing_visuals=self.missing_visuals,
             visual_meshes=self.visual_meshes,
@@ -896,7 +933,8 @@ class RobotModel:
         full = self.full_model.copy()
         if self.payload_mass > 0.0:
             frame = full.frames[find_frame(full, self.ee_frame)]
-            point = pin.Inertia(self.payload_mass, np.zeros(3), np.zeros((3, 3)))
+            lever = np.zeros(3) if self.payload_offset is None else self.payload_offset
+            point = pin.Inertia(self.payload_mass, lever, np.zeros((3, 3)))
             full.inertias[frame.parentJoint] = full.inertias[
                 frame.parentJoint
             ] + frame.placement.act(point)

@@ -18,6 +18,7 @@ the table (keys sorted, integers written as floats), stable across runs and mach
 from __future__ import annotations
 
 import hashlib
+import importlib
 import json
 import math
 from collections.abc import Iterator, Mapping, Sequence
@@ -1196,6 +1197,8 @@ class ScenarioSpec(Spec):
     dlcc: DlccSpec
     paper: Table = field(default_factory=Table)
     base_drive: BaseDriveSpec | None = None
+    #: the optional ``[uncertainty]`` (a :class:`dlcc_pin.uncertainty.UncertaintySpec`)
+    uncertainty: Spec | None = None
 
     @classmethod
     def from_table(
@@ -1219,7 +1222,10 @@ class ScenarioSpec(Spec):
             drive = BaseDriveSpec.from_table(
                 top.table("base_drive"), out.robot.base, out.redundancy.nonholonomic)
             out = replace(out, base_drive=drive)
-        top.finish(optional=("base_drive",))
+        if top.has("uncertainty"):  # its module reads this one's TableReader: found at run time
+            table = importlib.import_module("dlcc_pin.uncertainty").UncertaintySpec
+            out = replace(out, uncertainty=table.from_table(top.table("uncertainty")))
+        top.finish(optional=("base_drive", "uncertainty"))
         return out
 
     def motion_spec(self) -> MotionSpec:

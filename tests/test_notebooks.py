@@ -31,6 +31,8 @@ NAMES = (
     "03_bring_your_own_robot",
     "04_dlcc_maps",
     "05_payload_ladder",
+    "06_time_law",
+    "07_robust_dlcc",
 )
 BUDGET_S = 180.0
 KERNEL = "dlcc-pin-tests"
@@ -152,3 +154,31 @@ def test_payload_ladder_notebook(kernel_name):
     assert "quote " in text and "kg" in text
     outputs = [o for c in nb.cells for o in c.get("outputs", [])]
     assert sum("image/png" in o.get("data", {}) for o in outputs) == 1  # the ladder's chart
+
+
+def test_time_law_notebook(kernel_name):
+    start = time.monotonic()
+    nb = execute("06_time_law", kernel_name)
+    assert time.monotonic() - start < 90.0
+    text = texts(nb)
+    assert "knot times" in text and "named law cubic" in text
+    assert "with the optimised ones (certified" in text and "the optimum is local" in text
+    assert "computed 0" in text
+    assert "[task.trajectory.ee_time_law]" in text and 'name = "spline"' in text
+    assert "the optimised laws carry it at" in text or "do NOT carry it" in text
+    outputs = [o for c in nb.cells for o in c.get("outputs", [])]
+    assert sum("image/png" in o.get("data", {}) for o in outputs) == 2  # the laws, the figure
+
+
+def test_robust_dlcc_notebook(kernel_name):
+    start = time.monotonic()
+    nb = execute("07_robust_dlcc", kernel_name)
+    assert time.monotonic() - start < 90.0
+    text = texts(nb)
+    assert "N for 1 % / 1 %: 459 plants" in text and "23 uncertain parameters" in text
+    assert "worst vertex for shoulder_lift_joint" in text
+    assert "worst found" in text and "not a guarantee" in text
+    assert "sampled" in text and "P(a plant drawn the same way fails) <=" in text
+    assert "mass_factor" in text and "payload_offset_m" in text
+    outputs = [o for c in nb.cells for o in c.get("outputs", [])]
+    assert sum("image/png" in o.get("data", {}) for o in outputs) == 1  # the histogram

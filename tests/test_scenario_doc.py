@@ -145,6 +145,18 @@ SECTION_VALUES: dict[str, dict[str, dict]] = {
         "force_limit": {"force_limit": 500.0},
         "stall_force": {"stall_force": 800.0, "no_load_speed": 1.0},
     },
+    "uncertainty": {
+        "mass": {"mass": {"link1": 0.05}},
+        "inertia": {"inertia": 0.05},
+        "links": {"links": ["link1", "link2"], "mass": 0.05},
+        "payload_offset": {"payload_offset": [[-0.02, 0.02], [0.0, 0.0], [0.0, 0.01]]},
+        "stall_torque": {"stall_torque": [0.1, 0.05]},
+        "no_load_speed": {"no_load_speed": 0.1},
+        "friction": {"friction": 0.1},
+        "epsilon": {"epsilon": 0.05},
+        "delta": {"delta": 0.05},
+        "seed": {"seed": 3},
+    },
 }
 
 # Keys whose cross-table rules need other tables too: (section, key) -> tables merged into

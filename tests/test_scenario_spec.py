@@ -48,7 +48,7 @@ def test_spec_tables_mirror_the_toml(planar_scenario):
     spec = sc.spec
     assert [f.name for f in dataclasses.fields(ScenarioSpec)] == [
         "scenario", "robot", "task", "redundancy", "motors", "controller", "dlcc", "paper",
-        "base_drive"]
+        "base_drive", "uncertainty"]
     assert isinstance(spec.robot, RobotSpec) and isinstance(spec.task, TaskSpec)
     assert isinstance(spec.controller, ControllerSpec) and isinstance(spec.dlcc, DlccSpec)
     # field names are the TOML keys; the flat accessors read them
