@@ -51,7 +51,8 @@ def _design(study, payload: float):
 
 CASES = [(name, mode) for name in ("planar_square", "ur5_rail", "puma_track",
                                    "panda_diff_drive") for mode in MODES]
-CASES.append(("panda_whole_arm", "once"))  # 18 states: one mode keeps the suite's time
+# 18 states: "identified" designs the same feedback as "once" (its feed-forward differs)
+CASES += [("panda_whole_arm", "once"), ("panda_whole_arm", "payload_aware")]
 
 
 @pytest.mark.parametrize(("name", "mode"), CASES)
@@ -189,3 +190,42 @@ def test_auto_is_the_same_as_leaving_the_weights_out():
     np.testing.assert_array_equal(wa.Q, wb.Q)
     np.testing.assert_array_equal(wa.R, wb.R)
     assert sc.spec.controller.Q is None  # ur5_rail ships the defaults
+
+
+KINOVA = """
+[robot]
+urdf = "kinova"
+base = "fixed"
+ee_frame = "j2s6s200_end_effector"
+initial_configuration = { j2s6s200_joint_1 = 0.0, j2s6s200_joint_2 = 2.9, j2s6s200_joint_3 = 1.3, j2s6s200_joint_4 = 4.2, j2s6s200_joint_5 = 1.4, j2s6s200_joint_6 = 0.0 }
+[task]
+axes = ["pose"]
+[task.trajectory]
+type = "straight_line"
+start = [-0.21673, -0.16429, 0.53845]
+end = [-0.25, -0.1, 0.5]
+duration = 3.0
+[task.orientation]
+start = "initial"
+turn = [0.0, 0.0, 0.3]
+[controller]
+type = "ghjb"
+[dlcc]
+tolerance = 0.005
+motion_dt = 0.05
+"""
+
+
+@pytest.mark.parametrize("mode", ["once", "payload_aware"])  # identified: the once design
+def test_a_kinova_pose_task_designs_with_the_defaults(tmp_path, mode):
+    """The Kinova arm of example-robot-data, all six joints on a 6-D pose task (12 states, 18
+    with integral action): its light wrists made fixed weights a stiff loop (128 680 RK4 steps
+    a run); with the scaled defaults every design mode designs, converged, and is not stiff."""
+    path = tmp_path / "kinova.toml"
+    path.write_text(KINOVA)
+    study = build_study(load_scenario(path).with_overrides(**MODES[mode]))
+    payload = 0.5 * study.problem.open_loop_bound().mass_kg if mode == "payload_aware" else 0.0
+    ctrl, step = _design(study, payload)
+    assert ctrl.domain.shape == (18, 2) and ctrl.weights.source == "scaled"
+    assert all(c["converged"] for c in ctrl.describe()["quadrature_check"])
+    assert not step.stiff
