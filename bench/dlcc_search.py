@@ -66,7 +66,8 @@ def stage_ratio(study, mass: float, repeat: int) -> tuple[float, float, float]:
     model, data = plant.robot.model, plant.robot.data
     fid = plant.robot.frame_id(problem.task.frame)
     design = ctrl.design.robot
-    extra_crba = design is not plant.robot and ctrl.feedback_law().needs
+    law = ctrl.prepared(grid.stage_times, plant).feedback_law()  # what the run evaluated
+    extra_crba = design is not plant.robot and law.needs
     qs, vs, ws = grid.qp_rows, grid.vp_rows, grid.w_rows
     n = min(len(qs), 4000)
 
