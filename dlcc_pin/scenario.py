@@ -470,7 +470,36 @@ def _scaled_weights(sc: Scenario, empty: ReducedModel, task: FrameTask, motors: 
     integral = IntegralAction.from_spec(
         spec, getattr(cls, "default_integral_time", DEFAULT_INTEGRAL_TIME)
     )
-    return cap_fastest_pole(weights, empty, cap, integral)
+    weights = cap_fastest_pole(weights, empty, cap, integral)
+    if weights.fastest_pole > cap and empty.friction is not None:
+        _warn_stiff_friction(sc, empty, weights.fastest_pole)
+    return weights
+
+
+def _warn_stiff_friction(sc: Scenario, empty: ReducedModel, pole: float) -> None:
+    """A ``StiffLoopWarning`` when no R slows the loop because the plant itself is stiff: a
+    joint's viscous friction b over its inertia M_ii (the URDF's damping on a light link whose
+    motor's rotor inertia the URDF does not give)."""
+    from .errors import StiffLoopWarning
+
+    T = empty.terms(float(empty.motion.t[0]), empty.desired_state(float(empty.motion.t[0]))[0])
+    b = empty.friction.viscous[empty.idx_nr]
+    rate = b / np.diag(T.M_nn)
+    k = int(np.argmax(rate))
+    if not rate[k] > 0.1 * pole:
+        return
+    name = empty.nonredundant[k]
+    _warn(
+        sc,
+        f"the plant itself has a pole near {pole:.3g} 1/s that no controller weight slows: joint "
+        f"{name}'s viscous friction b = {b[k]:g} N m s/rad on an inertia of "
+        f"{np.diag(T.M_nn)[k]:.3g} kg m^2 (b / M = {rate[k]:.3g} 1/s; the URDF's <dynamics "
+        "damping>, often a simulator's tuning value, on a link without its motor's rotor "
+        "inertia). The RK4 step and the GHJB design suffer; if these are not the drive's "
+        "numbers, set [motors] friction = \"none\" or give viscous_friction per joint",
+        StiffLoopWarning,
+        stacklevel=4,
+    )
 
 
 def _as_weight(value, n: int) -> np.ndarray:

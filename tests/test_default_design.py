@@ -229,3 +229,16 @@ def test_a_kinova_pose_task_designs_with_the_defaults(tmp_path, mode):
     assert ctrl.domain.shape == (18, 2) and ctrl.weights.source == "scaled"
     assert all(c["converged"] for c in ctrl.describe()["quadrature_check"])
     assert not step.stiff
+
+
+def test_the_xarm7_pose_task_of_issue_20_designs_with_the_defaults():
+    """The xArm7 (example-robot-data) with all seven joints on a 6-D pose task: the default
+    GHJB failed on it ("V^(8) negative on average"). With the scaled defaults it designs on 18
+    states, converged, not stiff, once its URDF's damping (a simulator's tuning value: a
+    1.4e4 1/s pole, tests/test_friction.py) is set aside."""
+    path = ROOT / "tests" / "data" / "xarm7_pose.toml"
+    study = build_study(load_scenario(path).with_overrides(**{"motors.friction": "none"}))
+    ctrl, step = _design(study, 0.0)
+    assert ctrl.domain.shape == (18, 2) and ctrl.weights.source == "scaled"
+    assert all(c["converged"] for c in ctrl.describe()["quadrature_check"])
+    assert not step.stiff

@@ -193,3 +193,20 @@ def test_a_feedforward_that_knows_the_friction_tracks_the_exact_model():
         run = study.problem.simulate(2.0, stop_on_violation=False)
         errors[knows] = run.max_tracking_error
     assert errors[True] < 1e-6 < errors[False]
+
+
+def test_a_urdf_damping_that_makes_the_plant_stiff_is_named():
+    """The xArm7's URDF gives its wrist 2 N m s/rad of damping on a 1.4e-4 kg m^2 link (no rotor
+    inertia): a 1.4e4 1/s pole of the plant itself, which no weight slows. The build warns,
+    naming the joint, b, M and the way out; without the URDF's friction it does not."""
+    from dlcc_pin.errors import StiffLoopWarning
+
+    path = Path(__file__).resolve().parent / "data" / "xarm7_pose.toml"
+    with pytest.warns(StiffLoopWarning, match=r"joint joint7's viscous friction b = 2 N m s/rad"
+                                              r".*friction = \"none\""):
+        build_study(load_scenario(path))
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", StiffLoopWarning)
+        build_study(load_scenario(path).with_overrides(**{"motors.friction": "none"}))
