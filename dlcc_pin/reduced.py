@@ -272,6 +272,7 @@ class ReducedModel:
                 fr = self.friction  # in the key: the feed-forward includes it
                 extra = b"" if fr is None else (fr.viscous.tobytes() + fr.coulomb.tobytes()
                                                 + repr(fr.smoothing).encode())
+                extra += np.asarray(self.robot.model.armature).tobytes()  # [motors] armature
                 name = cache_key(motion_key, repr(self.nonredundant), times.tobytes() + extra)
 
                 def compute():

@@ -695,7 +695,8 @@ def json_content(r: RobustResult) -> dict:
         "scenario": r.scenario,
         "scenario_file": r.scenario_file,
         "uncertainty": {**r.spec.to_table(), **r.box.to_dict(),
-                        "friction_note": "recorded, not used: every plant keeps the nominal joint friction"},
+                        "friction_note": "recorded, not used: every plant keeps the nominal "
+                                         "joint friction"},
         "controller": nom.controller.get("design", None),
         "controller_description": nom.controller.get("design_description"),
         "nominal": {

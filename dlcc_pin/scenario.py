@@ -495,8 +495,9 @@ def _warn_stiff_friction(sc: Scenario, empty: ReducedModel, pole: float) -> None
         f"{name}'s viscous friction b = {b[k]:g} N m s/rad on an inertia of "
         f"{np.diag(T.M_nn)[k]:.3g} kg m^2 (b / M = {rate[k]:.3g} 1/s; the URDF's <dynamics "
         "damping>, often a simulator's tuning value, on a link without its motor's rotor "
-        "inertia). The RK4 step and the GHJB design suffer; if these are not the drive's "
-        "numbers, set [motors] friction = \"none\" or give viscous_friction per joint",
+        "inertia). The RK4 step and the GHJB design suffer; give the motor's reflected rotor "
+        "inertia ([motors] armature), or if these are not the drive's numbers set [motors] "
+        "friction = \"none\" or viscous_friction per joint",
         StiffLoopWarning,
         stacklevel=4,
     )
@@ -699,6 +700,7 @@ def _build(sc: Scenario, robot: RobotModel, motion: DesiredMotion | None) -> Stu
     free = tuple(robot.coordinate_names[i] for i in cset.free_coordinates())
     nonred = sc.spec.task.joints or free
     _check_names(robot, nonred, "task.joints", src)
+    _set_armature(sc, robot)
     empty = ReducedModel(robot, motion, nonred, cset, friction=_friction(sc, robot))
     if disk is not None:
         empty.attach_cache(disk, motion_key)
@@ -734,6 +736,26 @@ def _problem(sc: Scenario, empty, task, motors, joint_motors, factory) -> DlccPr
         joint_motors=joint_motors,
         friction_feedforward=sc.spec.motors.friction_feedforward,
     )
+
+
+def _set_armature(sc: Scenario, robot: RobotModel) -> None:
+    """``[motors] armature``: each named joint's reflected rotor inertia [kg m^2 or kg] (the
+    motor's rotor inertia times the gear ratio squared) into Pinocchio's ``model.armature``,
+    which CRBA and RNEA add to the joint's diagonal: the inertia a URDF leaves out."""
+    table = sc.spec.motors.armature
+    if not table:
+        return
+    model, names = robot.model, robot.coordinate_names
+    for name, value in table.items():
+        if name not in names or not model.existJointName(name):
+            raise ScenarioError(
+                f"unknown joint {name!r}; valid: "
+                f"{', '.join(n for n in names if model.existJointName(n))}",
+                "motors.armature",
+                sc.source,
+            )
+        jm = model.joints[model.getJointId(name)]
+        model.armature[jm.idx_v : jm.idx_v + jm.nv] = float(value)
 
 
 def _friction(sc: Scenario, robot: RobotModel):

@@ -636,6 +636,8 @@ class MotorsSpec(Spec):
     coulomb_friction: Table = field(default_factory=Table)
     friction_smoothing: float = 0.01
     friction_feedforward: bool = True
+    #: reflected rotor inertia per joint name [kg m^2 or kg] (Pinocchio's armature)
+    armature: Table = field(default_factory=Table)
 
     @classmethod
     def from_table(cls, t: TableReader) -> MotorsSpec:
@@ -656,6 +658,7 @@ class MotorsSpec(Spec):
             _friction_table(t, "coulomb_friction"),
             t.number("friction_smoothing", 0.01, positive=True, unit="rad/s or m/s"),
             t.boolean("friction_feedforward", True),
+            _friction_table(t, "armature"),
         )
         t.finish()
         if (stall is None) != (speed is None):
@@ -686,8 +689,8 @@ class MotorsSpec(Spec):
 
 
 def _friction_table(t: TableReader, key: str) -> Table:
-    """``[motors] viscous_friction`` / ``coulomb_friction``: joint name -> coefficient >= 0
-    [N m s/rad or N s/m; N m or N]."""
+    """``[motors] viscous_friction`` / ``coulomb_friction`` / ``armature``: joint name ->
+    coefficient >= 0 [N m s/rad or N s/m; N m or N; kg m^2 or kg]."""
     table = t.number_table(key)
     for name, value in table.items():
         if not (math.isfinite(value) and value >= 0.0):

@@ -210,3 +210,29 @@ def test_a_urdf_damping_that_makes_the_plant_stiff_is_named():
     with warnings.catch_warnings():
         warnings.simplefilter("error", StiffLoopWarning)
         build_study(load_scenario(path).with_overrides(**{"motors.friction": "none"}))
+
+
+def test_armature_adds_the_rotor_inertia_and_unstiffens_the_wrist():
+    """[motors] armature: the reflected rotor inertia enters M's diagonal (and RNEA's J a) as
+    Pinocchio's model.armature; on the xArm7's wrist 0.01 kg m^2 brings b / M from 1.4e4 to
+    about 200 1/s, and the stiff-plant warning goes."""
+    import warnings
+
+    from dlcc_pin.errors import StiffLoopWarning
+
+    path = Path(__file__).resolve().parent / "data" / "xarm7_pose.toml"
+    plain = build_study(load_scenario(path).with_overrides(**{"motors.friction": "none"}))
+    sc = load_scenario(path).with_overrides(**{"motors.armature": {"joint7": 0.01,
+                                                                   "joint6": 0.02}})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", StiffLoopWarning)
+        study = build_study(sc)
+    x0 = study.empty.desired_state(0.0)[0]
+    M_a = study.empty.terms(0.0, x0).M_nn
+    M_0 = plain.empty.terms(0.0, x0).M_nn
+    k7, k6 = study.empty.nonredundant.index("joint7"), study.empty.nonredundant.index("joint6")
+    extra = np.zeros(len(M_a))
+    extra[k7], extra[k6] = 0.01, 0.02
+    np.testing.assert_allclose(M_a, M_0 + np.diag(extra), atol=1e-12)
+    with pytest.raises(ScenarioError, match=r"\[motors.armature\].*unknown joint 'joint9'"):
+        build_study(load_scenario(path).with_overrides(**{"motors.armature": {"joint9": 0.1}}))

@@ -87,6 +87,7 @@ SECTION_VALUES: dict[str, dict[str, dict]] = {
         "coulomb_friction": {"coulomb_friction": {"joint2": 0.2}},
         "friction_smoothing": {"friction_smoothing": 0.05},
         "friction_feedforward": {"friction_feedforward": False},
+        "armature": {"armature": {"joint1": 0.01}},
     },
     "controller": {
         "type": {"type": "lqr"},
