@@ -373,6 +373,10 @@ def simulate(
             ``dt=`` [s], ``strict_torque=``, ``margin_cap=``, ...) replace some of its fields
             (``simulate(plant, ctrl, motors, task, tolerance=0.01)`` is the short form).
         x0: initial state [q_nr, qdot_nr] (default: the desired state at t = 0).
+
+    The same run through the plain loop (numpy per stage through ``ReducedModel.terms_from``
+    and ``Controller.command``, nothing precomputed; the reference this loop is tested against,
+    to 1e-12): :func:`dlcc_pin.reference_loop.reference_simulate`.
     """
     opts = options_with(SimulationOptions, options, changes)
     with _gc_paused():  # the step grid, the loop and the result make many lists, no cycles

@@ -300,3 +300,19 @@ def test_fast_loop_equals_plain_loop_with_a_continuous_joint(turn_study, control
     fast, ref = both(problem, 2.0, horizon=0.5 if motors == "weak" else 1.0)
     assert (fast.saturated > 0.0) is (motors == "weak")
     assert_same_run(fast, ref)
+
+
+def test_the_reference_engine_is_the_packages_plain_loop(planar_study):
+    """dlcc_pin.reference_loop is the package's plain loop (tests/reference re-exports it): on
+    the planar case it gives the fast loop's run to the usual bounds, without margins."""
+    from dlcc_pin.reference_loop import reference_simulate as package_reference
+
+    assert package_reference is reference_simulate
+    problem = planar_study.problem
+    plant = problem.empty.with_robot(problem.empty.robot.with_payload(3.0))
+    ctrl = problem.controller_for(plant)
+    kw = dict(tolerance=problem.tolerance, duration=1.0, dt=0.001)
+    fast = simulate(plant, ctrl, problem.motors, problem.task, **kw)
+    ref = package_reference(plant, ctrl, problem.motors, problem.task, **kw)
+    assert ref.margins == {} and fast.margins  # the reference measures no margins
+    assert_same_run(fast, ref)
