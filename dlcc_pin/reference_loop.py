@@ -57,13 +57,13 @@ def reference_simulate(
     if motors.size != m:
         raise ShapeError("motor envelope", (m,), (motors.size,))
     if not tolerance > 0:
-        raise ValueError(f"tracking tolerance must be > 0 m, got {tolerance}")
+        raise SimulationError(f"tracking tolerance must be > 0 m, got {tolerance}")
     T_end = plant.motion.duration if duration is None else float(duration)
     if dt == "auto":
         dt = stable_step(plant, controller, T_end, dt_max=dt_max, safety=safety)
     dt = float(dt)
     if not dt > 0:
-        raise ValueError(f"time step must be > 0 s or 'auto', got {dt}")
+        raise SimulationError(f"time step must be > 0 s or 'auto', got {dt}")
     n_steps = max(1, math.ceil(T_end / dt - 1e-9))
     dt = T_end / n_steps  # a whole number of steps that ends exactly at the end
     half = np.linspace(0.0, n_steps * dt, 2 * n_steps + 1)  # step and mid-step times
