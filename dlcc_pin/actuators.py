@@ -585,8 +585,8 @@ def check_run(jm: JointMotors, plant, run):
     The forces on the redundant coordinates (``run.base_forces`` as the loop records them, all
     of U_r) are split into ``base_forces`` (the root base joint's coordinates) and
     ``redundant_joint_torques``; the locked joints' holding torques are computed from the full
-    model with the run's actual accelerations (qddot_nr = M_nn^-1 (tau - h_n) at each recorded
-    step, qddot_r desired); then :func:`first_overload`. An overload earlier than the run's own
+    model with the run's actual accelerations (:func:`run_accelerations`); then
+    :func:`first_overload`. An overload earlier than the run's own
     violation (or in a feasible run) becomes the run's violation: constraint ``"torque"`` or
     ``"position"``, the joint named, ``detail`` saying what kind of joint it is.
 
@@ -605,12 +605,7 @@ def check_run(jm: JointMotors, plant, run):
     n_locked = len(robot.locked_names)
     locked = np.zeros((K, n_locked))
     if n_locked and K:
-        q_d, qd_d, qdd_d = plant.motion.sample(run.t)
-        qdd = np.array(qdd_d)
-        for k in range(K):
-            terms = plant.terms_from(run.x[k], q_d[k], qd_d[k], qdd_d[k])
-            qdd[k, plant.idx_nr] = terms.acceleration(run.tau[k])
-        locked = robot.locked_torques(run.q, run.v, qdd)
+        locked = robot.locked_torques(run.q, run.v, run_accelerations(plant, run))
     drive = _drive_loads(jm, plant, run.q, run.v, U_r)
     over, margins = _scan_run(jm, robot, run.t, run.q, run.v, U_r, locked, plant.idx_r,
                               None if drive is None else drive[:2])
@@ -738,12 +733,28 @@ __all__ = [
 ]
 
 
+def run_accelerations(plant, run) -> np.ndarray:
+    """The paper coordinates' accelerations along ``run`` (K, n_s) [rad/s^2 or m/s^2]:
+    ``qddot_nr = M_nn^-1 (tau - h_n)`` from the applied torques at each recorded step (the
+    plant's joint friction in h_n, as the loop had it), ``qddot_r`` desired (the redundant
+    coordinates follow their constraints); one batched CRBA and RNEA per step."""
+    qdd = np.array(plant.motion.sample(run.t)[2], dtype=float)
+    M, b = plant.robot.mass_matrices_and_biases(run.q, run.v)
+    if plant.friction is not None:
+        b = b + plant.friction.torque(run.v)
+    nr, r = np.asarray(plant.idx_nr), np.asarray(plant.idx_r)
+    rhs = np.asarray(run.tau, dtype=float) - b[:, nr]
+    if r.size:
+        rhs -= np.einsum("kij,kj->ki", M[:, nr][:, :, r], qdd[:, r])
+    qdd[:, nr] = np.linalg.solve(M[:, nr][:, :, nr], rhs[:, :, None])[:, :, 0]
+    return qdd
+
+
 def audit_arrays(jm: JointMotors | None, plant, run, task=None) -> dict[str, np.ndarray]:
     """The arrays an independent audit of ``run`` needs beyond what the loop records (for the
     run files, a few runs per search, not in the loop): ``a`` the paper coordinates'
-    accelerations (K, n_s) [rad/s^2 or m/s^2] (qddot_nr = M_nn^-1 (tau - h_n) from the applied
-    torques at each recorded step, qddot_r desired: the redundant rows follow their
-    constraints); with orientation rows in ``task``, ``R`` and ``R_des`` (K, 3, 3), the task
+    accelerations (K, n_s) [rad/s^2 or m/s^2] (:func:`run_accelerations`); with orientation rows
+    in ``task``, ``R`` and ``R_des`` (K, 3, 3), the task
     frame's actual and desired rotations in the world frame; with ``jm``, the redundant and
     locked joints' envelopes at their recorded rates, ``redundant_joint_min`` /
     ``redundant_joint_max`` and ``locked_joint_min`` / ``locked_joint_max`` [N m or N] (the
@@ -753,16 +764,7 @@ def audit_arrays(jm: JointMotors | None, plant, run, task=None) -> dict[str, np.
     out: dict[str, np.ndarray] = {}
     if K == 0:
         return out
-    qdd = np.array(plant.motion.sample(run.t)[2], dtype=float)
-    M, b = plant.robot.mass_matrices_and_biases(run.q, run.v)
-    if plant.friction is not None:  # the plant's joint friction, as the loop had it
-        b = b + plant.friction.torque(run.v)
-    nr, r = np.asarray(plant.idx_nr), np.asarray(plant.idx_r)
-    rhs = np.asarray(run.tau, dtype=float) - b[:, nr]
-    if r.size:
-        rhs -= np.einsum("kij,kj->ki", M[:, nr][:, :, r], qdd[:, r])
-    qdd[:, nr] = np.linalg.solve(M[:, nr][:, :, nr], rhs[:, :, None])[:, :, 0]
-    out["a"] = qdd
+    out["a"] = run_accelerations(plant, run)
     if task is not None and getattr(task, "rot_rows", None):
         robot = plant.robot
         out["R"] = np.array([robot.frame_placement(q, task.frame).rotation for q in run.q])

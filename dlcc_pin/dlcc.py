@@ -678,6 +678,21 @@ class DlccProblem:
             raise DlccError(f"design_payload_kg must be >= 0 kg, got {design_payload_kg}")
         self._empty_controller: Controller | None = None
 
+    def settings(self) -> dict:
+        """This problem's keyword arguments beyond the plant (``options``, the design mode,
+        the redundant and locked joints' motors, ``friction_feedforward``): what a problem on
+        another plant with the same checks and design is built with
+        (``DlccProblem(empty, task, motors, factory, **problem.settings())``)."""
+        return {
+            "options": self.options,
+            "payload_aware": self.payload_aware,
+            "design_payload_kg": self.design_payload_kg,
+            "joint_motors": self.joint_motors,
+            "design": self.design,
+            "identification_error": self.identification_error,
+            "friction_feedforward": self.friction_feedforward,
+        }
+
     @property
     def tolerance(self) -> float:
         """alpha [m] of Eq. 31."""

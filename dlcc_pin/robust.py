@@ -93,19 +93,8 @@ class PlantProblem(DlccProblem):
     nominal problem's design (see the module docstring)."""
 
     def __init__(self, nominal: DlccProblem, robot, motors):
-        super().__init__(
-            nominal.empty.with_robot(robot),
-            nominal.task,
-            motors,
-            nominal.controller_factory,
-            nominal.options,
-            payload_aware=nominal.payload_aware,
-            design_payload_kg=nominal.design_payload_kg,
-            joint_motors=nominal.joint_motors,
-            design=nominal.design,
-            identification_error=nominal.identification_error,
-            friction_feedforward=nominal.friction_feedforward,
-        )
+        super().__init__(nominal.empty.with_robot(robot), nominal.task, motors,
+                         nominal.controller_factory, **nominal.settings())
         self.nominal = nominal
 
     def controller_for(self, plant):

@@ -449,8 +449,6 @@ def _scaled_weights(sc: Scenario, empty: ReducedModel, task: FrameTask, motors: 
     """Bryson's rule for the Q or R the scenario does not give (None when it gives both), with
     R raised to hold the fastest pole under :func:`~dlcc_pin.weights.pole_cap` when R is
     scaled too (:mod:`dlcc_pin.weights`)."""
-    from dataclasses import replace as _replace
-
     from .controllers import DEFAULT_INTEGRAL_TIME, IntegralAction
     from .simulate import SimulationOptions
     from .weights import bryson_weights, cap_fastest_pole, pole_cap
@@ -462,9 +460,9 @@ def _scaled_weights(sc: Scenario, empty: ReducedModel, task: FrameTask, motors: 
     orientation = dl.orientation_tolerance_rad if task.rot_rows else None
     weights = bryson_weights(empty, task, motors, dl.tolerance, orientation)
     if spec.Q is not None:
-        weights = _replace(weights, Q=np.asarray(_as_weight(spec.Q, 2 * empty.m)))
+        weights = replace(weights, Q=np.asarray(_as_weight(spec.Q, 2 * empty.m)))
     if spec.R is not None:
-        return _replace(weights, R=np.asarray(_as_weight(spec.R, empty.m)), source="scaled Q")
+        return replace(weights, R=np.asarray(_as_weight(spec.R, empty.m)), source="scaled Q")
     safety = SimulationOptions(tolerance=dl.tolerance).safety
     cap = pole_cap(float(empty.motion.t[-1] - empty.motion.t[0]), dl.dt_max, safety)
     integral = IntegralAction.from_spec(

@@ -1006,8 +1006,7 @@ def _stage_two(env: _StageContext):
     pk0, pk1 = env.pk
     nk0, nk1 = -pk0, -pk1
     kind, needs = env.kind, env.needs
-    fr, vs, dfr, dvs = env.fr, env.fr_vs, env.dfr, env.dfr_vs
-    tanh = math.tanh
+    fric, dfric = _friction_adder(env.fr, env.fr_vs), _friction_adder(env.dfr, env.dfr_vs)
     if kind in ("gain", "inertia_gain"):
         UFF, G0, G = env.UFF, env.G0, env.G
         Rinv = env.Rinv
@@ -1030,12 +1029,8 @@ def _stage_two(env: _StageContext):
         hp = rnea(model, data, qp, vp, W[j])
         m00, m01, m11 = Mp.item(a00), Mp.item(a01), Mp.item(a11)
         h0, h1 = hp.item(p0), hp.item(p1)
-        if fr is not None:  # joint friction opposes the motion (dlcc_pin.friction)
-            h = [h0, h1]
-            v = (x2, x3)
-            for k, b, c in fr:
-                h[k] += b * v[k] + c * tanh(v[k] * vs)
-            h0, h1 = h
+        if fric is not None:  # joint friction opposes the motion (dlcc_pin.friction)
+            h0, h1 = fric([h0, h1], (x2, x3))
         xd = XD[j]
         e0, e1, e2, e3 = x0 - xd[0], x1 - xd[1], x2 - xd[2], x3 - xd[3]
         if kind == "computed_torque":
@@ -1044,11 +1039,8 @@ def _stage_two(env: _StageContext):
                 d00, d01, d11 = Md.item(a00), Md.item(a01), Md.item(a11)
                 hd = rnea(dmodel, ddata, qp, vp, W[j])
                 g0, g1 = hd.item(p0), hd.item(p1)
-                if dfr is not None:
-                    g = [g0, g1]
-                    for k, b, c in dfr:
-                        g[k] += b * (x2, x3)[k] + c * tanh((x2, x3)[k] * dvs)
-                    g0, g1 = g
+                if dfric is not None:
+                    g0, g1 = dfric([g0, g1], (x2, x3))
             else:
                 d00, d01, d11, g0, g1 = m00, m01, m11, h0, h1
             qdd = QDD[j]
@@ -1142,8 +1134,7 @@ def _stage_three(env: _StageContext):
         ix(p2, p2)
     (ts0, ts1, ts2), (sl0, sl1, sl2), (pk0, pk1, pk2) = env.ts, env.slope, env.pk
     kind, needs = env.kind, env.needs
-    fr, vs, dfr, dvs = env.fr, env.fr_vs, env.dfr, env.dfr_vs
-    tanh = math.tanh
+    fric, dfric = _friction_adder(env.fr, env.fr_vs), _friction_adder(env.dfr, env.dfr_vs)
     if kind in ("gain", "inertia_gain"):
         UFF, G0, G = env.UFF, env.G0, env.G
         Rinv = env.Rinv if env.Rinv is not None else ((1.0, 0, 0), (0, 1.0, 0), (0, 0, 1.0))
@@ -1184,12 +1175,8 @@ def _stage_three(env: _StageContext):
         hp = rnea(model, data, qp, vp, W[j])
         M = read(Mp)
         h0, h1, h2 = hp.item(p0), hp.item(p1), hp.item(p2)
-        if fr is not None:  # joint friction opposes the motion (dlcc_pin.friction)
-            h = [h0, h1, h2]
-            v = (x3, x4, x5)
-            for k, b, c in fr:
-                h[k] += b * v[k] + c * tanh(v[k] * vs)
-            h0, h1, h2 = h
+        if fric is not None:  # joint friction opposes the motion (dlcc_pin.friction)
+            h0, h1, h2 = fric([h0, h1, h2], (x3, x4, x5))
         xd = XD[j]
         e = (x0 - xd[0], x1 - xd[1], x2 - xd[2], x3 - xd[3], x4 - xd[4], x5 - xd[5])
         if kind == "computed_torque":
@@ -1197,11 +1184,8 @@ def _stage_three(env: _StageContext):
                 D = read(crba(dmodel, ddata, qp))
                 hd = rnea(dmodel, ddata, qp, vp, W[j])
                 g0, g1, g2 = hd.item(p0), hd.item(p1), hd.item(p2)
-                if dfr is not None:
-                    g = [g0, g1, g2]
-                    for k, b, c in dfr:
-                        g[k] += b * (x3, x4, x5)[k] + c * tanh((x3, x4, x5)[k] * dvs)
-                    g0, g1, g2 = g
+                if dfric is not None:
+                    g0, g1, g2 = dfric([g0, g1, g2], (x3, x4, x5))
             else:
                 D, g0, g1, g2 = M, h0, h1, h2
             qdd = QDD[j]
@@ -1338,6 +1322,23 @@ def _stage_many(env: _StageContext):
     return stage
 
 
+def _friction_adder(terms: list[tuple[int, float, float]] | None, vs_inv: float):
+    """``add(h, v) -> h``, the friction of the written-out stages: ``h[k] += b v[k] + f_c
+    tanh(v[k] / v_s)`` for the terms ``[(k, b, f_c)]``
+    (:meth:`~dlcc_pin.friction.JointFriction.terms`) on the list ``h``, on scalars; None
+    without terms."""
+    if terms is None:
+        return None
+    tanh = math.tanh
+
+    def add(h: list, v) -> list:
+        for k, b, c in terms:
+            h[k] += b * v[k] + c * tanh(v[k] * vs_inv)
+        return h
+
+    return add
+
+
 def _friction_vector(terms: list[tuple[int, float, float]], m: int, vs_inv: float):
     """``tau_f(v)`` over the m non-redundant rates from the stages' friction terms
     ``[(k, b, f_c)]`` (:meth:`~dlcc_pin.friction.JointFriction.terms`), in numpy."""
@@ -1440,18 +1441,14 @@ def _step_recorder(
     fk, place = pin.forwardKinematics, pin.updateFramePlacement
 
     base_of = _base_forces(grid.w_rows, pv, pr, model, data)
-    fr = None if plant.friction is None else plant.friction.terms(plant.idx_r)
-    if fr is not None:  # the prescribed joints' friction at their rates (Pinocchio's = paper's)
-        plain, vs_inv, tanh = base_of, 1.0 / plant.friction.smoothing, math.tanh
-        rates = [(k, pr[k], b, c) for k, b, c in fr]
+    fric = None if plant.friction is None else _friction_adder(
+        plant.friction.terms(plant.idx_r), 1.0 / plant.friction.smoothing)
+    if fric is not None:  # the prescribed joints' friction at their rates (Pinocchio's = paper's)
+        plain = base_of
 
         def base_of(ctx, acc):
-            U = plain(ctx, acc)
             vp = ctx[1]
-            for k, p, b, c in rates:
-                v = vp.item(p)
-                U[k] += b * v + c * tanh(v * vs_inv)
-            return U
+            return fric(plain(ctx, acc), [vp.item(p) for p in pr])
 
     def record(k, ctx, acc):
         fk(model, data, ctx[0])

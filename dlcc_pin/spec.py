@@ -654,11 +654,11 @@ class MotorsSpec(Spec):
         unactuated = t.strings("unactuated", ())
         friction = (
             t.string("friction", "urdf", choices=("urdf", "none")),
-            _friction_table(t, "viscous_friction"),
-            _friction_table(t, "coulomb_friction"),
+            _joint_coefficients(t, "viscous_friction"),
+            _joint_coefficients(t, "coulomb_friction"),
             t.number("friction_smoothing", 0.01, positive=True, unit="rad/s or m/s"),
             t.boolean("friction_feedforward", True),
-            _friction_table(t, "armature"),
+            _joint_coefficients(t, "armature"),
         )
         t.finish()
         if (stall is None) != (speed is None):
@@ -688,7 +688,7 @@ class MotorsSpec(Spec):
         return cls(stall, speed, gear, joint_motors, unactuated, peak, fraction, *friction)
 
 
-def _friction_table(t: TableReader, key: str) -> Table:
+def _joint_coefficients(t: TableReader, key: str) -> Table:
     """``[motors] viscous_friction`` / ``coulomb_friction`` / ``armature``: joint name ->
     coefficient >= 0 [N m s/rad or N s/m; N m or N; kg m^2 or kg]."""
     table = t.number_table(key)

@@ -26,19 +26,10 @@ DOC = (ROOT / "docs" / "extending.md").read_text(encoding="utf-8")
 SECTION = DOC[DOC.index("## Adding a controller"):DOC.index("## Adding a trajectory kind")]
 BLOCK = re.search(r"```python\n(.*?)```", SECTION, flags=re.S).group(1)
 
-ARM = {
-    "robot": {
-        "urdf": str(ROOT / "robots" / "planar_mobile_manipulator.urdf"),
-        "base": "fixed",
-        "initial_configuration": {"joint1": 0.0, "joint2": 1.5707963267948966},
-    },
-    "task": {
-        "axes": ["x", "y"],
-        "trajectory": {"type": "straight_line", "start": [0.5, 0.5], "end": [0.6, 0.4],
-                       "duration": 1.0},
-    },
-    "dlcc": {"tolerance": 0.01, "motion_dt": 0.05},
-}
+try:  # `python -m pytest` from the repository root, or tests/ as a package
+    from tests.test_scenario_registry import ARM  # the fixed-base two-link arm
+except ImportError:  # plain `pytest`: tests/ itself is on sys.path
+    from test_scenario_registry import ARM
 
 
 @pytest.fixture

@@ -27,6 +27,11 @@ from dlcc_pin.scenario import build_study, check_scenario, load_scenario
 from dlcc_pin.simulate import step_choice
 from dlcc_pin.weights import MAX_POSITION_SCALE
 
+try:  # `python -m pytest` from the repository root, or tests/ as a package
+    from tests.reference.user_scenarios import KINOVA
+except ImportError:  # plain `pytest`: tests/ itself is on sys.path
+    from reference.user_scenarios import KINOVA
+
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
 DEFAULTS = {"Q": None, "R": None, "domain": None}
@@ -192,28 +197,6 @@ def test_auto_is_the_same_as_leaving_the_weights_out():
     assert sc.spec.controller.Q is None  # ur5_rail ships the defaults
 
 
-KINOVA = """
-[robot]
-urdf = "kinova"
-base = "fixed"
-ee_frame = "j2s6s200_end_effector"
-initial_configuration = { j2s6s200_joint_1 = 0.0, j2s6s200_joint_2 = 2.9, j2s6s200_joint_3 = 1.3, j2s6s200_joint_4 = 4.2, j2s6s200_joint_5 = 1.4, j2s6s200_joint_6 = 0.0 }
-[task]
-axes = ["pose"]
-[task.trajectory]
-type = "straight_line"
-start = [-0.21673, -0.16429, 0.53845]
-end = [-0.25, -0.1, 0.5]
-duration = 3.0
-[task.orientation]
-start = "initial"
-turn = [0.0, 0.0, 0.3]
-[controller]
-type = "ghjb"
-[dlcc]
-tolerance = 0.005
-motion_dt = 0.05
-"""
 
 
 @pytest.mark.parametrize("mode", ["once", "payload_aware"])  # identified: the once design
@@ -222,8 +205,10 @@ def test_a_kinova_pose_task_designs_with_the_defaults(tmp_path, mode):
     with integral action): its light wrists made fixed weights a stiff loop (128 680 RK4 steps
     a run); with the scaled defaults every design mode designs, converged, and is not stiff."""
     path = tmp_path / "kinova.toml"
-    path.write_text(KINOVA)
-    study = build_study(load_scenario(path).with_overrides(**MODES[mode]))
+    path.write_text(KINOVA.format(j3=1.3, start="[-0.21673, -0.16429, 0.53845]",
+                                  end="[-0.25, -0.1, 0.5]", turn=[0.0, 0.0, 0.3]))
+    sc = load_scenario(path).with_overrides(controller="ghjb", **MODES[mode])
+    study = build_study(sc)
     payload = 0.5 * study.problem.open_loop_bound().mass_kg if mode == "payload_aware" else 0.0
     ctrl, step = _design(study, payload)
     assert ctrl.domain.shape == (18, 2) and ctrl.weights.source == "scaled"

@@ -31,7 +31,7 @@ import pytest
 from dlcc_pin import cli
 from dlcc_pin.scenario import build_study, check_scenario, load_scenario
 from tests.reference.small_urdf import SMALL_SCENARIO, SMALL_URDF, user_arm3_text
-from tests.reference.user_scenarios import kinova_wrists_text
+from tests.reference.user_scenarios import KINOVA, kinova_wrists_text
 
 DATA = Path(__file__).resolve().parent / "data"
 ARM7 = DATA / "arm7.urdf"
@@ -169,28 +169,6 @@ def test_ur10_differential_drive_pose_task(tmp_path, capsys):
 
 # --- Kinova on a fixed base: orientation task; a motion below a URDF lower limit -----------------
 
-KINOVA = """
-[robot]
-urdf = "kinova"
-base = "fixed"
-ee_frame = "j2s6s200_end_effector"
-initial_configuration = {{ j2s6s200_joint_1 = 0.0, j2s6s200_joint_2 = 2.9, j2s6s200_joint_3 = {j3}, j2s6s200_joint_4 = 4.2, j2s6s200_joint_5 = 1.4, j2s6s200_joint_6 = 0.0 }}
-[task]
-axes = ["pose"]
-[task.trajectory]
-type = "straight_line"
-start = {start}
-end = {end}
-duration = 3.0
-[task.orientation]
-start = "initial"
-turn = {turn}
-[controller]
-type = "lqr"
-[dlcc]
-tolerance = 0.005
-motion_dt = 0.05
-"""
 
 
 def test_kinova_fixed_base_orientation_task(tmp_path, capsys):

@@ -5,6 +5,32 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+#: The Kinova arm (example-robot-data) on a fixed base, all six joints on a 6-D pose task (a 3 s
+#: line while the hand turns by ``turn``), an LQR, 5 mm tolerance on a 50 ms motion grid;
+#: ``.format(j3=..., start=..., end=..., turn=...)``.
+KINOVA = """
+[robot]
+urdf = "kinova"
+base = "fixed"
+ee_frame = "j2s6s200_end_effector"
+initial_configuration = {{ j2s6s200_joint_1 = 0.0, j2s6s200_joint_2 = 2.9, j2s6s200_joint_3 = {j3}, j2s6s200_joint_4 = 4.2, j2s6s200_joint_5 = 1.4, j2s6s200_joint_6 = 0.0 }}
+[task]
+axes = ["pose"]
+[task.trajectory]
+type = "straight_line"
+start = {start}
+end = {end}
+duration = 3.0
+[task.orientation]
+start = "initial"
+turn = {turn}
+[controller]
+type = "lqr"
+[dlcc]
+tolerance = 0.005
+motion_dt = 0.05
+"""
+
 _KINOVA_WRISTS = """
 [robot]
 urdf = "kinova"
